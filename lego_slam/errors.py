@@ -1,0 +1,39 @@
+"""The kit's exception hierarchy.
+
+Every algorithm raises one of these instead of printing or exiting; the CLI
+turns them into a one-line message and a non-zero exit code.
+"""
+
+from __future__ import annotations
+
+
+class LegoSlamError(Exception):
+    """Base class of every error the kit raises on purpose."""
+
+
+class RecordingError(LegoSlamError):
+    """A recording (bag, log) is missing, corrupt, or lacks what was asked for."""
+
+
+class TrajectoryError(LegoSlamError):
+    """A trajectory is malformed (NaN poses, unsorted stamps, too short, no overlap)."""
+
+
+class WorldError(LegoSlamError):
+    """A world or robot description file is invalid."""
+
+
+class CalibrationError(LegoSlamError):
+    """Camera or odometry calibration cannot be carried out on the given input."""
+
+
+class RegistrationError(LegoSlamError):
+    """Scan matching failed (too few points, degenerate geometry)."""
+
+
+class MapError(LegoSlamError):
+    """Occupancy-grid input or map files are invalid."""
+
+
+class MarkerError(LegoSlamError):
+    """ArUco detection or marker-map input is unusable (no markers, duplicate ids)."""

@@ -1,0 +1,35 @@
+"""Shared fixtures: the real reference data in ``../shared/data`` and the bundled data."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def shared_data_root() -> Path:
+    """``../shared/data`` beside the checkout (override with ``LEGO_SLAM_SHARED_DATA``)."""
+    env = os.environ.get("LEGO_SLAM_SHARED_DATA")
+    return Path(env) if env else REPO.parent / "shared" / "data"
+
+
+@pytest.fixture(scope="session")
+def shared_data():
+    """Return a function ``shared_data("carmen/aces.clf.bz2") -> Path``.
+
+    A missing file fails the test under CI (``CI=true``) and skips it elsewhere.
+    """
+
+    def get(relative: str) -> Path:
+        p = shared_data_root() / relative
+        if not p.exists():
+            msg = f"real reference data {relative} missing at {p}"
+            if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+                pytest.fail(msg + " (CI must have ../shared/data)")
+            pytest.skip(msg)
+        return p
+
+    return get
