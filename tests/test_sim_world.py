@@ -1,0 +1,125 @@
+"""World files: the default room, the marker frames, and clear errors for bad files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lego_slam import data
+from lego_slam.errors import WorldError
+from lego_slam.sim.world import load_world
+
+ROOM = data.path("worlds/room.yaml")
+
+
+def test_room_layout():
+    w = load_world(ROOM)
+    assert w.bounds() == (0.0, 0.0, 5.0, 4.0)
+    ids = [m.id for m in w.markers]
+    assert len(ids) == len(set(ids)) == 60
+    # every marker at one height, inside the room, 12 cm
+    heights = np.array([m.position[2] for m in w.markers])
+    assert np.allclose(heights, 0.25) and all(m.size == 0.12 for m in w.markers)
+    # neighbours on the perimeter are 0.30 m apart
+    bottom = sorted((m for m in w.markers if abs(m.position[1]) < 1e-9), key=lambda m: m.position[0])
+    assert np.allclose(np.diff([m.position[0] for m in bottom]), 0.30)
+    # edges: 4 outer + 1 partition + obstacles (cabinet 4, bin 8, legs 4x4, toolbox 4)
+    assert w.segments().shape == (4 + 1 + 4 + 8 + 16 + 4, 4)
+    # the toolbox (12 cm) is below the lidar plane
+    assert len(w.segments(min_height=0.2)) == len(w.segments()) - 4
+
+
+def test_marker_frames_face_into_the_room():
+    w = load_world(ROOM)
+    centre = np.array([2.5, 2.0])
+    for m in w.markers:
+        R = m.T_map_marker[:3, :3]
+        assert np.allclose(R.T @ R, np.eye(3)) and np.isclose(np.linalg.det(R), 1.0)
+        assert np.allclose(R[:, 1], [0, 0, 1])  # y up
+        if m.wall == "outer":  # z points towards the room's centre
+            assert np.dot(R[:2, 2], centre - m.position[:2]) > 0
+    # x to the right as seen from the room: for the wall y = 0 (seen looking -y) right is -x
+    m0 = w.marker(0)
+    assert np.allclose(m0.T_map_marker[:3, 0], [-1, 0, 0])
+    c = m0.corners()  # TL, TR, BR, BL
+    assert c[0, 0] > c[1, 0] and c[0, 2] > c[3, 2] and np.isclose(np.linalg.norm(c[0] - c[1]), 0.12)
+    # the partition carries markers on both sides
+    assert np.allclose(w.marker(56).T_map_marker[:3, 2], [1, 0, 0])
+    assert np.allclose(w.marker(58).T_map_marker[:3, 2], [-1, 0, 0])
+
+
+def test_robot_file_and_overrides(tmp_path):
+    w = load_world(ROOM)
+    assert w.robot.wheel_radius == 0.028 and w.robot.ticks_per_rev == 360
+    assert w.lidar.n_beams == 681 and w.lidar.range_max == 5.6
+    text = ROOM.read_text().replace(
+        "robot_file: robots/ev3.yaml", f"robot_file: {ROOM.parent}/robots/ev3.yaml"
+    )
+    text += "\nrobot: {track_width: 0.14, gyro: {bias_deg_s: 0.5}}\n"
+    p = tmp_path / "w.yaml"
+    p.write_text(text)
+    w2 = load_world(p)
+    assert w2.robot.track_width == 0.14 and w2.robot.gyro.bias_deg_s == 0.5
+    assert w2.robot.gyro.rate_hz == 100.0  # the rest of the gyro section kept
+
+
+MINIMAL = """
+walls:
+  - {name: outer, closed: true, points: [[0, 0], [3, 0], [3, 2], [0, 2]]}
+start: [1.0, 1.0, 0]
+"""
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        ("markers: {rows: [{wall: nowall, first_id: 0, spacing: 0.3}]}", "markers.rows[0]'.wall"),
+        ("markers: {list: [{id: 3, wall: outer, along: 9.0}]}", "does not fit"),
+        ("markers: {list: [{id: 3, wall: outer, along: 1}, {id: 3, wall: outer, along: 2}]}", "used twice"),
+        (
+            "markers: {dictionary: DICT_9X9_1, list: [{id: 3, wall: outer, along: 1}]}",
+            "unknown ArUco dictionary",
+        ),
+        (
+            "markers: {list: [{id: 77, wall: outer, along: 1, dictionary: DICT_4X4_50}]}",
+            "outside DICT_4X4_50",
+        ),
+        ("obstacles: [{name: b, points: [[1, 1], [2, 2]]}]", "obstacles[0]'.points"),
+        ("obstacles: [{name: b, box: {center: [0.4, 0.4], size: [-1, 1]}}]", "size must be positive"),
+        ("robot: {wheel_radius: -0.01}", "robot.wheel_radius"),
+        ("robot: {wheel_radius: fast}", "robot.wheel_radius' must be a number"),
+        ("lidar: {beams: 10}", "unknown field(s) ['beams'] in 'lidar'"),
+        ("colour: red", "unknown top-level field"),
+        ("robot_file: missing.yaml", "cannot read"),
+        ("routes: {loop: [[1, 1], [0.01, 1]]}", "routes.loop[1]"),
+    ],
+)
+def test_bad_world_files_name_file_and_field(tmp_path, extra, needle):
+    p = tmp_path / "bad.yaml"
+    p.write_text(MINIMAL + extra + "\n")
+    with pytest.raises(WorldError) as exc:
+        load_world(p)
+    assert str(p.name) in str(exc.value) and needle in str(exc.value)
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("walls: [}", "not valid YAML"),
+        ("- 1\n- 2\n", "mapping at the top level"),
+        ("name: x\n", "'walls' must be a non-empty list"),
+        ("walls: [{points: [[0, 0], [1, 0]]}]\nstart: [5, 5, 0]\n", "start"),
+        ("walls: [{points: [[0, 0], [0, 0]]}]\n", "zero-length edge"),
+    ],
+)
+def test_bad_yaml(tmp_path, text, needle):
+    p = tmp_path / "bad.yaml"
+    p.write_text(text)
+    with pytest.raises(WorldError, match="bad.yaml") as exc:
+        load_world(p)
+    assert needle in str(exc.value)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(WorldError, match="nothing.yaml"):
+        load_world(tmp_path / "nothing.yaml")
