@@ -39,6 +39,11 @@ class ScanStream:
     poses : (N, 3) float64 or None
         For logs that store a pose with every scan (CARMEN ``FLASER``): the
         robot pose ``[x, y, yaw]`` in the log's odometry (or corrected) frame.
+    odom_poses : (N, 3) float64 or None
+        CARMEN only: the second pose triple of each laser line (raw odometry).
+    metadata : dict
+        Format-specific extras (e.g. ``no_return_value``, BreezySLAM's
+        ``ignored_edge_beams``).
     """
 
     stamps: np.ndarray
@@ -52,6 +57,8 @@ class ScanStream:
     time_increment: float = 0.0
     scan_time: float = 0.0
     poses: np.ndarray | None = None
+    odom_poses: np.ndarray | None = None
+    metadata: dict = field(default_factory=dict, repr=False)
 
     def __len__(self) -> int:
         return len(self.stamps)

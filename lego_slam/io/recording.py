@@ -1,0 +1,202 @@
+"""The :class:`Recording` returned by :func:`lego_slam.io.open_recording`.
+
+A recording is a bag of typed streams keyed by topic (or CARMEN record
+name), plus a TF buffer and, where the recording has one, a ground-truth
+trajectory.  Accessors such as :meth:`Recording.scan` return the only (or
+primary) stream of a kind, or raise :class:`~lego_slam.errors.RecordingError`
+naming the file and listing what the recording does hold.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import RecordingError
+from ..trajectory import Trajectory
+from .tf import TFBuffer
+from .types import (
+    CameraInfo,
+    ImageStream,
+    ImuStream,
+    JointStateStream,
+    OdometryStream,
+    ScanStream,
+    TopicInfo,
+)
+
+# Preferred topic names when a recording holds several streams of one kind.
+_PRIMARY = {
+    "scan": ("/scan", "FLASER", "ROBOTLASER1", "/base_scan"),
+    "odom": ("/odom", "ODOM"),
+    "joints": ("/joint_states",),
+    "imu": ("/imu", "/imu/data"),
+    "image": ("/camera/camera/color/image_raw/compressed", "/camera/camera/color/image_raw"),
+    "camera": ("/camera/camera/color/camera_info",),
+}
+
+_KIND_WORDS = {
+    "scan": "laser scan",
+    "odom": "odometry",
+    "joints": "joint state",
+    "imu": "IMU",
+    "image": "camera image",
+    "camera": "camera info",
+}
+
+
+@dataclass
+class Recording:
+    """Everything read from one recording.
+
+    Attributes
+    ----------
+    path : Path
+        The file or bag folder that was opened.
+    format : str
+        ``"ros2"``, ``"ros1"``, ``"carmen"`` or ``"breezyslam"``.
+    storage : str or None
+        ``"mcap"`` or ``"sqlite3"`` for ROS 2 bags, else None.
+    topics : list of TopicInfo
+        Every topic (or record type) in the file, including those the kit
+        does not read (their ``msgtype`` is kept, see ``warnings``).
+    scans, odometry, joint_states, imu, images, camera_info : dict
+        Streams keyed by topic.
+    tf : TFBuffer
+        Static and dynamic transforms (empty for logs without TF).
+    ground_truth : Trajectory or None
+        ``/ground_truth`` poses (frame ``map``) where present.
+    warnings : list of str
+        What the reader skipped or repaired (unknown types, bad lines,
+        a broken bag index), one sentence each.
+    metadata : dict
+        Format-specific extras (CARMEN ``PARAM`` lines, ...).
+    """
+
+    path: Path
+    format: str
+    storage: str | None = None
+    topics: list[TopicInfo] = field(default_factory=list)
+    scans: dict[str, ScanStream] = field(default_factory=dict)
+    odometry: dict[str, OdometryStream] = field(default_factory=dict)
+    joint_states: dict[str, JointStateStream] = field(default_factory=dict)
+    imu: dict[str, ImuStream] = field(default_factory=dict)
+    images: dict[str, ImageStream] = field(default_factory=dict)
+    camera_info: dict[str, CameraInfo] = field(default_factory=dict)
+    tf: TFBuffer = field(default_factory=TFBuffer)
+    ground_truth: Trajectory | None = None
+    warnings: list[str] = field(default_factory=list)
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.path = Path(self.path)
+
+    # ------------------------------------------------------------------ times
+    def _all_stamps(self) -> list[float]:
+        out: list[float] = []
+        for t in self.topics:
+            for v in (t.first, t.last):
+                if v is not None and math.isfinite(v):
+                    out.append(float(v))
+        return out
+
+    @property
+    def start(self) -> float:
+        """Earliest stamp in the recording, seconds (NaN when empty)."""
+        s = self._all_stamps()
+        return min(s) if s else float("nan")
+
+    @property
+    def end(self) -> float:
+        """Latest stamp in the recording, seconds (NaN when empty)."""
+        s = self._all_stamps()
+        return max(s) if s else float("nan")
+
+    @property
+    def duration(self) -> float:
+        """``end - start``, seconds (0 for an empty recording)."""
+        s = self._all_stamps()
+        return (max(s) - min(s)) if s else 0.0
+
+    def topic(self, name: str) -> TopicInfo:
+        """The :class:`TopicInfo` of ``name``; raises RecordingError listing the topics."""
+        for t in self.topics:
+            if t.name == name:
+                return t
+        raise RecordingError(f"{self.path.name}: no topic {name!r}; topics: {self._topic_list()}")
+
+    # -------------------------------------------------------------- accessors
+    def _topic_list(self) -> str:
+        if not self.topics:
+            return "(none)"
+        return ", ".join(f"{t.name} [{t.msgtype}]" for t in self.topics)
+
+    def _pick(self, kind: str, streams: dict, topic: str | None):
+        word = _KIND_WORDS[kind]
+        if topic is not None:
+            if topic in streams:
+                return streams[topic]
+            known = [t for t in self.topics if t.name == topic]
+            if known:
+                raise RecordingError(
+                    f"{self.path.name}: topic {topic!r} has type {known[0].msgtype}, "
+                    f"which is not a {word} type the kit reads; topics: {self._topic_list()}"
+                )
+            raise RecordingError(f"{self.path.name}: no {word} topic {topic!r}; topics: {self._topic_list()}")
+        if not streams:
+            raise RecordingError(
+                f"{self.path.name}: no {word} topic in the recording; topics: {self._topic_list()}"
+            )
+        if len(streams) == 1:
+            return next(iter(streams.values()))
+        for name in _PRIMARY[kind]:
+            if name in streams:
+                return streams[name]
+        raise RecordingError(
+            f"{self.path.name}: several {word} topics ({', '.join(sorted(streams))}); pass topic= to choose one"
+        )
+
+    def scan(self, topic: str | None = None) -> ScanStream:
+        """The laser scans of ``topic`` (default: the only or primary scan topic).
+
+        Raises RecordingError when there is no such topic, or when not one beam
+        of the stream is valid (every range NaN, inf, 0 or outside the limits).
+        """
+        s = self._pick("scan", self.scans, topic)
+        if len(s) == 0 or not np.any(s.valid()):
+            raise RecordingError(
+                f"{self.path.name}: scan topic {s.topic!r} has {len(s)} scans but not one valid beam "
+                f"(every range is NaN, inf, 0 or outside [{s.range_min:g}, {s.range_max:g}] m)"
+            )
+        return s
+
+    def odom(self, topic: str | None = None) -> OdometryStream:
+        """The odometry of ``topic`` (default: the only or primary odometry topic)."""
+        return self._pick("odom", self.odometry, topic)
+
+    def joints(self, topic: str | None = None) -> JointStateStream:
+        """The joint states of ``topic`` (default: ``/joint_states`` or the only one)."""
+        return self._pick("joints", self.joint_states, topic)
+
+    def imu_stream(self, topic: str | None = None) -> ImuStream:
+        """The IMU stream of ``topic`` (default: the only or primary one)."""
+        return self._pick("imu", self.imu, topic)
+
+    def image(self, topic: str | None = None) -> ImageStream:
+        """The (lazy) image stream of ``topic`` (default: the only or primary camera)."""
+        return self._pick("image", self.images, topic)
+
+    def camera(self, topic: str | None = None) -> CameraInfo:
+        """The camera info of ``topic`` (default: the only or primary camera)."""
+        return self._pick("camera", self.camera_info, topic)
+
+    def __repr__(self) -> str:
+        kinds = [
+            f"{k}={len(getattr(self, k))}"
+            for k in ("scans", "odometry", "joint_states", "imu", "images", "camera_info")
+            if getattr(self, k)
+        ]
+        return f"Recording({self.path.name!r}, format={self.format!r}, {', '.join(kinds) or 'empty'})"
