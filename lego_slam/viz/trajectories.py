@@ -1,0 +1,129 @@
+"""Plots of trajectories, their errors, and odometry uncertainty.
+
+Every function returns a :class:`matplotlib.figure.Figure` (or draws into a
+given ``ax`` and returns its figure); none calls ``plt.show()``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..trajectory import Trajectory
+
+
+def _axes(ax=None, figsize=(6.0, 5.0)):
+    if ax is not None:
+        return ax.figure, ax
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, layout="constrained")
+    return fig, fig.add_subplot(1, 1, 1)
+
+
+def plot_trajectories(
+    estimates: Sequence[Trajectory],
+    reference: Trajectory | None = None,
+    *,
+    align: str | None = "se2",
+    ax=None,
+    title: str = "",
+):
+    """Top view (x, y in metres) of several estimates against one reference.
+
+    Parameters
+    ----------
+    estimates : sequence of Trajectory
+    reference : Trajectory, optional
+        Drawn in black; with ``align`` each estimate is aligned to it first
+        (see :func:`lego_slam.evaluation.ate`); ``align=None`` draws as given.
+    """
+    from ..evaluation.alignment import fit_alignment
+    from ..evaluation.association import associate
+
+    fig, ax = _axes(ax)
+    if reference is not None:
+        ax.plot(*reference.positions[:, :2].T, "k-", lw=2, label=reference.name or "reference")
+    for k, est in enumerate(estimates):
+        shown = est
+        if reference is not None and align not in (None, "none"):
+            a = associate(est, reference)
+            shown = fit_alignment(a.est, a.ref, align).apply(est)
+        ax.plot(*shown.positions[:, :2].T, "-", lw=1.2, label=est.name or f"estimate {k + 1}")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def plot_errors_over_time(results: Sequence, *, ax=None, ylabel: str = "ATE [m]"):
+    """Per-pose ATE (``ATEResult.stamps`` vs ``.errors``) of several results, one line each."""
+    fig, ax = _axes(ax, (7.0, 3.5))
+    for r in results:
+        ax.plot(r.stamps - r.stamps[0], r.errors, label=r.name or "estimate")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    return fig
+
+
+def plot_relation_errors(results: Sequence, *, bins: int = 50, ax=None):
+    """Histograms of per-relation translational errors (``RelationsResult.errors``)."""
+    fig, ax = _axes(ax, (6.0, 3.5))
+    hi = max(float(np.max(r.errors)) for r in results)
+    edges = np.linspace(0.0, hi, bins + 1)
+    for r in results:
+        ax.hist(r.errors, bins=edges, histtype="step", label=f"{r.name}: {r.trans_mean:.3f} m mean")
+    ax.set_xlabel("translational relation error [m]")
+    ax.set_ylabel("relations")
+    ax.legend(loc="best", fontsize="small")
+    return fig
+
+
+def covariance_ellipse(mean: np.ndarray, cov: np.ndarray, n_sigma: float = 2.0, n: int = 64) -> np.ndarray:
+    """``(n, 2)`` outline of the ``n_sigma`` ellipse of a 2×2 position covariance around ``mean``."""
+    w, V = np.linalg.eigh(np.asarray(cov, dtype=float)[:2, :2])
+    w = np.sqrt(np.clip(w, 0.0, None))
+    a = np.linspace(0.0, 2 * np.pi, n)
+    circle = np.stack([np.cos(a), np.sin(a)], -1)
+    return np.asarray(mean, dtype=float)[:2] + n_sigma * (circle * w) @ V.T
+
+
+def plot_uncertainty(
+    poses: np.ndarray,
+    covariances: np.ndarray,
+    *,
+    every: int = 20,
+    n_sigma: float = 2.0,
+    particles: Sequence[np.ndarray] | None = None,
+    ax=None,
+    label: str = "odometry",
+):
+    """A planar path ``(N, 3)`` with ``n_sigma`` position ellipses of ``covariances`` ``(N, 3, 3)``.
+
+    ``particles``: optional list of ``(P, 3)`` sample clouds (e.g. from
+    :func:`lego_slam.odometry.motion_model.sample_motion_model_odometry`)
+    drawn as dots — the "banana" distributions.
+    """
+    fig, ax = _axes(ax)
+    poses = np.asarray(poses, dtype=float)
+    ax.plot(poses[:, 0], poses[:, 1], "b-", lw=1.2, label=label)
+    for k in range(0, len(poses), max(1, every)):
+        e = covariance_ellipse(poses[k], covariances[k], n_sigma)
+        ax.plot(e[:, 0], e[:, 1], "r-", lw=0.8)
+    if particles is not None:
+        for cloud in particles:
+            cloud = np.asarray(cloud)
+            ax.plot(cloud[:, 0], cloud[:, 1], ".", ms=1.0, color="0.4", alpha=0.5)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, alpha=0.3)
+    ax.set_title(f"{label}: {n_sigma:g}-sigma position ellipses")
+    return fig
