@@ -1,0 +1,202 @@
+"""lego_slam.aruco: detection on a real photo, pose accuracy on rendered markers, ambiguity, frames."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from lego_slam.aruco import (
+    MarkerDetector,
+    camera_in_marker,
+    estimate_pose,
+    estimate_poses,
+    get_dictionary,
+    marker_object_points,
+    poses_in_frame,
+)
+from lego_slam.camera import CameraModel
+from lego_slam.errors import MarkerError
+from lego_slam.geometry import invert_transform, make_transform, rotation_angle
+
+# OpenCV's own test (test_aruco_tutorial.cpp), see ../shared/data/README.md; TL, TR, BR, BL.
+GOLD = {
+    40: [(359, 310), (404, 310), (410, 350), (362, 350)],
+    98: [(427, 255), (469, 256), (477, 289), (434, 288)],
+    62: [(233, 273), (190, 273), (196, 241), (237, 241)],
+    23: [(298, 185), (334, 186), (335, 212), (297, 211)],
+    124: [(425, 163), (430, 186), (394, 186), (390, 162)],
+    203: [(195, 155), (230, 155), (227, 178), (190, 178)],
+}
+
+CAM = CameraModel(np.array([[615.0, 0, 320], [0, 615, 240], [0, 0, 1]]), np.zeros(5), 640, 480)
+FACING = np.diag([1.0, -1.0, -1.0])  # marker z towards the camera, x right, y up in the image
+
+
+def render_marker(cam, T_cam_m, marker_id, size, dictionary="DICT_4X4_100", rng=None, ss=4):
+    """A grey image with one marker (one white cell of quiet zone) at ``T_cam_m``; supersampled ×ss."""
+    d = get_dictionary(dictionary)
+    cells = d.markerSize + 2
+    px = 60 * cells
+    q = px // cells
+    tex = np.full((px + 2 * q, px + 2 * q), 255, np.uint8)
+    tex[q : q + px, q : q + px] = cv2.aruco.generateImageMarker(d, marker_id, px)
+    src = np.array([[q, q], [q + px, q], [q + px, q + px], [q, q + px]], np.float32) - 0.5
+    pts = marker_object_points(size) @ T_cam_m[:3, :3].T + T_cam_m[:3, 3]
+    Ks = cam.K.copy()
+    Ks[:2] *= ss
+    Ks[:2, 2] += (ss - 1) / 2  # pixel centres of the fine grid
+    uv = pts @ Ks.T
+    H = cv2.getPerspectiveTransform(src, (uv[:, :2] / uv[:, 2:]).astype(np.float32))
+    big = cv2.warpPerspective(tex, H, (cam.width * ss, cam.height * ss), borderValue=150)
+    img = cv2.resize(big, cam.size, interpolation=cv2.INTER_AREA).astype(np.float64)
+    if rng is not None:
+        img = cv2.GaussianBlur(img, (0, 0), 0.8) + rng.normal(0.0, 2.0, img.shape)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def test_real_photo_gold_corners(shared_data):
+    img = cv2.imread(str(shared_data("opencv/aruco/singlemarkersoriginal.jpg")))
+    # OpenCV's own refinement reproduces OpenCV's gold corners within its 1 px tolerance
+    found = MarkerDetector("DICT_6X6_250", refinement="subpix").detect(img)
+    assert sorted(found.ids.tolist()) == sorted(GOLD)
+    for mid, gold in GOLD.items():
+        assert np.abs(found.corners_of(mid) - np.array(gold)).max() <= 1.0, mid
+    # the gold corners are OpenCV's unrefined polygon, which lies half a pixel inside the
+    # printed edge; the kit's default (edge lines) finds the edge itself: +0.5 px outwards
+    lines = MarkerDetector("DICT_6X6_250").detect(img)
+    assert sorted(lines.ids.tolist()) == sorted(GOLD)
+    radial = []
+    for mid, gold in GOLD.items():
+        g = np.array(gold, float)
+        out = (g - g.mean(0)) / np.linalg.norm(g - g.mean(0), axis=1, keepdims=True)
+        radial.append(((lines.corners_of(mid) - g) * out).sum(axis=1))
+    assert 0.3 < np.mean(radial) < 0.7 and np.abs(radial).max() < 1.2
+
+
+def test_real_photo_poses(shared_data):
+    img = cv2.imread(str(shared_data("opencv/aruco/singlemarkersoriginal.jpg")), cv2.IMREAD_GRAYSCALE)
+    cam = CameraModel.load(shared_data("opencv/aruco/tutorial_camera_params.yml"), size=(640, 480))
+    found = MarkerDetector("DICT_6X6_250").detect(img)
+    poses = estimate_poses(found, 0.05, cam)
+    assert [p.id for p in poses] == found.ids.tolist()
+    for p in poses:
+        assert p.error < 0.3 and p.T_cam_m[2, 3] > 0
+        # the marker's z axis points back at the camera
+        assert p.T_cam_m[:3, 2] @ p.T_cam_m[:3, 3] < 0
+        # re-projecting the model corners with the pose gives the detected corners
+        uv = cam.project(marker_object_points(0.05) @ p.T_cam_m[:3, :3].T + p.T_cam_m[:3, 3])
+        assert np.abs(uv - found.corners_of(p.id)).max() < 0.6
+
+
+@pytest.mark.parametrize("distance", [1.0, 1.5, 2.0])
+def test_pose_accuracy_against_truth(distance):
+    """12 cm DICT_4X4 markers (the room's) at 1-2 m: position <= 1 cm, orientation <= 2 degrees.
+
+    Face-on at 2 m the tilt is not observable to 2 degrees (a 5 degree tilt moves
+    the corners of a 37 px marker by ~0.1 px): there the pose must say so through
+    its covariance, and the error must lie within 3 sigma.
+    """
+    rng = np.random.default_rng(7)
+    det = MarkerDetector("DICT_4X4_100")
+    for angle in (0.0, 10.0, 25.0, 40.0, 60.0):
+        for axis in ((0, 1, 0), (1, 0, 0)):
+            R = FACING @ cv2.Rodrigues(np.radians(angle) * np.array(axis, float))[0]
+            T = make_transform(R, [0.05, -0.03, distance])
+            found = det.detect(render_marker(CAM, T, 11, 0.12, rng=rng))
+            assert found.ids.tolist() == [11]
+            # a prior 10 degrees off resolves the face-on ambiguity
+            prior = T @ make_transform(cv2.Rodrigues(np.radians([6.0, -8.0, 0.0]))[0])
+            p = estimate_pose(found.corners[0], 0.12, CAM, marker_id=11, prior=prior)
+            pos_err = np.linalg.norm(p.tvec - T[:3, 3])
+            ang_err = np.degrees(rotation_angle(T[:3, :3].T @ p.T_cam_m[:3, :3]))
+            assert pos_err <= 0.01, (angle, axis, pos_err)
+            assert pos_err <= 3 * p.position_sigma + 0.002
+            if distance < 2.0 or angle >= 10.0:
+                assert ang_err <= 2.0, (angle, axis, ang_err)
+            else:
+                assert p.rotation_sigma > 2.0 and ang_err <= 3 * p.rotation_sigma, (ang_err, p.rotation_sigma)
+
+
+def test_lines_refinement_beats_opencv_subpix():
+    """OpenCV's corner window pulls the outer corners inwards: the marker looks farther away."""
+    rng = np.random.default_rng(3)
+    T = make_transform(FACING @ cv2.Rodrigues(np.radians([0.0, 30.0, 0.0]))[0], [0.0, 0.0, 2.0])
+    img = render_marker(CAM, T, 5, 0.12, rng=rng)
+    truth = CAM.project(marker_object_points(0.12) @ T[:3, :3].T + T[:3, 3])
+    err = {}
+    for method in ("lines", "subpix"):
+        c = MarkerDetector("DICT_4X4_100", refinement=method).detect(img).corners_of(5)
+        err[method] = np.abs(c - truth).max()
+    assert err["lines"] < 0.15 and err["lines"] < 0.5 * err["subpix"], err
+
+
+def test_frontal_far_marker_is_ambiguous_and_prior_disambiguates():
+    T = make_transform(FACING @ cv2.Rodrigues(np.radians([0.0, 4.0, 0.0]))[0], [0.0, 0.0, 2.5])
+    corners = CAM.project(marker_object_points(0.12) @ T[:3, :3].T + T[:3, 3])
+    noisy = corners + np.random.default_rng(0).normal(0, 0.3, corners.shape)
+    p = estimate_pose(noisy, 0.12, CAM)
+    assert p.ambiguous and 0.6 < p.ratio <= 1.0
+    # both IPPE solutions mirror each other about the line of sight: tilts of opposite sign
+    tilt = [np.degrees(np.arctan2(M[0, 2], -M[2, 2])) for M in (p.T_cam_m, p.T_alt)]
+    assert tilt[0] * tilt[1] < 0
+    right = estimate_pose(noisy, 0.12, CAM, prior=T)
+    assert rotation_angle(T[:3, :3].T @ right.T_cam_m[:3, :3]) < rotation_angle(
+        T[:3, :3].T @ right.T_alt[:3, :3]
+    )
+    # steep and close: one clear solution
+    T2 = make_transform(FACING @ cv2.Rodrigues(np.radians([0.0, 45.0, 0.0]))[0], [0.1, 0.0, 0.8])
+    c2 = CAM.project(marker_object_points(0.12) @ T2[:3, :3].T + T2[:3, 3])
+    p2 = estimate_pose(c2, 0.12, CAM)
+    assert not p2.ambiguous and p2.ratio < 0.05
+    np.testing.assert_allclose(p2.T_cam_m, T2, atol=1e-6)
+
+
+def test_marker_frame_convention():
+    """Upright marker facing the camera: x to the image right, y to the image top, z at the camera."""
+    T = make_transform(FACING, [0.0, 0.0, 1.0])
+    found = MarkerDetector("DICT_4X4_100").detect(render_marker(CAM, T, 3, 0.12))
+    tl, tr, br, bl = found.corners_of(3)
+    assert tl[0] < tr[0] and tl[1] < bl[1] and br[0] > bl[0]  # TL, TR, BR, BL order in the image
+    p = estimate_pose(found.corners[0], 0.12, CAM, prior=T)
+    np.testing.assert_allclose(p.T_cam_m[:3, :3], FACING, atol=0.02)
+    np.testing.assert_allclose(camera_in_marker(p)[:3, 3], [0, 0, 1.0], atol=0.005)
+
+
+def test_poses_in_base_frame():
+    T_base_optical = make_transform(np.array([[0.0, 0, 1], [-1, 0, 0], [0, -1, 0]]), [0.08, 0.0, 0.20])
+    T_cam_m = make_transform(FACING, [0.1, 0.0, 1.5])
+    corners = CAM.project(marker_object_points(0.12) @ T_cam_m[:3, :3].T + T_cam_m[:3, 3])
+    p = estimate_pose(corners, 0.12, CAM, marker_id=4, prior=T_cam_m)
+    worse = estimate_pose(corners + 0.8, 0.12, CAM, marker_id=4)
+    out = poses_in_frame([worse, p], T_base_optical)
+    assert list(out) == [4]
+    T_base_m = out[4]
+    # 1.5 m ahead of the camera, 0.1 m to its right; marker x points to the robot's right
+    np.testing.assert_allclose(T_base_m[:3, 3], [0.08 + 1.5, -0.1, 0.20], atol=1e-6)
+    np.testing.assert_allclose(T_base_m[:3, 0], [0, -1, 0], atol=1e-6)
+    np.testing.assert_allclose(invert_transform(T_base_optical) @ T_base_m, T_cam_m, atol=1e-6)
+
+
+def test_sizes_per_id_and_empty_frames():
+    det = MarkerDetector("DICT_4X4_100")
+    empty = det.detect(np.full((480, 640), 128, np.uint8))
+    assert len(empty) == 0 and empty.corners.shape == (0, 4, 2)
+    assert estimate_poses(empty, 0.1, CAM) == []
+    T = make_transform(FACING, [0.0, 0.0, 1.0])
+    found = det.detect(render_marker(CAM, T, 9, 0.12))
+    assert estimate_poses(found, {8: 0.1}, CAM) == []  # unknown size: no pose
+    (p,) = estimate_poses(found, {9: 0.12}, CAM, priors={9: T})
+    assert p.id == 9 and p.size == 0.12 and abs(p.distance - 1.0) < 0.005
+    with pytest.raises(KeyError, match="seen: \\[9\\]"):
+        found.corners_of(1)
+
+
+def test_bad_configuration():
+    with pytest.raises(MarkerError, match="unknown ArUco dictionary 'DICT_9X9_1'.*DICT_6X6_250"):
+        MarkerDetector("DICT_9X9_1")
+    with pytest.raises(MarkerError, match="no parameter 'adaptiveThresh'"):
+        MarkerDetector(adaptiveThresh=3)
+    with pytest.raises(MarkerError, match="corner refinement 'best'"):
+        MarkerDetector(refinement="best")
+    assert get_dictionary("6x6_250").markerSize == 6
