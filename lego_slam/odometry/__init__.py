@@ -1,0 +1,55 @@
+"""Wheel odometry of a differential-drive robot (day 1 of the report).
+
+* :mod:`.params` — :class:`DiffDriveParams` (wheel radii, track width, ticks), YAML loading;
+* :mod:`.diffdrive` — wheel rotations → poses (exact arc, midpoint, Euler), velocities;
+* :mod:`.covariance` — first-order pose covariance with wheel-travel noise;
+* :mod:`.motion_model` — the odometry motion model of Probabilistic Robotics (sampling, likelihood);
+* :mod:`.calibration` — wheel radii and track width from a reference trajectory; UMBmark;
+* :mod:`.gyro` — heading from wheels and gyro with bias estimation (Kalman filter).
+"""
+
+from __future__ import annotations
+
+from .covariance import WheelNoise, propagate, sample_wheel_noise
+from .diffdrive import (
+    body_increments,
+    compare_integrators,
+    integrate,
+    local_increments,
+    odometry_from_joints,
+    odometry_from_wheels,
+    ticks_to_radians,
+    velocities,
+    wheel_increments,
+    wheel_positions,
+)
+from .motion_model import (
+    OdometryAlphas,
+    decompose,
+    motion_model_odometry,
+    propagate_particles,
+    sample_motion_model_odometry,
+)
+from .params import DiffDriveParams
+
+__all__ = [
+    "DiffDriveParams",
+    "OdometryAlphas",
+    "WheelNoise",
+    "body_increments",
+    "compare_integrators",
+    "decompose",
+    "integrate",
+    "local_increments",
+    "motion_model_odometry",
+    "odometry_from_joints",
+    "odometry_from_wheels",
+    "propagate",
+    "propagate_particles",
+    "sample_motion_model_odometry",
+    "sample_wheel_noise",
+    "ticks_to_radians",
+    "velocities",
+    "wheel_increments",
+    "wheel_positions",
+]
