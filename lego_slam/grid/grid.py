@@ -1,0 +1,424 @@
+"""The occupancy grid: geometry of the grid, the inverse sensor model, log-odds updates.
+
+Frame and layout (as ``nav_msgs/OccupancyGrid``)
+-----------------------------------------------
+The grid lives in a fixed world frame (``map``).  ``origin = (x, y, yaw)`` is
+the world pose of the *corner* of cell ``(0, 0)`` (its lower-left corner when
+``yaw = 0``).  Arrays are ``(height, width)``, row-major from the origin:
+column index along +x, row index along +y, so ``array[row, col]`` and the
+message's ``data[row * width + col]`` are the same cell.  Plot with
+``origin="lower"``.
+
+Defaults (day 6 of the report): 20 × 20 m at 0.05 m per cell, 400 × 400
+cells, centred on the map origin, i.e. the robot's start pose for a map built
+from odometry (``origin = (-10, -10, 0)``).
+
+Inverse sensor model
+--------------------
+Each scan changes a cell at most once: cells crossed by a beam (Bresenham)
+get the miss log-odds, the cell where a beam ends gets the hit log-odds; a
+cell that is both (one beam ends where another passes) counts as a hit.
+Beams without a return (``+inf`` or at/above ``range_max``) and beams longer
+than the model's ``max_range`` clear free space up to ``clear_range`` but add
+no hit.  NaN, ``-inf``, zero and readings below ``range_min`` are ignored.
+Log-odds are clamped to ``[logit(p_min), logit(p_max)]`` so that the map can
+still change its mind.
+
+When the laser leaves the grid
+------------------------------
+By default the update is refused with :class:`~lego_slam.errors.MapError`
+(and the grid is left unchanged); beams that leave the grid are traced up to
+its edge.  With ``auto_grow=True`` the grid grows instead, in whole blocks of
+``grow_step`` metres, keeping every existing cell where it was.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..errors import MapError
+from .bresenham import _trace
+
+UNKNOWN, FREE, OCCUPIED = -1, 0, 100
+
+
+def logit(p: float) -> float:
+    """``log(p / (1 - p))``: probability → log-odds."""
+    return math.log(p / (1.0 - p))
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """Size, resolution, origin and frame of an occupancy grid.
+
+    Attributes
+    ----------
+    width, height : int
+        Cells along x (columns) and y (rows).
+    resolution : float
+        Metres per cell.
+    origin : (x, y, yaw)
+        World pose of the corner of cell (0, 0), metres and radians.
+    frame_id : str
+        World frame of the grid.
+
+    Examples
+    --------
+    >>> spec = GridSpec()
+    >>> spec.shape, spec.resolution, spec.origin
+    ((400, 400), 0.05, (-10.0, -10.0, 0.0))
+    >>> spec.world_to_cell(np.array([[0.0, 0.0], [-10.0, 9.99]])).tolist()
+    [[200, 200], [0, 399]]
+    """
+
+    width: int = 400
+    height: int = 400
+    resolution: float = 0.05
+    origin: tuple[float, float, float] = (-10.0, -10.0, 0.0)
+    frame_id: str = "map"
+
+    def __post_init__(self) -> None:
+        if int(self.width) <= 0 or int(self.height) <= 0:
+            raise MapError(f"grid size must be positive, got {self.width} x {self.height}")
+        if not (math.isfinite(self.resolution) and self.resolution > 0):
+            raise MapError(f"grid resolution must be a positive number of metres, got {self.resolution}")
+        if len(self.origin) != 3 or not all(math.isfinite(v) for v in self.origin):
+            raise MapError(f"grid origin must be three finite numbers (x, y, yaw), got {self.origin}")
+        object.__setattr__(self, "width", int(self.width))
+        object.__setattr__(self, "height", int(self.height))
+        object.__setattr__(self, "resolution", float(self.resolution))
+        object.__setattr__(self, "origin", tuple(float(v) for v in self.origin))
+
+    @classmethod
+    def centred(
+        cls,
+        size: tuple[float, float] = (20.0, 20.0),
+        resolution: float = 0.05,
+        centre: tuple[float, float] = (0.0, 0.0),
+        frame_id: str = "map",
+    ) -> GridSpec:
+        """A grid of ``size = (sx, sy)`` metres centred on ``centre``."""
+        w = int(round(size[0] / resolution))
+        h = int(round(size[1] / resolution))
+        ox = centre[0] - w * resolution / 2
+        oy = centre[1] - h * resolution / 2
+        return cls(w, h, resolution, (ox, oy, 0.0), frame_id)
+
+    @classmethod
+    def covering(
+        cls,
+        points: np.ndarray,
+        resolution: float = 0.05,
+        margin: float = 1.0,
+        snap: float = 1.0,
+        frame_id: str = "map",
+    ) -> GridSpec:
+        """The smallest grid (axis-aligned) holding ``points`` (N, 2) plus ``margin`` metres.
+
+        The corners are snapped outwards to multiples of ``snap`` metres (which
+        keeps the origin short to write in a map file).
+        """
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        p = p[np.isfinite(p).all(axis=1)]
+        if len(p) == 0:
+            raise MapError("GridSpec.covering: no finite point to cover")
+        lo = np.floor((p.min(axis=0) - margin) / snap) * snap
+        hi = np.ceil((p.max(axis=0) + margin) / snap) * snap
+        w, h = np.ceil((hi - lo) / resolution - 1e-9).astype(int)
+        return cls(int(w), int(h), resolution, (float(lo[0]), float(lo[1]), 0.0), frame_id)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(height, width)``: the array shape."""
+        return (self.height, self.width)
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)`` in metres for ``imshow(..., origin="lower")`` (yaw 0)."""
+        ox, oy, _ = self.origin
+        return (ox, ox + self.width * self.resolution, oy, oy + self.height * self.resolution)
+
+    def world_to_grid(self, xy: np.ndarray) -> np.ndarray:
+        """World points (..., 2) → continuous grid coordinates (..., 2) ``[col, row]`` in cells."""
+        xy = np.asarray(xy, dtype=float)
+        ox, oy, yaw = self.origin
+        dx = xy[..., 0] - ox
+        dy = xy[..., 1] - oy
+        if yaw != 0.0:
+            c, s = math.cos(yaw), math.sin(yaw)
+            dx, dy = c * dx + s * dy, -s * dx + c * dy
+        return np.stack([dx, dy], axis=-1) / self.resolution
+
+    def world_to_cell(self, xy: np.ndarray) -> np.ndarray:
+        """World points (..., 2) → integer cells (..., 2) ``[col, row]`` (may lie outside)."""
+        return np.floor(self.world_to_grid(xy)).astype(np.int64)
+
+    def cell_to_world(self, cells: np.ndarray) -> np.ndarray:
+        """Cells (..., 2) ``[col, row]`` → world coordinates (..., 2) of their centres."""
+        g = (np.asarray(cells, dtype=float) + 0.5) * self.resolution
+        ox, oy, yaw = self.origin
+        c, s = math.cos(yaw), math.sin(yaw)
+        return np.stack([ox + c * g[..., 0] - s * g[..., 1], oy + s * g[..., 0] + c * g[..., 1]], axis=-1)
+
+    def inside(self, cells: np.ndarray) -> np.ndarray:
+        """Boolean mask (...,) of cells (..., 2) ``[col, row]`` inside the grid."""
+        cells = np.asarray(cells)
+        return (
+            (cells[..., 0] >= 0)
+            & (cells[..., 0] < self.width)
+            & (cells[..., 1] >= 0)
+            & (cells[..., 1] < self.height)
+        )
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """Inverse sensor model and thresholds (probabilities in (0, 1), ranges in metres).
+
+    Attributes
+    ----------
+    p_hit, p_miss : float
+        Occupancy probability a cell is given when a beam ends in it / passes through it.
+    p_prior : float
+        Probability of a cell never observed (0.5: no idea).
+    p_min, p_max : float
+        Clamping bounds of the accumulated probability.
+    occupied_thresh, free_thresh : float
+        :meth:`LogOddsGrid.to_occupancy`: above ``occupied_thresh`` → 100,
+        below ``free_thresh`` → 0, otherwise −1 (unknown).
+    max_range : float or None
+        Beams longer than this (metres) are treated like beams without a return.
+    clear_range : float or None
+        How far beams without a return clear free space (None: the scan's
+        ``range_max``; 0: they do nothing).
+    """
+
+    p_hit: float = 0.7
+    p_miss: float = 0.4
+    p_prior: float = 0.5
+    p_min: float = 0.12
+    p_max: float = 0.97
+    occupied_thresh: float = 0.65
+    free_thresh: float = 0.35
+    max_range: float | None = None
+    clear_range: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("p_hit", "p_miss", "p_prior", "p_min", "p_max", "occupied_thresh", "free_thresh"):
+            v = getattr(self, name)
+            if not 0.0 < v < 1.0:
+                raise MapError(f"SensorModel.{name} must lie strictly between 0 and 1, got {v}")
+        if not self.p_min < self.p_prior < self.p_max:
+            raise MapError("SensorModel needs p_min < p_prior < p_max")
+        if not self.p_miss < self.p_prior < self.p_hit:
+            raise MapError("SensorModel needs p_miss < p_prior < p_hit")
+        if not self.free_thresh < self.occupied_thresh:
+            raise MapError("SensorModel needs free_thresh < occupied_thresh")
+
+    @property
+    def l_hit(self) -> float:
+        return logit(self.p_hit) - logit(self.p_prior)
+
+    @property
+    def l_miss(self) -> float:
+        return logit(self.p_miss) - logit(self.p_prior)
+
+
+@dataclass
+class ScanRays:
+    """Cells one scan touches, as flat indices into the grid (``row * width + col``).
+
+    Attributes
+    ----------
+    free : (F,) int64
+        Cells crossed by beams (may repeat; never the end cell of a hit).
+    hit : (H,) int64
+        End cells of beams with a return (may repeat).
+    """
+
+    free: np.ndarray
+    hit: np.ndarray
+
+
+@dataclass
+class LogOddsGrid:
+    """An occupancy grid that accumulates scans in log-odds.
+
+    Attributes
+    ----------
+    spec : GridSpec
+    model : SensorModel
+    logodds : (height, width) float32
+        Log-odds of occupancy, initialised to ``logit(p_prior)``.
+    auto_grow : bool
+        Grow instead of raising when a scan reaches outside the grid.
+    grow_step : float
+        Growth in whole blocks of this many metres.
+    n_scans : int
+        Scans integrated so far.
+    """
+
+    spec: GridSpec = field(default_factory=GridSpec)
+    model: SensorModel = field(default_factory=SensorModel)
+    logodds: np.ndarray | None = None
+    auto_grow: bool = False
+    grow_step: float = 5.0
+    n_scans: int = 0
+
+    def __post_init__(self) -> None:
+        if self.logodds is None:
+            self.logodds = np.full(self.spec.shape, logit(self.model.p_prior), dtype=np.float32)
+        elif self.logodds.shape != self.spec.shape:
+            raise MapError(f"logodds shape {self.logodds.shape} does not match the grid {self.spec.shape}")
+
+    # ------------------------------------------------------------------ queries
+    def probability(self) -> np.ndarray:
+        """(height, width) float: occupancy probability of every cell."""
+        return 1.0 / (1.0 + np.exp(-self.logodds.astype(np.float64)))
+
+    def to_occupancy(self) -> np.ndarray:
+        """(height, width) int8 in the ``nav_msgs/OccupancyGrid`` convention: −1, 0, 100."""
+        occ = np.full(self.spec.shape, UNKNOWN, dtype=np.int8)
+        lo = np.float32(logit(self.model.free_thresh))
+        hi = np.float32(logit(self.model.occupied_thresh))
+        occ[self.logodds < lo] = FREE
+        occ[self.logodds > hi] = OCCUPIED
+        return occ
+
+    def copy(self) -> LogOddsGrid:
+        return replace(self, logodds=self.logodds.copy())
+
+    def reset(self) -> None:
+        """Forget everything (every cell back to the prior)."""
+        self.logodds[...] = logit(self.model.p_prior)
+        self.n_scans = 0
+
+    # ------------------------------------------------------------------ updates
+    def rays(
+        self,
+        ranges: np.ndarray,
+        angles: np.ndarray,
+        laser_pose: np.ndarray,
+        range_min: float = 0.0,
+        range_max: float = math.inf,
+    ) -> ScanRays:
+        """Cells a scan would update, without changing the grid (grows the grid if allowed).
+
+        Parameters
+        ----------
+        ranges : (B,) float, metres
+        angles : (B,) float, radians in the laser frame
+        laser_pose : (3,) ``[x, y, yaw]`` of the laser in the grid's frame
+        range_min, range_max : float
+            The scan's usable range limits, metres.
+        """
+        pose = np.asarray(laser_pose, dtype=float).reshape(-1)
+        if pose.shape != (3,) or not np.isfinite(pose).all():
+            raise MapError(f"laser pose must be three finite numbers [x, y, yaw], got {pose.tolist()}")
+        r = np.asarray(ranges, dtype=float).reshape(-1)
+        a = np.asarray(angles, dtype=float).reshape(-1)
+        if r.shape != a.shape:
+            raise MapError(f"scan has {r.size} ranges but {a.size} beam angles")
+        m = self.model
+        far = range_max if m.max_range is None else min(range_max, m.max_range)
+        with np.errstate(invalid="ignore"):
+            hit = np.isfinite(r) & (r > 0) & (r >= range_min) & (r < far)
+            no_return = (r >= far) & ~np.isnan(r) & (r >= range_min)
+        clear = range_max if m.clear_range is None else m.clear_range
+        clear = min(clear, far) if math.isfinite(far) else clear
+        if not math.isfinite(clear) or clear <= 0:
+            no_return[:] = False
+        use = hit | no_return
+        if not use.any():
+            raise MapError(
+                f"scan has no usable beam ({r.size} beams, range limits {range_min}..{range_max} m): "
+                "nothing to integrate"
+            )
+        length = np.where(hit, r, clear)[use]
+        is_hit = hit[use]
+        theta = pose[2] + a[use]
+        ends = pose[:2] + length[:, None] * np.c_[np.cos(theta), np.sin(theta)]
+        start = self.spec.world_to_cell(pose[:2])
+        if self.auto_grow:
+            self._grow_to_hold(np.vstack([pose[None, :2], ends]))
+            start = self.spec.world_to_cell(pose[:2])
+        elif not self.spec.inside(start):
+            x0, x1, y0, y1 = self.spec.extent
+            raise MapError(
+                f"laser pose ({pose[0]:.3f}, {pose[1]:.3f}) m is outside the grid "
+                f"[{x0:g}, {x1:g}] x [{y0:g}, {y1:g}] m (frame {self.spec.frame_id}); "
+                "use a bigger grid or auto_grow=True"
+            )
+        end_cells = self.spec.world_to_cell(ends)
+        cx, cy, _, last = _trace(start[0], start[1], end_cells[:, 0], end_cells[:, 1])
+        w, h = self.spec.width, self.spec.height
+        ok = (cx.view(np.uint32) < w) & (cy.view(np.uint32) < h)
+        flat = cy * w + cx
+        hit_end = last[is_hit]
+        hit_end = hit_end[ok[hit_end]]
+        ok[hit_end] = False
+        return ScanRays(free=flat[ok], hit=flat[hit_end])
+
+    def apply(self, rays: ScanRays) -> None:
+        """Apply one scan's cells (see :meth:`rays`): each cell changes at most once, hits win."""
+        m = self.model
+        lo, hi = logit(m.p_min), logit(m.p_max)
+        flat = self.logodds.reshape(-1)
+        old_hit = flat[rays.hit]
+        # fancy-index assignment writes each distinct cell once, even if it repeats
+        flat[rays.free] = np.clip(flat[rays.free] + m.l_miss, lo, hi)
+        flat[rays.hit] = np.clip(old_hit + m.l_hit, lo, hi)
+        self.n_scans += 1
+
+    def integrate(
+        self,
+        ranges: np.ndarray,
+        angles: np.ndarray,
+        laser_pose: np.ndarray,
+        range_min: float = 0.0,
+        range_max: float = math.inf,
+    ) -> ScanRays:
+        """Integrate one scan taken from ``laser_pose``; return the cells it touched.
+
+        Raises :class:`MapError` (leaving the grid unchanged) for a non-finite
+        pose, a scan without a usable beam, or a laser outside the grid
+        (unless ``auto_grow``).
+        """
+        rays = self.rays(ranges, angles, laser_pose, range_min, range_max)
+        self.apply(rays)
+        return rays
+
+    # ------------------------------------------------------------------ growth
+    def _grow_to_hold(self, points: np.ndarray) -> None:
+        g = self.spec.world_to_grid(points)
+        lo = np.floor(g.min(axis=0)).astype(int)
+        hi = np.floor(g.max(axis=0)).astype(int)
+        w, h = self.spec.width, self.spec.height
+        if lo[0] >= 0 and lo[1] >= 0 and hi[0] < w and hi[1] < h:
+            return
+        block = max(1, int(round(self.grow_step / self.spec.resolution)))
+        left = block * int(math.ceil(max(0, -lo[0]) / block))
+        below = block * int(math.ceil(max(0, -lo[1]) / block))
+        right = block * int(math.ceil(max(0, hi[0] - w + 1) / block))
+        above = block * int(math.ceil(max(0, hi[1] - h + 1) / block))
+        self.grow(left, right, below, above)
+
+    def grow(self, left: int, right: int, below: int, above: int) -> None:
+        """Add cells on each side (columns left/right, rows below/above); old cells keep their place."""
+        if min(left, right, below, above) < 0:
+            raise MapError("grow: cell counts must be non-negative")
+        ox, oy, yaw = self.spec.origin
+        c, s = math.cos(yaw), math.sin(yaw)
+        dx, dy = -left * self.spec.resolution, -below * self.spec.resolution
+        new_spec = replace(
+            self.spec,
+            width=self.spec.width + left + right,
+            height=self.spec.height + below + above,
+            origin=(ox + c * dx - s * dy, oy + s * dx + c * dy, yaw),
+        )
+        new = np.full(new_spec.shape, logit(self.model.p_prior), dtype=np.float32)
+        new[below : below + self.spec.height, left : left + self.spec.width] = self.logodds
+        self.spec, self.logodds = new_spec, new

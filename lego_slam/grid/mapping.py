@@ -1,0 +1,206 @@
+"""Poses + scans → map: the mapper, and the report's two first attempts for teaching.
+
+:func:`build_map`
+    the mapper: every scan is ray-traced (Bresenham) into one log-odds grid
+    that accumulates over time (``strategy="accumulate"``).  With
+    ``strategy="rebuild"`` the grid is cleared before each scan — the report's
+    first version, in which free space "vanished": only the last scan survives.
+:func:`threshold_map`
+    the other first attempt: cells with a beam end are occupied and every
+    other cell closer to the laser than its maximum range is called free
+    ("threshold the depth") — free space then leaks behind walls.
+:func:`laser_poses`
+    robot trajectory (odometry, ICP, ground truth) + the base_link → laser
+    mount → laser poses at the scan times.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import MapError
+from ..geometry import compose, se2_from_transform
+from ..io.types import ScanStream
+from .grid import FREE, OCCUPIED, UNKNOWN, GridSpec, LogOddsGrid, SensorModel
+
+
+@dataclass
+class MapResult:
+    """What :func:`build_map` produced.
+
+    Attributes
+    ----------
+    grid : LogOddsGrid
+        The accumulated grid (its ``spec`` may have grown).
+    integrated : (N,) bool
+        Which scans went into the map.
+    skipped : dict of str to int
+        Why the others did not (``"no pose"``, ``"no usable beam"``, ...).
+    history : list of (stamp, (H, W) int8)
+        Snapshots of the −1/0/100 map every ``history_every`` scans (empty if 0).
+    """
+
+    grid: LogOddsGrid
+    integrated: np.ndarray
+    skipped: dict[str, int] = field(default_factory=dict)
+    history: list[tuple[float, np.ndarray]] = field(default_factory=list)
+
+    @property
+    def occupancy(self) -> np.ndarray:
+        """(H, W) int8: the final map, −1 / 0 / 100."""
+        return self.grid.to_occupancy()
+
+
+def laser_poses(
+    trajectory,
+    stamps: np.ndarray,
+    T_base_laser: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Laser poses at ``stamps`` from a robot trajectory.
+
+    Parameters
+    ----------
+    trajectory : lego_slam.trajectory.Trajectory
+        Poses of ``base_link`` in the map (or odom) frame.
+    stamps : (N,) float
+        Scan times, seconds.
+    T_base_laser : (4, 4) or None
+        Mount of the laser in ``base_link`` (e.g. ``rec.tf.lookup("base_link",
+        "laser")``); None: the laser sits at ``base_link``.
+
+    Returns
+    -------
+    poses : (N, 3) float
+        ``[x, y, yaw]`` of the laser; NaN rows where ``stamps`` fall outside the trajectory.
+    ok : (N,) bool
+        Rows that are valid.
+    """
+    stamps = np.asarray(stamps, dtype=float).reshape(-1)
+    poses = np.full((stamps.size, 3), np.nan)
+    t = np.asarray(trajectory.stamps, dtype=float)
+    ok = (stamps >= t[0]) & (stamps <= t[-1]) if t.size else np.zeros(stamps.size, bool)
+    if ok.any():
+        base = trajectory.interpolate(stamps[ok]).se2
+        mount = np.zeros(3) if T_base_laser is None else se2_from_transform(np.asarray(T_base_laser))
+        poses[ok] = compose(base, np.broadcast_to(mount, base.shape))
+    ok &= np.isfinite(poses).all(axis=1)
+    return poses, ok
+
+
+def build_map(
+    scans: ScanStream,
+    poses: np.ndarray,
+    *,
+    spec: GridSpec | None = None,
+    model: SensorModel | None = None,
+    strategy: str = "accumulate",
+    auto_grow: bool = False,
+    indices: np.ndarray | None = None,
+    history_every: int = 0,
+    progress: bool = False,
+) -> MapResult:
+    """Build an occupancy grid from scans taken at known laser poses.
+
+    Parameters
+    ----------
+    scans : ScanStream
+        ``N`` scans (ranges in metres, angles in the laser frame).
+    poses : (N, 3) float
+        Laser pose ``[x, y, yaw]`` of each scan in the map frame; rows with
+        NaN are skipped (counted under ``"no pose"``).
+    spec : GridSpec, optional
+        Default: the report's 20 × 20 m at 5 cm centred on the origin.
+    model : SensorModel, optional
+    strategy : {"accumulate", "rebuild"}
+        ``"rebuild"`` clears the grid before every scan (the vanishing free space).
+    auto_grow : bool
+        Grow the grid when a scan reaches outside it; otherwise such scans are
+        skipped (``"laser outside the grid"``).
+    indices : (K,) int, optional
+        Integrate only these scans (in this order).
+    history_every : int
+        Keep a snapshot every so many integrated scans (0: none).
+    progress : bool
+        Show a ``tqdm`` progress bar.
+    """
+    if strategy not in ("accumulate", "rebuild"):
+        raise MapError(f"unknown mapping strategy {strategy!r} (use 'accumulate' or 'rebuild')")
+    poses = np.asarray(poses, dtype=float)
+    if poses.shape != (len(scans), 3):
+        raise MapError(f"need one laser pose [x, y, yaw] per scan: {len(scans)} scans, poses {poses.shape}")
+    grid = LogOddsGrid(spec or GridSpec(), model or SensorModel(), auto_grow=auto_grow)
+    order = np.arange(len(scans)) if indices is None else np.asarray(indices, dtype=int).reshape(-1)
+    integrated = np.zeros(len(scans), dtype=bool)
+    skipped: dict[str, int] = {}
+    history: list[tuple[float, np.ndarray]] = []
+    iterator = order
+    if progress:
+        from tqdm.auto import tqdm
+
+        iterator = tqdm(order, desc="mapping", unit="scan")
+    for i in iterator:
+        if not np.isfinite(poses[i]).all():
+            skipped["no pose"] = skipped.get("no pose", 0) + 1
+            continue
+        try:
+            rays = grid.rays(scans.ranges[i], scans.angles, poses[i], scans.range_min, scans.range_max)
+        except MapError as exc:
+            reason = "no usable beam" if "no usable beam" in str(exc) else "laser outside the grid"
+            skipped[reason] = skipped.get(reason, 0) + 1
+            continue
+        if strategy == "rebuild":
+            grid.reset()
+        grid.apply(rays)
+        integrated[i] = True
+        if history_every and grid.n_scans % history_every == 0:
+            history.append((float(scans.stamps[i]), grid.to_occupancy()))
+    return MapResult(grid, integrated, skipped, history)
+
+
+def threshold_map(
+    scans: ScanStream,
+    poses: np.ndarray,
+    *,
+    spec: GridSpec | None = None,
+    radius: float | None = None,
+    min_hits: int = 1,
+) -> np.ndarray:
+    """The "threshold the depth" map (for teaching; not a good mapper).
+
+    A cell is occupied when at least ``min_hits`` beam ends fall in it; every
+    other cell within ``radius`` (default: the scan's ``range_max``) of some
+    laser position is called free, whether a beam saw it or not.
+
+    Returns
+    -------
+    (H, W) int8
+        −1 / 0 / 100.
+    """
+    spec = spec or GridSpec()
+    poses = np.asarray(poses, dtype=float)
+    radius = float(scans.range_max if radius is None else radius)
+    hits = np.zeros(spec.height * spec.width, dtype=np.int64)
+    near = np.zeros(spec.shape, dtype=bool)
+    valid = scans.valid()
+    centres = spec.cell_to_world(np.stack(np.meshgrid(np.arange(spec.width), np.arange(spec.height)), -1))
+    for i in range(len(scans)):
+        p = poses[i]
+        if not np.isfinite(p).all():
+            continue
+        r = scans.ranges[i][valid[i]].astype(float)
+        th = p[2] + scans.angles[valid[i]]
+        cells = spec.world_to_cell(p[:2] + r[:, None] * np.c_[np.cos(th), np.sin(th)])
+        inside = spec.inside(cells)
+        np.add.at(hits, cells[inside, 1] * spec.width + cells[inside, 0], 1)
+        c0, r0 = spec.world_to_cell(p[:2] - radius)
+        c1, r1 = spec.world_to_cell(p[:2] + radius) + 1
+        c0, r0, c1, r1 = max(c0, 0), max(r0, 0), min(c1, spec.width), min(r1, spec.height)
+        if c0 < c1 and r0 < r1:
+            win = centres[r0:r1, c0:c1]
+            near[r0:r1, c0:c1] |= np.hypot(win[..., 0] - p[0], win[..., 1] - p[1]) <= radius
+    occ = np.full(spec.shape, UNKNOWN, dtype=np.int8)
+    occ[near] = FREE
+    occ[hits.reshape(spec.shape) >= min_hits] = OCCUPIED
+    return occ
