@@ -1,0 +1,337 @@
+"""Read ROS bags (ROS 2 and ROS 1) into a :class:`Recording`, through rosbags.
+
+One pass over the bag deserialises every message the kit reads except
+camera images; images are only indexed (log time and header stamp, read
+from the raw bytes) and decoded on demand by :class:`ImageStream`, which
+reopens the bag and reads just the requested time range.
+
+Message types read: ``sensor_msgs/LaserScan``, ``nav_msgs/Odometry``,
+``sensor_msgs/JointState``, ``sensor_msgs/Imu``, ``tf2_msgs/TFMessage``
+(``/tf``, ``/tf_static``), ``sensor_msgs/CameraInfo``, ``sensor_msgs/Image``,
+``sensor_msgs/CompressedImage``, ``geometry_msgs/PoseStamped`` on
+``/ground_truth``.  Other topics are listed in ``Recording.topics`` and
+noted in ``Recording.warnings``.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from ..errors import RecordingError
+from . import convert as cv
+from .recording import Recording
+from .types import ImageStream, TopicInfo
+
+SCAN = "sensor_msgs/msg/LaserScan"
+ODOM = "nav_msgs/msg/Odometry"
+JOINTS = "sensor_msgs/msg/JointState"
+IMU = "sensor_msgs/msg/Imu"
+TF = "tf2_msgs/msg/TFMessage"
+CAMINFO = "sensor_msgs/msg/CameraInfo"
+IMAGE = "sensor_msgs/msg/Image"
+CIMAGE = "sensor_msgs/msg/CompressedImage"
+POSE = "geometry_msgs/msg/PoseStamped"
+GROUND_TRUTH_TOPIC = "/ground_truth"
+_RUN_GAP = 16  # images closer than this (in frames) are fetched with one range read
+
+
+class BagSource(Protocol):
+    """What :func:`read_bag` needs from an open bag (rosbags ``AnyReader`` or the kit's ROS 1 scanner)."""
+
+    connections: list
+    storage: str | None
+
+    def messages(self, connections, start: int | None = None, stop: int | None = None) -> Iterator[tuple]: ...
+
+    def deserialize(self, raw: bytes, msgtype: str) -> object: ...
+
+    def close(self) -> None: ...
+
+
+class AnyReaderSource:
+    """A rosbags ``AnyReader`` over one ROS 2 bag (folder or bare file) or one ROS 1 bag."""
+
+    def __init__(self, path: Path) -> None:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+
+        store = Stores.ROS2_JAZZY if path.suffix != ".bag" else Stores.ROS1_NOETIC
+        self.reader = AnyReader([path], default_typestore=get_typestore(store))
+        self.reader.open()
+        self.connections = list(self.reader.connections)
+        self.storage = _storage_of(path)
+
+    def messages(self, connections, start=None, stop=None):
+        return self.reader.messages(connections=connections, start=start, stop=stop)
+
+    def deserialize(self, raw, msgtype):
+        return self.reader.deserialize(raw, msgtype)
+
+    def close(self) -> None:
+        self.reader.close()
+
+
+def _storage_of(path: Path) -> str | None:
+    if path.suffix == ".bag":
+        return None
+    if path.is_dir():
+        meta = path / "metadata.yaml"
+        if meta.is_file():
+            import yaml
+
+            try:
+                info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+                return str(info.get("storage_identifier")) or None
+            except Exception:  # the reader reports a broken metadata file itself
+                return None
+        return "mcap" if any(path.glob("*.mcap")) else "sqlite3"
+    return {".mcap": "mcap", ".db3": "sqlite3"}.get(path.suffix)
+
+
+def header_stamp_from_raw(raw: bytes | memoryview) -> float:
+    """Header stamp (s) of a serialised message that starts with a ``std_msgs/Header``.
+
+    CDR (ROS 2): 4-byte encapsulation, then ``int32 sec``, ``uint32 nanosec``.
+    ROS 1: ``uint32 seq``, then ``uint32 sec``, ``uint32 nsec``.  Both put the
+    seconds at byte 4; the CDR encapsulation says the byte order.
+    """
+    big = raw[0] == 0 and raw[1] == 0  # CDR_BE; ROS 1 and CDR_LE are little-endian
+    sec, nsec = struct.unpack_from(">iI" if big else "<iI", raw, 4)
+    return sec + nsec * 1e-9
+
+
+def _wrap(path: Path, what: str, exc: BaseException) -> RecordingError:
+    detail = str(exc).strip() or type(exc).__name__
+    return RecordingError(f"{path.name}: {what} ({type(exc).__name__}: {detail})")
+
+
+def _image_loader(
+    open_source: Callable[[], BagSource], path: Path, topic: str, msgtype: str, log_ns: np.ndarray
+):
+    def load(indices) -> Iterator[tuple[int, object]]:
+        idx = sorted(set(int(i) for i in indices))
+        if not idx:
+            return
+        runs, cur = [], [idx[0]]
+        for i in idx[1:]:
+            if i - cur[-1] <= _RUN_GAP:
+                cur.append(i)
+            else:
+                runs.append(cur)
+                cur = [i]
+        runs.append(cur)
+        try:
+            src = open_source()
+        except RecordingError:
+            raise
+        except Exception as exc:
+            raise _wrap(path, f"cannot reopen the bag to read images of {topic}", exc) from None
+        try:
+            conns = [c for c in src.connections if c.topic == topic]
+            for run in runs:
+                wanted = set(run)
+                t0, t1 = int(log_ns[run[0]]), int(log_ns[run[-1]])
+                k = int(np.searchsorted(log_ns, t0, side="left"))
+                for _, _, raw in src.messages(conns, start=t0, stop=t1 + 1):
+                    if k in wanted:
+                        try:
+                            msg = src.deserialize(raw, msgtype)
+                        except Exception as exc:
+                            raise _wrap(path, f"cannot deserialise image {k} of {topic}", exc) from None
+                        yield k, msg
+                    k += 1
+                    if k > run[-1]:
+                        break
+        finally:
+            src.close()
+
+    return load
+
+
+def _decoder(topic: str, path: Path):
+    def decode(msg) -> np.ndarray:
+        try:
+            return cv.decode_image(msg)
+        except ValueError as exc:
+            raise RecordingError(f"{path.name}: {topic}: {exc}") from None
+
+    return decode
+
+
+def read_bag(
+    path: Path, fmt: str, open_source: Callable[[], BagSource], *, warnings: list[str] | None = None
+) -> Recording:
+    """Read every non-image stream of a bag in one pass; index the images.
+
+    Parameters
+    ----------
+    path : Path
+        The bag (for messages).
+    fmt : {"ros2", "ros1"}
+    open_source : callable
+        Opens the bag and returns a :class:`BagSource`; called once now and
+        again whenever images are decoded.
+    """
+    try:
+        src = open_source()
+    except RecordingError:
+        raise
+    except Exception as exc:
+        raise _wrap(path, "cannot open the bag; it is truncated, corrupt or not a bag", exc) from None
+    rec = Recording(path=path, format=fmt, storage=src.storage)
+    rec.tf.source = path.name
+    rec.warnings.extend(warnings or [])
+    try:
+        _read_all(rec, src, open_source)
+    except RecordingError:
+        raise
+    except Exception as exc:
+        raise _wrap(path, "cannot read the bag; it is truncated or corrupt", exc) from None
+    finally:
+        try:
+            src.close()
+        except Exception:  # closing a broken bag can fail again; the first error is the one to report
+            pass
+    return rec
+
+
+def _read_all(rec: Recording, src: BagSource, open_source) -> None:
+    path = rec.path
+    by_topic: dict[str, list] = {}
+    for c in src.connections:
+        by_topic.setdefault(c.topic, []).append(c)
+    types = {}
+    for topic, conns in by_topic.items():
+        mts = {c.msgtype for c in conns}
+        if len(mts) > 1:
+            rec.warnings.append(f"{topic}: several message types {sorted(mts)}; reading {sorted(mts)[0]}")
+        types[topic] = sorted(mts)[0]
+
+    acc: dict[str, object] = {}
+    tf_acc = cv.TFAccumulator()
+    caminfo: dict[str, object] = {}
+    images: dict[str, list] = {}
+    times: dict[str, list[int]] = {t: [] for t in by_topic}
+    failed: dict[str, tuple[int, str]] = {}
+    for topic, mt in types.items():
+        if mt == SCAN:
+            acc[topic] = cv.ScanAccumulator(topic)
+        elif mt == ODOM:
+            acc[topic] = cv.OdomAccumulator(topic)
+        elif mt == JOINTS:
+            acc[topic] = cv.JointAccumulator(topic)
+        elif mt == IMU:
+            acc[topic] = cv.ImuAccumulator(topic)
+        elif mt == POSE and topic == GROUND_TRUTH_TOPIC:
+            acc[topic] = cv.PoseAccumulator(topic)
+        elif mt in (IMAGE, CIMAGE):
+            images[topic] = []
+
+    wanted_conns = [c for c in src.connections if c.msgtype == types[c.topic]]
+    for conn, t_ns, raw in src.messages(wanted_conns):
+        topic, mt = conn.topic, conn.msgtype
+        times[topic].append(t_ns)
+        if topic in images:
+            try:
+                images[topic].append((t_ns, header_stamp_from_raw(raw)))
+            except struct.error:
+                images[topic].append((t_ns, t_ns * 1e-9))
+            continue
+        handled = topic in acc or mt == TF or mt == CAMINFO
+        if not handled or topic in failed:
+            continue
+        try:
+            msg = src.deserialize(raw, mt)
+        except Exception as exc:
+            failed[topic] = (t_ns, f"{type(exc).__name__}: {exc}")
+            continue
+        if topic in acc:
+            acc[topic].add(msg, t_ns)
+        elif mt == TF:
+            tf_acc.add(msg, t_ns, static=topic.endswith("tf_static"))
+        else:
+            caminfo[topic] = msg
+
+    # streams
+    for topic, a in acc.items():
+        if topic in failed:
+            continue
+        if isinstance(a, cv.ScanAccumulator):
+            s = a.stream()
+            if s is not None:
+                rec.scans[topic] = s
+            rec.warnings.extend(a.warnings())
+        elif isinstance(a, cv.OdomAccumulator) and a.rows:
+            rec.odometry[topic] = a.stream()
+        elif isinstance(a, cv.JointAccumulator) and a.stamps:
+            rec.joint_states[topic] = a.stream()
+        elif isinstance(a, cv.ImuAccumulator) and a.rows:
+            rec.imu[topic] = a.stream()
+        elif isinstance(a, cv.PoseAccumulator) and a.rows:
+            rec.ground_truth = a.trajectory()
+    tf_acc.fill(rec.tf, rec.warnings)
+    for topic, msg in caminfo.items():
+        rec.camera_info[topic] = cv.camera_info_from_msg(msg, topic)
+    for topic, rows in images.items():
+        if not rows:
+            continue
+        log_ns = np.asarray([r[0] for r in rows], dtype=np.int64)
+        order = np.argsort(log_ns, kind="stable")
+        log_ns = log_ns[order]
+        stamps = np.asarray([r[1] for r in rows])[order]
+        mt = types[topic]
+        rec.images[topic] = ImageStream(
+            stamps=stamps,
+            topic=topic,
+            frame_id="",
+            encoding="compressed" if mt == CIMAGE else "raw",
+            compressed=mt == CIMAGE,
+            loader=_image_loader(open_source, path, topic, mt, log_ns),
+            decoder=_decoder(topic, path),
+        )
+    for topic, (_t, err) in failed.items():
+        rec.warnings.append(
+            f"{topic}: messages of type {types[topic]} could not be deserialised ({err}); skipped"
+        )
+
+    # topic table: first/last from the streams' stamps where read, else log times
+    stamps_of: dict[str, np.ndarray] = {}
+    for d in (rec.scans, rec.odometry, rec.joint_states, rec.imu, rec.images):
+        for topic, s in d.items():
+            stamps_of[topic] = s.stamps
+    if rec.ground_truth is not None:
+        stamps_of[GROUND_TRUTH_TOPIC] = rec.ground_truth.stamps
+    for topic in sorted(by_topic):
+        st = stamps_of.get(topic)
+        if st is None or len(st) == 0:
+            st = np.asarray(times[topic], dtype=np.float64) * 1e-9
+        count = len(times[topic])
+        first, last = (float(np.min(st)), float(np.max(st))) if len(st) else (float("nan"), float("nan"))
+        rec.topics.append(TopicInfo(topic, types[topic], count, first, last))
+        known = topic in acc or topic in images or types[topic] in (TF, CAMINFO)
+        if not known:
+            rec.warnings.append(
+                f"{topic}: type {types[topic]} is not read by the kit ({count} messages skipped)"
+            )
+    for topic, s in rec.scans.items():
+        back = int(np.count_nonzero(np.diff(s.stamps) < 0))
+        if back:
+            rec.warnings.append(f"{topic}: {back} scan stamps go backwards (kept in bag order)")
+    _fill_image_metadata(rec)
+
+
+def _fill_image_metadata(rec: Recording) -> None:
+    """Give each image stream the frame and encoding of its first message (decoded lazily later)."""
+    for s in rec.images.values():
+        try:
+            for _, msg in s.loader([0]):
+                s.frame_id = msg.header.frame_id.lstrip("/")
+                s.encoding = msg.format if s.compressed else msg.encoding
+                break
+        except RecordingError as exc:
+            rec.warnings.append(str(exc))

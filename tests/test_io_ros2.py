@@ -1,0 +1,241 @@
+"""ROS 2 bags: write every message type with BagWriter, read it back (mcap and sqlite3)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lego_slam import geometry as geo
+from lego_slam.errors import RecordingError
+from lego_slam.io import CameraInfo, open_recording
+from lego_slam.io.writer import BagWriter
+from lego_slam.trajectory import Trajectory
+
+N_SCANS, N_BEAMS = 20, 181
+ANGLE_MIN, ANGLE_INC = -2.0, 4.0 / 180
+
+
+def _scene(rng):
+    t = 1_700_000_000.0 + np.arange(N_SCANS) * 0.1
+    ranges = rng.uniform(0.1, 5.0, (N_SCANS, N_BEAMS)).astype(np.float32)
+    ranges[3, 5] = np.nan
+    ranges[4, 6] = np.inf
+    ranges[5, 7] = 0.0
+    poses = np.column_stack([0.05 * np.arange(N_SCANS), 0.01 * np.arange(N_SCANS), 0.02 * np.arange(N_SCANS)])
+    return t, ranges, poses
+
+
+def _write_all(path, storage, rng):
+    t, ranges, poses = _scene(rng)
+    bgr = rng.integers(0, 255, (6, 8, 3), dtype=np.uint8)
+    import cv2
+
+    ok, png = cv2.imencode(".png", bgr)
+    assert ok
+    info = CameraInfo(
+        width=8,
+        height=6,
+        K=np.array([[500.0, 0, 4.0], [0, 501.0, 3.0], [0, 0, 1]]),
+        D=np.array([0.1, -0.05, 0.001, 0.002, 0.01]),
+        frame_id="camera_color_optical_frame",
+    )
+    T_base_laser = geo.transform_from_se2([0.08, 0.0, 0.0], z=0.12)
+    with BagWriter(path, storage=storage) as w:
+        w.tf(t[0], [("base_link", "laser", T_base_laser)], static=True)
+        for i in range(N_SCANS):
+            w.scan(
+                "/scan",
+                t[i],
+                ranges[i],
+                angle_min=ANGLE_MIN,
+                angle_increment=ANGLE_INC,
+                range_min=0.02,
+                range_max=5.6,
+                scan_time=0.1,
+                intensities=np.full(N_BEAMS, float(i)),
+            )
+            w.odometry("/odom", t[i], poses[i], [0.5, 0.0, 0.2])
+            w.joint_states(
+                "/joint_states",
+                t[i],
+                ["left_wheel_joint", "right_wheel_joint"],
+                [0.1 * i, 0.2 * i],
+                [1.0, 2.0],
+            )
+            w.imu("/imu", t[i], angular_velocity=[0.0, 0.0, 0.2 + i], linear_acceleration=[0.0, 0.0, 9.81])
+            w.tf(t[i], [("odom", "base_link", geo.transform_from_se2(poses[i]))])
+            w.pose_stamped("/ground_truth", t[i], geo.transform_from_se2(poses[i] + 0.01))
+        for i in range(3):
+            w.compressed_image("/camera/camera/color/image_raw/compressed", t[i], png.tobytes(), format="png")
+            w.image("/camera/raw", t[i], np.roll(bgr, i, axis=1), encoding="bgr8")
+        w.image("/camera/rgb", t[0], bgr[:, :, ::-1], encoding="rgb8")
+        w.image(
+            "/camera/mono16", t[0], np.arange(48, dtype=np.uint16).reshape(6, 8) * 1000, encoding="mono16"
+        )
+        w.camera_info("/camera/camera/color/camera_info", t[0], info)
+        w.occupancy_grid(
+            "/map", t[-1], np.full((4, 5), -1, np.int8), resolution=0.05, origin_xyyaw=[-1, -1, 0]
+        )
+        w.path("/path", t[-1], Trajectory.from_se2(t, poses))
+        w.marker_array(
+            "/markers", t[-1], [{"type": "cube", "id": 7, "scale": (0.2, 0.2, 0.01), "text": "m7"}]
+        )
+    return t, ranges, poses, bgr, info, T_base_laser
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_round_trip_every_type(tmp_path, storage):
+    rng = np.random.default_rng(1)
+    path = tmp_path / f"bag_{storage}"
+    t, ranges, poses, bgr, info, T_base_laser = _write_all(path, storage, rng)
+    assert (path / "metadata.yaml").is_file()
+    rec = open_recording(path)
+    assert rec.format == "ros2" and rec.storage == storage
+
+    s = rec.scan()
+    np.testing.assert_array_equal(s.ranges, ranges)  # NaN, inf and 0 kept as recorded
+    np.testing.assert_allclose(s.stamps, t, atol=2e-9, rtol=0)
+    np.testing.assert_allclose(
+        s.angles, ANGLE_MIN + np.arange(N_BEAMS) * ANGLE_INC, atol=1e-6
+    )  # float32 fields
+    assert (s.range_min, s.range_max, s.frame_id, s.scan_time) == (
+        pytest.approx(0.02),
+        pytest.approx(5.6),
+        "laser",
+        pytest.approx(0.1),
+    )
+    np.testing.assert_array_equal(s.intensities[:, 0], np.arange(N_SCANS, dtype=np.float32))
+    v = s.valid()
+    assert not v[3, 5] and not v[4, 6] and not v[5, 7] and v.sum() == ranges.size - 3
+
+    o = rec.odom()
+    np.testing.assert_allclose(o.poses, poses, atol=1e-12)
+    np.testing.assert_allclose(o.velocities, [[0.5, 0.0, 0.2]] * N_SCANS)
+    assert (o.frame_id, o.child_frame_id) == ("odom", "base_link")
+
+    j = rec.joints()
+    assert j.names == ["left_wheel_joint", "right_wheel_joint"] and j.units == "rad"
+    np.testing.assert_allclose(j.positions[:, 1], 0.2 * np.arange(N_SCANS))
+    np.testing.assert_allclose(j.velocities[0], [1.0, 2.0])
+
+    imu = rec.imu_stream()
+    assert np.isnan(imu.orientations).all()  # written without orientation
+    np.testing.assert_allclose(imu.angular_velocity[:, 2], 0.2 + np.arange(N_SCANS))
+
+    gt = rec.ground_truth
+    assert gt is not None and gt.frame_id == "map"
+    np.testing.assert_allclose(gt.se2, poses + 0.01, atol=1e-12)
+
+    # TF: static mount and interpolated dynamic odom -> base_link
+    np.testing.assert_allclose(rec.tf.lookup("base_link", "laser"), T_base_laser, atol=1e-12)
+    tm = 0.5 * (t[2] + t[3])
+    T = rec.tf.lookup("odom", "laser", tm)
+    expect = geo.transform_from_se2(0.5 * (poses[2] + poses[3])) @ T_base_laser
+    np.testing.assert_allclose(T, expect, atol=1e-9)
+    assert set(rec.tf.frames()) == {"odom", "base_link", "laser"}
+
+    # camera info and images (lazy)
+    c = rec.camera()
+    assert (c.width, c.height, c.distortion_model) == (8, 6, "plumb_bob")
+    np.testing.assert_array_equal(c.K, info.K)
+    np.testing.assert_array_equal(c.D, info.D)
+    comp = rec.image()
+    assert comp.compressed and len(comp) == 3 and comp.encoding == "png"
+    np.testing.assert_array_equal(comp.frame(2), bgr)
+    raw = rec.image("/camera/raw")
+    assert not raw.compressed and raw.encoding == "bgr8" and raw.frame_id == "camera_color_optical_frame"
+    frames = list(raw)
+    assert len(frames) == 3
+    for i, (stamp, img) in enumerate(frames):
+        assert stamp == pytest.approx(t[i], abs=2e-9)
+        np.testing.assert_array_equal(img, np.roll(bgr, i, axis=1))
+    np.testing.assert_array_equal(raw.frame(-1), np.roll(bgr, 2, axis=1))
+    np.testing.assert_array_equal(rec.image("/camera/rgb").frame(0), bgr)
+    np.testing.assert_array_equal(
+        rec.image("/camera/mono16").frame(0), np.arange(48, dtype=np.uint16).reshape(6, 8) * 1000
+    )
+
+    counts = {ti.name: ti.count for ti in rec.topics}
+    assert counts["/scan"] == N_SCANS and counts["/tf_static"] == 1 and counts["/map"] == 1
+    types = {ti.name: ti.msgtype for ti in rec.topics}
+    assert types["/markers"] == "visualization_msgs/msg/MarkerArray"
+    assert rec.start == pytest.approx(t[0]) and rec.end == pytest.approx(t[-1])
+    assert any("/map" in w and "not read" in w for w in rec.warnings)
+
+
+def test_anyreader_sees_topics_and_tf_static_qos(tmp_path):
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import QosDurability
+    from rosbags.typesys import Stores, get_typestore
+
+    path = tmp_path / "bag"
+    t, ranges, poses, *_ = _write_all(path, "mcap", np.random.default_rng(2))
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        assert types["/scan"] == "sensor_msgs/msg/LaserScan"
+        assert types["/odom"] == "nav_msgs/msg/Odometry"
+        assert types["/tf_static"] == "tf2_msgs/msg/TFMessage"
+        assert types["/camera/camera/color/image_raw/compressed"] == "sensor_msgs/msg/CompressedImage"
+        assert types["/ground_truth"] == "geometry_msgs/msg/PoseStamped"
+        static = next(c for c in reader.connections if c.topic == "/tf_static")
+        assert static.ext.offered_qos_profiles[0].durability == QosDurability.TRANSIENT_LOCAL
+        conn = next(c for c in reader.connections if c.topic == "/scan")
+        msgs = [reader.deserialize(raw, conn.msgtype) for _, _, raw in reader.messages([conn])]
+    assert len(msgs) == N_SCANS
+    np.testing.assert_array_equal(msgs[7].ranges, ranges[7])
+    assert msgs[7].header.frame_id == "laser"
+
+
+def test_bare_mcap_and_db3_files(tmp_path):
+    for storage, ext in (("mcap", ".mcap"), ("sqlite3", ".db3")):
+        path = tmp_path / f"b_{storage}"
+        _, ranges, *_ = _write_all(path, storage, np.random.default_rng(3))
+        (bare,) = path.glob(f"*{ext}")
+        rec = open_recording(bare)
+        assert rec.storage == storage
+        np.testing.assert_array_equal(rec.scan().ranges, ranges)
+
+
+def test_writer_is_atomic(tmp_path):
+    path = tmp_path / "bag"
+    with BagWriter(path) as w:
+        w.scan("/scan", 1.0, [1.0, 2.0], angle_min=0.0, angle_increment=0.1, range_min=0.0, range_max=5.0)
+    before = sorted(p.name for p in path.iterdir())
+    with pytest.raises(RuntimeError), BagWriter(path) as w:
+        w.scan("/scan", 2.0, [3.0, 4.0], angle_min=0.0, angle_increment=0.1, range_min=0.0, range_max=5.0)
+        raise RuntimeError("simulated crash half-way")
+    assert sorted(p.name for p in path.iterdir()) == before
+    np.testing.assert_array_equal(open_recording(path).scan().ranges, [[1.0, 2.0]])
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    with pytest.raises(RecordingError, match="already has type"), BagWriter(tmp_path / "b2") as w:
+        w.scan("/x", 1.0, [1.0], angle_min=0.0, angle_increment=0.1, range_min=0.0, range_max=5.0)
+        w.pose_stamped("/x", 1.0, np.eye(4))
+    assert not (tmp_path / "b2").exists()
+
+
+def test_images_stream_instead_of_loading(tmp_path):
+    """Opening a camera bag and decoding one frame touches a small fraction of the image bytes."""
+    import tracemalloc
+
+    path = tmp_path / "camera"
+    n, shape = 150, (240, 320, 3)  # 35 MB of images; mcap chunks are 1 MB
+    with BagWriter(path) as w:
+        for i in range(n):
+            w.image("/camera/raw", 10.0 + i / 30, np.full(shape, i, np.uint8), encoding="bgr8")
+    total = n * int(np.prod(shape))
+    tracemalloc.start()
+    try:
+        rec = open_recording(path)
+        _, peak_open = tracemalloc.get_traced_memory()
+        tracemalloc.reset_peak()
+        img = rec.image().frame(41)
+        _, peak_frame = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert len(rec.image()) == n
+    np.testing.assert_allclose(rec.image().stamps, 10.0 + np.arange(n) / 30, atol=2e-9)
+    assert img.shape == shape and (img == 41).all()
+    assert peak_open < 0.2 * total, (peak_open, total)
+    assert peak_frame < 0.2 * total, (peak_frame, total)
+    # iteration yields every frame in order
+    assert [int(im[0, 0, 0]) for _, im in rec.image().frames(range(0, n, 7))] == list(range(0, n, 7))
