@@ -1,0 +1,94 @@
+"""Typed parameters of the production ICP (:func:`lego_slam.icp.icp`)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+__all__ = ["ICPConfig", "METHODS", "CORRESPONDENCES", "ROBUST_KERNELS"]
+
+METHODS = ("p2p", "p2l")
+CORRESPONDENCES = ("nn", "unique", "mutual")
+ROBUST_KERNELS = ("none", "huber", "cauchy")
+
+
+@dataclass(frozen=True)
+class ICPConfig:
+    """Parameters of one scan registration.
+
+    Attributes
+    ----------
+    method : {"p2p", "p2l"}
+        Error metric: point-to-point (closed-form SVD step) or point-to-line
+        (Censi's PL-ICP: distance to the line through the target point along
+        its normal; Gauss–Newton 3×3 step).
+    correspondence : {"nn", "unique", "mutual"}
+        ``"nn"``: every source point takes its nearest target point (one-to-many);
+        ``"unique"``: each target point keeps only its closest source point
+        (one-to-one); ``"mutual"``: the pair must be each other's nearest
+        neighbour (one-to-one, stricter, builds a source tree every iteration).
+    max_distance : float
+        Correspondences longer than this are rejected, metres (``inf``: none).
+    trim_fraction : float
+        Keep only this share of the shortest correspondences (trimmed ICP;
+        1.0 keeps all).
+    robust : {"none", "huber", "cauchy"}
+        Iteratively re-weighted least squares kernel on the residual.
+    robust_scale : float
+        Kernel scale, metres.
+    max_iterations : int
+    eps_translation, eps_rotation : float
+        Converged when an update moves less than this (metres, radians).
+    eps_error : float
+        Also converged when the RMSE changes by less than this between
+        iterations (metres; 0 disables).
+    min_points : int
+        Fewer source/target points raise :class:`~lego_slam.errors.RegistrationError`;
+        fewer correspondences mark the result degenerate.
+    degeneracy_threshold : float
+        A result whose constraint-Hessian eigenvalue ratio is below this is
+        flagged degenerate.
+    normal_k : int
+        Neighbours for PCA normals of the target.
+    normal_radius : float
+        Neighbours farther than this are not used for normals, metres.
+    """
+
+    method: str = "p2l"
+    correspondence: str = "unique"
+    max_distance: float = 0.5
+    trim_fraction: float = 1.0
+    robust: str = "none"
+    robust_scale: float = 0.05
+    max_iterations: int = 50
+    eps_translation: float = 1e-6
+    eps_rotation: float = 1e-6
+    eps_error: float = 0.0
+    min_points: int = 10
+    degeneracy_threshold: float = 2e-3
+    normal_k: int = 7
+    normal_radius: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"ICPConfig.method must be one of {METHODS}, got {self.method!r}")
+        if self.correspondence not in CORRESPONDENCES:
+            raise ValueError(
+                f"ICPConfig.correspondence must be one of {CORRESPONDENCES}, got {self.correspondence!r}"
+            )
+        if self.robust not in ROBUST_KERNELS:
+            raise ValueError(f"ICPConfig.robust must be one of {ROBUST_KERNELS}, got {self.robust!r}")
+        if not 0.0 < self.trim_fraction <= 1.0:
+            raise ValueError(f"ICPConfig.trim_fraction must be in (0, 1], got {self.trim_fraction}")
+        if not self.max_distance > 0:
+            raise ValueError(f"ICPConfig.max_distance must be positive, got {self.max_distance}")
+        if self.max_iterations < 1:
+            raise ValueError(f"ICPConfig.max_iterations must be >= 1, got {self.max_iterations}")
+        if self.robust != "none" and not self.robust_scale > 0:
+            raise ValueError(f"ICPConfig.robust_scale must be positive, got {self.robust_scale}")
+
+    def with_(self, **changes) -> ICPConfig:
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return asdict(self)

@@ -1,0 +1,371 @@
+"""Production 2D ICP: KD-tree correspondences, one-to-one filtering, rejection, PL-ICP, robust weights.
+
+:func:`icp` moves a ``source`` point set (the new scan Sₙ) onto a ``target``
+(the previous scan Sₙ₋₁ or a local map) and returns an
+:class:`~lego_slam.icp.result.ICPResult` whose ``T`` maps source points into
+the target frame.  The target's KD-tree (and its normals, for point-to-line)
+is built once, in :class:`ICPTarget`, and may be reused across calls.
+
+Each iteration
+
+1. moves the source by the current estimate,
+2. finds each moved point's nearest target point (``cKDTree``, rejecting
+   pairs longer than ``max_distance``),
+3. optionally keeps pairs one-to-one (``unique`` or ``mutual``) and only the
+   best ``trim_fraction`` of them,
+4. weighs residuals with a robust kernel (Huber, Cauchy),
+5. solves for the update: closed-form weighted Procrustes for
+   point-to-point, the linearised 3×3 normal equations of the point-to-line
+   distance ``nᵀ(R p + t − q)`` for PL-ICP (Censi 2008),
+6. stops when the update is smaller than ``eps_translation``/``eps_rotation``.
+
+A last pass at the final estimate gives the RMSE, inlier fraction,
+covariance (residual variance × inverse Gauss–Newton Hessian) and the
+degeneracy test: the eigenvalue ratio of the point-to-line constraint
+Hessian, which collapses when the scene leaves a direction unconstrained (a
+featureless corridor).
+
+Examples
+--------
+>>> import numpy as np
+>>> from lego_slam import geometry as geo
+>>> t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+>>> src = np.column_stack([3 * np.cos(t), 1.5 * np.sin(3 * t) + np.sin(t)])
+>>> dst = geo.transform_points([0.1, -0.05, 0.1], src)
+>>> res = icp(src, dst, config=ICPConfig(method="p2p"))
+>>> bool(np.abs(res.pose - [0.1, -0.05, 0.1]).max() < 1e-6), res.converged
+(True, True)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.spatial import cKDTree
+
+from .. import geometry as geo
+from ..errors import RegistrationError
+from ..scan import normals_from_beams, normals_pca
+from .config import ICPConfig
+from .result import ICPResult, IterationState
+
+__all__ = ["ICPTarget", "icp", "as_transform"]
+
+
+class ICPTarget:
+    """A target point set prepared for repeated registration: its KD-tree and normals.
+
+    Parameters
+    ----------
+    points : (M, 2) float
+        Target points (metres, target frame).
+    normals : (M, 2) float, optional
+        Unit normals; computed on first use when not given.
+    normal_ok : (M,) bool, optional
+        Which normals are usable (default: all given ones).
+    ordered : bool
+        The points are in beam order (one scan): normals from neighbouring
+        beams instead of a PCA over KD-tree neighbours.
+    viewpoint : (2,) float or None
+        Sensor position the normals face (only their line matters for PL-ICP).
+    """
+
+    def __init__(
+        self,
+        points: ArrayLike,
+        *,
+        normals: ArrayLike | None = None,
+        normal_ok: ArrayLike | None = None,
+        ordered: bool = False,
+        viewpoint: ArrayLike | None = None,
+    ) -> None:
+        self.points = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 2))
+        self.tree = cKDTree(self.points, balanced_tree=False, compact_nodes=False)
+        self.ordered = ordered
+        self.viewpoint = viewpoint
+        self._normals: np.ndarray | None = None
+        self._normal_ok: np.ndarray | None = None
+        if normals is not None:
+            self._normals = np.asarray(normals, dtype=float).reshape(-1, 2)
+            if len(self._normals) != len(self.points):
+                raise ValueError(f"{len(self._normals)} normals for {len(self.points)} target points")
+            self._normal_ok = (
+                np.ones(len(self.points), bool) if normal_ok is None else np.asarray(normal_ok, bool)
+            )
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def normals(self, k: int = 7, radius: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+        """``(normals (M, 2), ok (M,))``, computed once and cached."""
+        if self._normals is None:
+            if len(self.points) < 3:
+                self._normals, self._normal_ok = (
+                    np.zeros((len(self.points), 2)),
+                    np.zeros(len(self.points), bool),
+                )
+            elif self.ordered:
+                self._normals, self._normal_ok = normals_from_beams(
+                    self.points, max_gap=radius, viewpoint=self.viewpoint
+                )
+            else:
+                self._normals, self._normal_ok = normals_pca(
+                    self.points, k, radius=radius, tree=self.tree, viewpoint=self.viewpoint
+                )
+        return self._normals, self._normal_ok
+
+
+def as_transform(init: ArrayLike | None) -> np.ndarray:
+    """An initial guess as a 3×3 SE(2) matrix: ``None`` (identity), a pose ``[x, y, yaw]`` or a 3×3."""
+    if init is None:
+        return np.eye(3)
+    a = np.asarray(init, dtype=float)
+    if a.shape == (3,):
+        return geo.se2_to_matrix(a)
+    if a.shape == (3, 3):
+        return a.copy()
+    raise ValueError(f"init must be None, a pose (3,) or a 3x3 matrix, got shape {a.shape}")
+
+
+# --------------------------------------------------------------------------- one iteration's parts
+def _match(moved: np.ndarray, target: ICPTarget, cfg: ICPConfig, normals, normal_ok):
+    """Correspondences ``(src_idx, dst_idx, residual, n_candidates)`` for moved source points."""
+    d, j = target.tree.query(moved, k=1, distance_upper_bound=cfg.max_distance)
+    si = np.flatnonzero(d < np.inf)
+    di = j[si]
+    dd = d[si]
+    n_candidates = len(si)
+    if cfg.correspondence == "unique" and len(si):
+        order = np.argsort(dd, kind="stable")
+        _, first = np.unique(di[order], return_index=True)
+        keep = np.sort(order[first])
+        si, di, dd = si[keep], di[keep], dd[keep]
+    elif cfg.correspondence == "mutual" and len(si):
+        _, back = cKDTree(moved).query(target.points[di])
+        keep = back == si
+        si, di, dd = si[keep], di[keep], dd[keep]
+    if normals is not None:
+        ok = normal_ok[di]
+        si, di = si[ok], di[ok]
+        r = np.einsum("ij,ij->i", normals[di], moved[si] - target.points[di])
+    else:
+        r = dd
+    if cfg.trim_fraction < 1.0 and len(si) > 3:
+        k = max(3, int(np.ceil(cfg.trim_fraction * len(si))))
+        if k < len(si):
+            keep = np.sort(np.argpartition(np.abs(r), k - 1)[:k])
+            si, di, r = si[keep], di[keep], r[keep]
+    return si, di, r, n_candidates
+
+
+def _weights(r: np.ndarray, cfg: ICPConfig) -> np.ndarray:
+    if cfg.robust == "none":
+        return np.ones(len(r))
+    a = np.abs(r) / cfg.robust_scale
+    if cfg.robust == "huber":
+        return np.where(a <= 1.0, 1.0, 1.0 / np.maximum(a, 1e-300))
+    return 1.0 / (1.0 + a * a)  # cauchy
+
+
+def _p2p_step(p: np.ndarray, q: np.ndarray, w: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Weighted least-squares rotation angle, rotation and translation with ``q ≈ R p + t``.
+
+    In 2D the SVD of the cross-covariance has a closed form: the angle is
+    ``atan2(Σ w (a × b), Σ w (a · b))`` over centred points, the same proper
+    rotation that ``R = Vhᵀ Uᵀ`` with the reflection fix gives.
+    """
+    sw = w.sum()
+    mp = w @ p / sw
+    mq = w @ q / sw
+    a = p - mp
+    b = q - mq
+    dot = w @ (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])
+    cross = w @ (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+    theta = float(np.arctan2(cross, dot))
+    c, s = np.cos(theta), np.sin(theta)
+    R = np.array([[c, -s], [s, c]])
+    return theta, R, mq - R @ mp
+
+
+def _p2l_system(p: np.ndarray, n: np.ndarray, r: np.ndarray, w: np.ndarray, centre: np.ndarray):
+    """Normal equations ``H δ = −g`` of the point-to-line residuals about ``centre``."""
+    d = p - centre
+    J = np.empty((len(p), 3))
+    J[:, 0] = n[:, 0]
+    J[:, 1] = n[:, 1]
+    J[:, 2] = n[:, 1] * d[:, 0] - n[:, 0] * d[:, 1]
+    Jw = J * w[:, None]
+    return Jw.T @ J, Jw.T @ r
+
+
+def _solve(H: np.ndarray, g: np.ndarray) -> np.ndarray:
+    try:
+        return -np.linalg.solve(H, g)
+    except np.linalg.LinAlgError:
+        return -np.linalg.lstsq(H, g, rcond=None)[0]
+
+
+def _p2p_hessian(p: np.ndarray, w: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    d = p - centre
+    H = np.zeros((3, 3))
+    sw = w.sum()
+    H[0, 0] = H[1, 1] = sw
+    H[0, 2] = H[2, 0] = -(w @ d[:, 1])
+    H[1, 2] = H[2, 1] = w @ d[:, 0]
+    H[2, 2] = w @ (d[:, 0] ** 2 + d[:, 1] ** 2)
+    return H
+
+
+# --------------------------------------------------------------------------- the loop
+def icp(
+    source: ArrayLike,
+    target: ArrayLike | ICPTarget,
+    init: ArrayLike | None = None,
+    config: ICPConfig | None = None,
+    *,
+    history: bool = False,
+) -> ICPResult:
+    """Register ``source`` onto ``target``.
+
+    Parameters
+    ----------
+    source : (N, 2) float
+        Points of the new scan Sₙ (metres, source frame).
+    target : (M, 2) float or ICPTarget
+        Points of the previous scan Sₙ₋₁ or of a local map (target frame).
+    init : None, (3,) or (3, 3)
+        Initial guess of the source pose in the target frame.
+    config : ICPConfig, optional
+    history : bool
+        Record every iteration's transform and correspondences.
+
+    Returns
+    -------
+    ICPResult
+        ``T`` maps source points into the target frame.
+
+    Raises
+    ------
+    RegistrationError
+        Fewer than ``config.min_points`` points in the source or the target.
+    """
+    cfg = config or ICPConfig()
+    src = np.asarray(source, dtype=float).reshape(-1, 2)
+    tgt = target if isinstance(target, ICPTarget) else ICPTarget(target)
+    if len(src) < cfg.min_points or len(tgt) < cfg.min_points:
+        raise RegistrationError(
+            f"ICP needs at least {cfg.min_points} points in each set, got {len(src)} source "
+            f"and {len(tgt)} target points"
+        )
+    T = as_transform(init)
+    R, t = T[:2, :2].copy(), T[:2, 2].copy()
+    normals = normal_ok = None
+    if cfg.method == "p2l":
+        normals, normal_ok = tgt.normals(cfg.normal_k, cfg.normal_radius)
+    states: list[IterationState] | None = [] if history else None
+    converged = False
+    reason = ""
+    prev_rmse = np.inf
+    iterations = 0
+    for it in range(1, cfg.max_iterations + 1):
+        moved = src @ R.T + t
+        si, di, r, n_cand = _match(moved, tgt, cfg, normals, normal_ok)
+        if len(si) < cfg.min_points:
+            reason = f"only {len(si)} correspondences within {cfg.max_distance} m (need {cfg.min_points})"
+            break
+        iterations = it
+        rmse = float(np.sqrt(np.mean(r * r)))
+        if states is not None:
+            Tk = np.eye(3)
+            Tk[:2, :2], Tk[:2, 2] = R, t
+            states.append(IterationState(Tk, si.copy(), di.copy(), rmse, n_cand))
+        w = _weights(r, cfg)
+        p = moved[si]
+        if cfg.method == "p2p":
+            theta, Rs, ts = _p2p_step(p, tgt.points[di], w)
+        else:
+            centre = w @ p / w.sum()
+            H, g = _p2l_system(p, normals[di], r, w, centre)
+            dx, dy, theta = _solve(H, g)
+            c, s = np.cos(theta), np.sin(theta)
+            Rs = np.array([[c, -s], [s, c]])
+            ts = centre + np.array([dx, dy]) - Rs @ centre
+        R, t = Rs @ R, Rs @ t + ts
+        # how far the update moved the matched points' centroid
+        cen = p.mean(0)
+        shift = float(np.hypot(*(Rs @ cen + ts - cen)))
+        if shift < cfg.eps_translation and abs(theta) < cfg.eps_rotation:
+            converged = True
+            break
+        if cfg.eps_error > 0 and abs(prev_rmse - rmse) < cfg.eps_error:
+            converged = True
+            break
+        prev_rmse = rmse
+    T = np.eye(3)
+    T[:2, :2], T[:2, 2] = R, t
+    return _finish(src, tgt, T, cfg, iterations, converged, reason, states)
+
+
+def _finish(src, tgt, T, cfg, iterations, converged, reason, states) -> ICPResult:
+    """Quality, covariance and degeneracy of the final estimate."""
+    moved = src @ T[:2, :2].T + T[:2, 2]
+    normals, normal_ok = tgt.normals(cfg.normal_k, cfg.normal_radius)
+    si, di, r, _ = _match(moved, tgt, cfg, normals if cfg.method == "p2l" else None, normal_ok)
+    nan3 = np.full((3, 3), np.nan)
+    if len(si) < max(cfg.min_points, 4):
+        why = reason or f"only {len(si)} correspondences at the final estimate (need {cfg.min_points})"
+        return ICPResult(
+            T, iterations, False, np.nan, len(si) / len(src), len(si), nan3, nan3, 0.0, True, why, cfg, states
+        )
+    w = _weights(r, cfg)
+    p = moved[si]
+    centre = w @ p / w.sum()
+    rmse = float(np.sqrt(np.mean(r * r)))
+    # constraint Hessian from the target's lines, whatever the metric
+    ok = normal_ok[di]
+    if cfg.method == "p2l":
+        Hl, _ = _p2l_system(p, normals[di], r, w, centre)
+    else:
+        Hl, _ = _p2l_system(p[ok], normals[di][ok], r[ok], w[ok], centre)
+    spread = float(np.sqrt(np.mean(np.sum((p - centre) ** 2, axis=1)))) or 1.0
+    S = np.diag([1.0, 1.0, 1.0 / spread])
+    Hn = S @ Hl @ S / max(len(si), 1)
+    eig = np.linalg.eigvalsh(Hn)
+    condition = float(eig[0] / eig[-1]) if eig[-1] > 0 else 0.0
+    degenerate = condition < cfg.degeneracy_threshold
+    if degenerate and not reason:
+        reason = (
+            f"degenerate geometry: constraint eigenvalue ratio {condition:.2e} below "
+            f"{cfg.degeneracy_threshold:g} (e.g. a featureless corridor)"
+        )
+    # covariance of [dx, dy, yaw]
+    if cfg.method == "p2l":
+        H = Hl
+        dof = max(len(r) - 3, 1)
+    else:
+        H = _p2p_hessian(p, w, centre)
+        dof = max(2 * len(r) - 3, 1)
+    sigma2 = float(w @ (r * r)) / dof
+    try:
+        cov_local = sigma2 * np.linalg.inv(H)
+    except np.linalg.LinAlgError:
+        cov_local = nan3.copy()
+    # local perturbation (about the centre, target frame) -> pose parameters of T
+    tx, ty = T[0, 2] - centre[0], T[1, 2] - centre[1]
+    A = np.array([[1.0, 0.0, -ty], [0.0, 1.0, tx], [0.0, 0.0, 1.0]])
+    cov = A @ cov_local @ A.T
+    return ICPResult(
+        T=T,
+        iterations=iterations,
+        converged=converged,
+        rmse=rmse,
+        inlier_fraction=len(si) / len(src),
+        n_inliers=len(si),
+        covariance=cov,
+        hessian=Hn,
+        condition=condition,
+        degenerate=degenerate,
+        reason=reason,
+        config=cfg,
+        history=states,
+    )
