@@ -109,12 +109,14 @@ def world_map(
         Point inside the room; default ``world.start[:2]``.
     min_height : float, optional
         Leave out walls/obstacles lower than this (the lidar's height sees over them);
-        default: the laser mount height of ``world.lidar`` when known, else 0.
+        default: the scan plane's height, ``robot.base_height + lidar.mount[2]``, when
+        the world has a robot and a lidar (as the simulator uses), else 0.
     """
     spec = spec or GridSpec()
     if min_height is None:
         mount = getattr(getattr(world, "lidar", None), "mount", None)
-        min_height = float(mount[2]) if mount is not None and len(mount) >= 3 else 0.0
+        base = float(getattr(getattr(world, "robot", None), "base_height", 0.0))
+        min_height = base + float(mount[2]) if mount is not None and len(mount) >= 3 else 0.0
     try:
         segments = world.segments(min_height)
     except TypeError:
