@@ -60,7 +60,7 @@ def test_robot_file_and_overrides(tmp_path):
     p.write_text(text)
     w2 = load_world(p)
     assert w2.robot.track_width == 0.14 and w2.robot.gyro.bias_deg_s == 0.5
-    assert w2.robot.gyro.rate_hz == 100.0  # the rest of the gyro section kept
+    assert w2.robot.gyro.rate_hz == 50.0  # the rest of the gyro section kept
 
 
 MINIMAL = """

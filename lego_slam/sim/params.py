@@ -41,7 +41,7 @@ class GyroParams:
     Attributes
     ----------
     rate_hz : float
-        Publishing rate (the EV3 sensor is read at about 100 Hz).
+        Publishing rate (the EV3 driver reads the sensor in its 50 Hz loop).
     bias_deg_s : float
         Constant rate bias at start-up, deg/s (left after the driver's
         calibration at rest).
@@ -57,8 +57,8 @@ class GyroParams:
         Frame of the ``/imu`` messages.
     """
 
-    rate_hz: float = 100.0
-    bias_deg_s: float = 0.04
+    rate_hz: float = 50.0
+    bias_deg_s: float = 0.025
     bias_walk_deg_s_sqrt_s: float = 0.003
     noise_deg_s: float = 0.3
     scale_error: float = -0.004
@@ -95,7 +95,9 @@ class RobotParams:
     stamp_jitter : float
         Std of the header-stamp jitter of every sensor message, seconds.
     base_height : float
-        Height of ``base_link`` above the floor (axle height), metres.
+        Height of ``base_link`` above the floor, metres (0: ``base_link`` is on
+        the floor under the middle of the axle, so sensor mounts are heights
+        above the floor).
     gyro_mount : (6,) list
         Pose of ``imu_link`` in ``base_link``.
     gyro : GyroParams
@@ -104,20 +106,20 @@ class RobotParams:
     wheel_radius: float = 0.028
     track_width: float = 0.125
     ticks_per_rev: int = 360
-    left_radius_error: float = -0.012
-    right_radius_error: float = -0.010
-    track_error: float = 0.025
+    left_radius_error: float = -0.010
+    right_radius_error: float = -0.011
+    track_error: float = 0.02
     slip_std: float = 0.01
     slip_tau: float = 0.5
-    max_speed: float = 0.2
+    max_speed: float = 0.15
     max_turn_rate: float = 0.8
     accel: float = 0.4
     turn_accel: float = 2.0
     odom_rate_hz: float = 30.0
     joint_rate_hz: float = 40.0
     stamp_jitter: float = 0.0015
-    base_height: float = 0.028
-    gyro_mount: list = field(default_factory=lambda: [0.0, 0.03, 0.06, 0.0, 0.0, 0.0])
+    base_height: float = 0.0
+    gyro_mount: list = field(default_factory=lambda: [-0.02, 0.03, 0.09, 0.0, 0.0, 0.0])
     gyro: GyroParams = field(default_factory=GyroParams)
 
     @property
@@ -182,7 +184,7 @@ class LidarParams:
     long_range_dropout: float = 0.3
     random_dropout: float = 0.002
     no_return: str = "inf"
-    mount: list = field(default_factory=lambda: [0.04, 0.0, 0.17, 0.0, 0.0, 0.0])
+    mount: list = field(default_factory=lambda: [0.04, 0.0, 0.20, 0.0, 0.0, 0.0])
     frame_id: str = "laser"
 
     @property

@@ -367,11 +367,7 @@ def make_camera_params(mapping: Any, *, source: str) -> Any:
         from .camera import CameraParams
     except ImportError:
         return dict(mapping)
-    if hasattr(CameraParams, "from_mapping"):
-        return CameraParams.from_mapping(mapping, source=source)
-    from .params import dataclass_from_mapping
-
-    return dataclass_from_mapping(CameraParams, mapping, source=source, section="camera")
+    return CameraParams.from_dict(mapping, source=source)
 
 
 def load_world(path: str | os.PathLike[str]) -> World:

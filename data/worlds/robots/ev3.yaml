@@ -7,9 +7,9 @@ robot:
   wheel_radius: 0.028        # nominal: what the driver (lego_driver) uses
   track_width: 0.125         # nominal
   ticks_per_rev: 360         # EV3 large motor: 1 degree
-  left_radius_error: -0.012  # true = nominal * (1 + error): tyres squashed under the load
-  right_radius_error: -0.010
-  track_error: 0.025         # contact points further apart than measured
+  left_radius_error: -0.010  # true = nominal * (1 + error): tyres squashed under the load
+  right_radius_error: -0.011
+  track_error: 0.02         # contact points further apart than measured
   slip_std: 0.01
   slip_tau: 0.5
   max_speed: 0.15            # teleop_twist_keyboard speed
@@ -19,11 +19,11 @@ robot:
   odom_rate_hz: 30.0
   joint_rate_hz: 40.0
   stamp_jitter: 0.0015
-  base_height: 0.028         # base_link at axle height
-  gyro_mount: [0.0, 0.03, 0.06, 0.0, 0.0, 0.0]
+  base_height: 0.0           # base_link on the floor under the axle centre
+  gyro_mount: [-0.02, 0.03, 0.09, 0.0, 0.0, 0.0]
   gyro:
-    rate_hz: 100.0
-    bias_deg_s: 0.04
+    rate_hz: 50.0              # the EV3 driver reads the gyro in its 50 Hz sensor loop
+    bias_deg_s: 0.025
     bias_walk_deg_s_sqrt_s: 0.003
     noise_deg_s: 0.3
     scale_error: -0.004
@@ -43,5 +43,7 @@ lidar:
   long_range_dropout: 0.3
   random_dropout: 0.002
   no_return: inf             # REP 117: no return within range -> +inf
-  mount: [0.04, 0.0, 0.17, 0.0, 0.0, 0.0]
-camera: {}                   # defaults of lego_slam.sim.camera.CameraParams (D435 colour, 640x480)
+  mount: [0.04, 0.0, 0.20, 0.0, 0.0, 0.0]   # scan plane 0.20 m above the floor
+camera:                      # lego_slam.sim.camera.CameraParams (D435 colour, 640x480)
+  mount_xyz: [0.07, 0.0, 0.16]
+  mount_rpy: [0.0, -0.035, 0.0]

@@ -1,0 +1,214 @@
+"""A person driving the robot with ``teleop_twist_keyboard``: straight runs, stops, turns in place.
+
+The driver is a small state machine that watches the *true* robot (as a
+person watches the real one) and presses keys: turn on the spot towards the
+next waypoint, let go a little early so the robot stops near the heading,
+tap again if it is off by more than a few degrees, drive straight with small
+arc corrections, stop, wait a moment, go on.  Commands change only at the
+person's reaction rate and take the keyboard's fixed speeds.
+
+Plans are lists of actions:
+
+- ``("pause", seconds)``
+- ``("goto", (x, y))`` — face the point, then drive to it
+- ``("turn_to", yaw)`` — turn on the spot to an absolute heading (radians, ``map``)
+- ``("spin", angle)`` — turn on the spot by ``angle`` radians (sign = direction)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import WorldError
+from ..geometry import wrap_angle
+from .params import RobotParams
+
+
+@dataclass(frozen=True)
+class TeleopParams:
+    """How the person drives.
+
+    Attributes
+    ----------
+    speed, turn_rate : float
+        Keyboard speeds (m/s, rad/s).
+    slow_turn_rate : float
+        Speed of the corrective taps, rad/s.
+    heading_tolerance_deg : float
+        Heading error the person accepts before driving off.
+    reaction : float
+        Seconds between two decisions (key presses).
+    arc_rate : float
+        Turn rate of the arc keys used to correct the heading while driving, rad/s.
+    pause : (2,) float
+        Range of the random stop between two legs, seconds.
+    accel, turn_accel : float
+        The robot's ramps (to let go of a key early enough).
+    """
+
+    speed: float = 0.15
+    turn_rate: float = 0.8
+    slow_turn_rate: float = 0.25
+    heading_tolerance_deg: float = 3.0
+    reaction: float = 0.1
+    arc_rate: float = 0.25
+    pause: tuple[float, float] = (0.6, 1.6)
+    accel: float = 0.4
+    turn_accel: float = 2.0
+
+    @classmethod
+    def from_robot(cls, robot: RobotParams, **kw) -> TeleopParams:
+        base = {
+            "speed": robot.max_speed,
+            "turn_rate": robot.max_turn_rate,
+            "accel": robot.accel,
+            "turn_accel": robot.turn_accel,
+        }
+        return cls(**(base | kw))
+
+
+class TeleopDriver:
+    """Callable controller ``(t, true_pose) -> (v, w, finished)`` for :func:`~lego_slam.sim.robot.simulate_drive`.
+
+    Parameters
+    ----------
+    plan : list of tuples
+        Actions (module docstring).
+    params : TeleopParams
+    rng : numpy.random.Generator
+        Random pauses.
+    """
+
+    def __init__(self, plan: list[tuple], params: TeleopParams, rng: np.random.Generator) -> None:
+        self.plan = list(plan)
+        self.p = params
+        self.rng = rng
+        self.i = 0
+        self.phase = ""
+        self.t_next = 0.0
+        self.cmd = (0.0, 0.0)
+        self.until = 0.0
+        self.spin_left = 0.0
+        self.last_yaw = 0.0
+        self.leg_start = np.zeros(2)
+
+    def _advance(self, t: float) -> None:
+        self.i += 1
+        self.phase = ""
+
+    def __call__(self, t: float, pose: np.ndarray) -> tuple[float, float, bool]:
+        if t + 1e-12 < self.t_next:
+            return self.cmd[0], self.cmd[1], self.i >= len(self.plan)
+        self.t_next = t + self.p.reaction
+        self.cmd = self._decide(t, pose)
+        return self.cmd[0], self.cmd[1], self.i >= len(self.plan)
+
+    def _turn(self, err: float) -> tuple[float, float] | None:
+        """Key for turning by ``err`` radians, or ``None`` when done."""
+        p = self.p
+        tol = np.radians(p.heading_tolerance_deg)
+        if self.phase == "coarse":
+            stop = p.turn_rate**2 / (2 * p.turn_accel) + p.turn_rate * p.reaction / 2
+            if abs(err) > stop:
+                return 0.0, float(np.sign(err)) * p.turn_rate
+            self.phase = "settle"
+            self.until = 0.0
+        if self.phase == "settle":
+            return 0.0, 0.0  # wait until the robot is still (caller checks time)
+        if abs(err) <= tol:
+            return None
+        stop = p.slow_turn_rate**2 / (2 * p.turn_accel) + p.slow_turn_rate * p.reaction / 2
+        if abs(err) > stop:
+            return 0.0, float(np.sign(err)) * p.slow_turn_rate
+        return None
+
+    def _decide(self, t: float, pose: np.ndarray) -> tuple[float, float]:
+        p = self.p
+        while self.i < len(self.plan):
+            kind, arg = self.plan[self.i]
+            if kind == "pause":
+                if self.phase != "pause":
+                    self.phase, self.until = "pause", t + float(arg)
+                if t < self.until:
+                    return 0.0, 0.0
+                self._advance(t)
+                continue
+            if kind in ("turn_to", "goto_face"):
+                target = (
+                    float(arg) if kind == "turn_to" else float(np.arctan2(arg[1] - pose[1], arg[0] - pose[0]))
+                )
+                err = float(wrap_angle(target - pose[2]))
+                if self.phase == "":
+                    tol = np.radians(p.heading_tolerance_deg)
+                    self.phase = "coarse" if abs(err) > np.radians(20) else ("fine" if abs(err) > tol else "")
+                    if self.phase == "":
+                        self._advance(t)
+                        continue
+                if self.phase == "settle":
+                    if self.until == 0.0:
+                        self.until = t + p.turn_rate / p.turn_accel + 0.3
+                    if t < self.until:
+                        return 0.0, 0.0
+                    self.phase = "fine"
+                key = self._turn(err)
+                if key is None:
+                    self._advance(t)
+                    continue
+                return key
+            if kind == "goto":
+                # expand into: face, drive
+                goal = np.asarray(arg, dtype=float)
+                self.plan[self.i : self.i + 1] = [("goto_face", goal), ("pause", 0.4), ("drive", goal)]
+                self.phase = ""
+                continue
+            if kind == "drive":
+                goal = np.asarray(arg, dtype=float)
+                if self.phase == "":
+                    self.phase = "drive"
+                    self.leg_start = pose[:2].copy()
+                d = goal - self.leg_start
+                length = float(np.linalg.norm(d))
+                u = d / max(length, 1e-9)
+                remaining = float(np.dot(goal - pose[:2], u))
+                stop = p.speed**2 / (2 * p.accel) + p.speed * p.reaction / 2
+                if remaining <= stop:
+                    self._advance(t)
+                    continue
+                bearing = float(np.arctan2(goal[1] - pose[1], goal[0] - pose[0]))
+                err = float(wrap_angle(bearing - pose[2]))
+                w = 0.0
+                if abs(err) > np.radians(2.0) and remaining > 0.15:
+                    w = float(np.sign(err)) * p.arc_rate
+                return p.speed, w
+            if kind == "spin":
+                if self.phase == "":
+                    self.phase, self.spin_left, self.last_yaw = "spin", float(arg), float(pose[2])
+                self.spin_left -= float(pose[2]) - self.last_yaw
+                self.last_yaw = float(pose[2])
+                rate = p.slow_turn_rate if abs(float(arg)) < 1.0 else min(p.turn_rate, 0.45)
+                stop = rate**2 / (2 * p.turn_accel) + rate * p.reaction / 2
+                if self.spin_left * np.sign(float(arg)) > stop:
+                    return 0.0, float(np.sign(float(arg))) * rate
+                self._advance(t)
+                continue
+            raise WorldError(f"teleop plan: unknown action {kind!r}")
+        return 0.0, 0.0
+
+
+def loop_plan(
+    route: np.ndarray, start_yaw: float, rng: np.random.Generator, params: TeleopParams
+) -> list[tuple]:
+    """Drive through ``route`` (``(K, 2)``, starting where the robot stands) and face ``start_yaw`` again."""
+    plan: list[tuple] = [("pause", 2.0)]
+    for point in np.asarray(route, dtype=float)[1:]:
+        plan.append(("goto", point))
+        plan.append(("pause", float(rng.uniform(*params.pause))))
+    plan += [("turn_to", float(start_yaw)), ("pause", 2.0)]
+    return plan
+
+
+def spin_plan(turns_deg: float = 380.0) -> list[tuple]:
+    """Stand still, turn on the spot by ``turns_deg`` (counter-clockwise), stand still."""
+    return [("pause", 2.0), ("spin", np.radians(turns_deg)), ("pause", 2.0)]
