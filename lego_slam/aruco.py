@@ -52,7 +52,7 @@ REFINEMENT = {
 
 def dictionary_names() -> list[str]:
     """Names of OpenCV's predefined dictionaries (``"DICT_6X6_250"``, ...)."""
-    return sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_"))
+    return sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_") and n == n.upper())
 
 
 def get_dictionary(name: str) -> cv2.aruco.Dictionary:

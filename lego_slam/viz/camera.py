@@ -1,0 +1,147 @@
+"""Pictures for the camera chapters: calibration coverage and errors, markers and their axes.
+
+Plotting functions return a matplotlib ``Figure``; drawing functions return
+a new BGR image (the input is never modified).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import cv2
+import numpy as np
+
+
+def _axes(ax, figsize=(6.4, 4.8)):
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=figsize)
+    return ax.figure, ax
+
+
+def plot_coverage(views: Sequence, size: tuple[int, int], *, outliers: Sequence = (), grid=(8, 6), ax=None):
+    """Where the board corners fell in the image, one colour per view.
+
+    Parameters
+    ----------
+    views : sequence of :class:`lego_slam.calibration.BoardView`
+        Views used by the calibration.
+    size : (width, height)
+        Image size, pixels.
+    outliers : sequence of BoardView
+        Views rejected as outliers (drawn as grey crosses).
+    grid : (columns, rows)
+        Cells shaded when no corner fell in them.
+    """
+    from ..calibration import coverage
+
+    fig, ax = _axes(ax)
+    w, h = size
+    gx, gy = grid
+    hit = np.zeros((gy, gx), bool)
+    for v in views:
+        p = v.image_points
+        hit[
+            np.clip((p[:, 1] / h * gy).astype(int), 0, gy - 1),
+            np.clip((p[:, 0] / w * gx).astype(int), 0, gx - 1),
+        ] = True
+    ax.imshow(~hit, extent=(0, w, h, 0), cmap="Reds", vmin=0, vmax=3, alpha=0.6, interpolation="nearest")
+    import matplotlib
+
+    cmap = matplotlib.colormaps["viridis"]
+    for k, v in enumerate(views):
+        p = v.image_points
+        ax.plot(
+            p[:, 0],
+            p[:, 1],
+            ".",
+            ms=3,
+            color=cmap(k / max(1, len(views) - 1)),
+            label=v.name if k < 12 else None,
+        )
+    for v in outliers:
+        ax.plot(
+            v.image_points[:, 0], v.image_points[:, 1], "x", ms=3, color="0.4", label=f"{v.name} (rejected)"
+        )
+    ax.set(xlim=(0, w), ylim=(h, 0), aspect="equal", xlabel="u (px)", ylabel="v (px)")
+    ax.set_title(f"corner coverage: {100 * coverage(views, size, grid):.0f} % of {gx}x{gy} cells")
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.6)
+    return fig
+
+
+def plot_view_errors(result, ax=None):
+    """Bar chart of the RMS reprojection error of every view (rejected outliers in grey)."""
+    fig, ax = _axes(ax, figsize=(7, 3))
+    names = list(result.per_view_errors)
+    errs = [result.per_view_errors[n] for n in names]
+    ax.bar(names, errs, color="tab:blue", label="used")
+    rej = [n for n, why in result.rejected.items() if why.startswith("outlier")]
+    if rej:
+        vals = [float(result.rejected[n].split("RMS error ")[1].split(" px")[0]) for n in rej]
+        ax.bar(rej, vals, color="0.6", label="rejected")
+    ax.axhline(result.rms, color="k", lw=1, ls="--", label=f"overall RMS {result.rms:.3f} px")
+    ax.set(ylabel="RMS reprojection error (px)")
+    ax.tick_params(axis="x", rotation=60, labelsize=7)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def draw_markers(
+    image: np.ndarray, detection, poses: Sequence = (), camera=None, axis_length: float | None = None
+):
+    """A copy of ``image`` with the detected markers outlined and the axes of each pose.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) uint8
+    detection : :class:`lego_slam.aruco.MarkerDetection`
+    poses : sequence of :class:`lego_slam.aruco.MarkerPose`
+        Drawn with ``cv2.drawFrameAxes`` (x red, y green, z blue); needs ``camera``.
+    axis_length : float, optional
+        Axis length in metres (default: half the marker side).
+    """
+    out = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR) if image.ndim == 2 else image.copy()
+    if len(detection):
+        corners = [c.reshape(1, 4, 2).astype(np.float32) for c in detection.corners]
+        cv2.aruco.drawDetectedMarkers(out, corners, detection.ids.reshape(-1, 1))
+    for p in poses:
+        if camera is None:
+            raise ValueError("draw_markers needs the camera to draw pose axes")
+        length = axis_length if axis_length is not None else p.size / 2
+        colour = (0, 165, 255) if p.ambiguous else None
+        cv2.drawFrameAxes(out, camera.K, camera.D, p.rvec, p.tvec, length, 2)
+        if colour is not None:
+            uv = camera.project(p.tvec[None])[0]
+            cv2.putText(out, "?", (int(uv[0]) + 4, int(uv[1]) - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 2)
+    return out
+
+
+def plot_pose_errors(table: dict, *, ax_pos=None, ax_ang=None):
+    """Marker pose error against distance, one line per viewing angle.
+
+    Parameters
+    ----------
+    table : dict
+        ``{"distance": (N,), "angle": (N,), "position_error": (N,) m, "angle_error": (N,) deg}``.
+    """
+    import matplotlib.pyplot as plt
+
+    if ax_pos is None or ax_ang is None:
+        fig, (ax_pos, ax_ang) = plt.subplots(1, 2, figsize=(10, 3.6))
+    else:
+        fig = ax_pos.figure
+    d, a = np.asarray(table["distance"]), np.asarray(table["angle"])
+    for ang in np.unique(a):
+        m = a == ang
+        order = np.argsort(d[m])
+        ax_pos.plot(
+            d[m][order], 100 * np.asarray(table["position_error"])[m][order], "o-", label=f"{ang:g} deg"
+        )
+        ax_ang.plot(d[m][order], np.asarray(table["angle_error"])[m][order], "o-", label=f"{ang:g} deg")
+    ax_pos.axhline(1.0, color="k", ls="--", lw=1)
+    ax_ang.axhline(2.0, color="k", ls="--", lw=1)
+    ax_pos.set(xlabel="distance (m)", ylabel="position error (cm)", title="marker position")
+    ax_ang.set(xlabel="distance (m)", ylabel="orientation error (deg)", title="marker orientation")
+    ax_ang.legend(title="viewing angle", fontsize=8)
+    return fig
