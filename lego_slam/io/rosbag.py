@@ -65,6 +65,7 @@ class AnyReaderSource:
         self.reader.open()
         self.connections = list(self.reader.connections)
         self.storage = _storage_of(path)
+        self.cdr = self.reader.is2
 
     def messages(self, connections, start=None, stop=None):
         return self.reader.messages(connections=connections, start=start, stop=stop)
@@ -93,14 +94,14 @@ def _storage_of(path: Path) -> str | None:
     return {".mcap": "mcap", ".db3": "sqlite3"}.get(path.suffix)
 
 
-def header_stamp_from_raw(raw: bytes | memoryview) -> float:
+def header_stamp_from_raw(raw: bytes | memoryview, *, cdr: bool = True) -> float:
     """Header stamp (s) of a serialised message that starts with a ``std_msgs/Header``.
 
     CDR (ROS 2): 4-byte encapsulation, then ``int32 sec``, ``uint32 nanosec``.
     ROS 1: ``uint32 seq``, then ``uint32 sec``, ``uint32 nsec``.  Both put the
     seconds at byte 4; the CDR encapsulation says the byte order.
     """
-    big = raw[0] == 0 and raw[1] == 0  # CDR_BE; ROS 1 and CDR_LE are little-endian
+    big = cdr and raw[0] == 0 and raw[1] == 0  # CDR_BE; ROS 1 and CDR_LE are little-endian
     sec, nsec = struct.unpack_from(">iI" if big else "<iI", raw, 4)
     return sec + nsec * 1e-9
 
@@ -238,7 +239,7 @@ def _read_all(rec: Recording, src: BagSource, open_source) -> None:
         times[topic].append(t_ns)
         if topic in images:
             try:
-                images[topic].append((t_ns, header_stamp_from_raw(raw)))
+                images[topic].append((t_ns, header_stamp_from_raw(raw, cdr=getattr(src, "cdr", True))))
             except struct.error:
                 images[topic].append((t_ns, t_ns * 1e-9))
             continue
