@@ -223,6 +223,7 @@ def test_images_stream_instead_of_loading(tmp_path):
         for i in range(n):
             w.image("/camera/raw", 10.0 + i / 30, np.full(shape, i, np.uint8), encoding="bgr8")
     total = n * int(np.prod(shape))
+    open_recording(path).image().frame(0)  # warm up: imports are not what is measured
     tracemalloc.start()
     try:
         rec = open_recording(path)
