@@ -26,10 +26,7 @@ def test_beam_layout_matches_the_real_bag(shared_data):
     from lego_slam.io import open_recording
 
     bag = shared_data("rosbag1/laser_scan_matcher_demo.bag")
-    try:
-        real = open_recording(bag).scan()
-    except ModuleNotFoundError as exc:  # the ROS 1 reader is being written in parallel
-        pytest.skip(f"ROS 1 reader not available yet: {exc}")
+    real = open_recording(bag).scan()  # the real 2010 URG bag (broken index, read by the kit)
     p = LidarParams()
     assert real.n_beams == p.n_beams
     assert real.angle_min == pytest.approx(p.angle_min, abs=1e-6)

@@ -106,9 +106,9 @@ class RobotParams:
     wheel_radius: float = 0.028
     track_width: float = 0.125
     ticks_per_rev: int = 360
-    left_radius_error: float = -0.010
-    right_radius_error: float = -0.011
-    track_error: float = 0.02
+    left_radius_error: float = -0.0105
+    right_radius_error: float = -0.010
+    track_error: float = 0.025
     slip_std: float = 0.01
     slip_tau: float = 0.5
     max_speed: float = 0.15

@@ -86,7 +86,7 @@ def make_scenario(
             start = world.start.copy()
         plan = loop_plan(route, start[2], rng, tp)
         return Scenario(
-            "loop", start, plan, camera_fps or 5.0, 70, "drive around the room through routes.loop and back"
+            "loop", start, plan, camera_fps or 5.0, 60, "drive around the room through routes.loop and back"
         )
     if name == "spin":
         where = world.spin_at if world.spin_at is not None else _free_centre(world)

@@ -7,9 +7,9 @@ robot:
   wheel_radius: 0.028        # nominal: what the driver (lego_driver) uses
   track_width: 0.125         # nominal
   ticks_per_rev: 360         # EV3 large motor: 1 degree
-  left_radius_error: -0.010  # true = nominal * (1 + error): tyres squashed under the load
-  right_radius_error: -0.011
-  track_error: 0.02         # contact points further apart than measured
+  left_radius_error: -0.0105 # true = nominal * (1 + error): tyres squashed under the load
+  right_radius_error: -0.010
+  track_error: 0.025        # contact points further apart than measured
   slip_std: 0.01
   slip_tau: 0.5
   max_speed: 0.15            # teleop_twist_keyboard speed

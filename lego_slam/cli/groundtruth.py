@@ -1,0 +1,28 @@
+"""``lego-slam groundtruth``: write a recording's ``/ground_truth`` as a TUM trajectory file."""
+
+from __future__ import annotations
+
+import argparse
+
+COMMAND = "groundtruth"
+HELP = "write the ground truth (/ground_truth, base_link in map) of a recording as a TUM file"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("source", help="recording (ROS 2 bag folder, .mcap, .db3, ROS 1 .bag)")
+    parser.add_argument("--out", required=True, help="TUM file to write (t x y z qx qy qz qw)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..errors import RecordingError
+    from ..io import open_recording
+    from ..trajectory import write_tum
+
+    rec = open_recording(args.source)
+    gt = rec.ground_truth
+    if gt is None or len(gt) == 0:
+        topics = ", ".join(t.name for t in rec.topics)
+        raise RecordingError(f"{args.source}: no /ground_truth poses (topics: {topics})")
+    write_tum(args.out, gt)
+    print(f"wrote {len(gt)} poses ({gt.duration:.1f} s, {gt.path_length:.2f} m) to {args.out}")
+    return 0

@@ -1,0 +1,67 @@
+"""``lego-slam simulate``: drive the simulated EV3 through a scenario and record it as a ROS 2 bag."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+COMMAND = "simulate"
+HELP = "simulate the EV3 robot in a world file and record a ROS 2 bag (or calibration images)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--world", default=None, help="world YAML file (default: the bundled data/worlds/room.yaml)"
+    )
+    parser.add_argument(
+        "--scenario",
+        default="loop",
+        help="loop (1.5-3 min drive), spin (380 deg on the spot), short (a few seconds) "
+        "or calibration (board images, not a bag); default loop",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of every random process (default 0)")
+    parser.add_argument("--out", required=True, help="output folder (a bag folder with truth.yaml inside)")
+    parser.add_argument("--no-camera", action="store_true", help="leave out the camera (much faster)")
+    parser.add_argument("--camera-fps", type=float, default=None, help="override the scenario's frame rate")
+    parser.add_argument(
+        "--storage", default="mcap", choices=["mcap", "sqlite3"], help="bag storage (default mcap)"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+
+
+def run(args: argparse.Namespace) -> int:
+    from .. import data
+    from ..sim.world import load_world
+
+    world_path = args.world or data.path("worlds/room.yaml")
+    world = load_world(world_path)
+    command = "lego-slam simulate " + " ".join(
+        shlex.quote(a) for a in sys.argv[2:] if sys.argv[1:2] == ["simulate"]
+    )
+    if args.scenario == "calibration":
+        from ..sim.boards import write_calibration_set
+
+        out = write_calibration_set(args.out, world.camera, rng=args.seed)
+        if not args.quiet:
+            print(f"wrote calibration images to {out}")
+        return 0
+    from ..sim.record import record
+
+    sim = record(
+        world,
+        args.scenario,
+        args.seed,
+        args.out,
+        camera=not args.no_camera,
+        camera_fps=args.camera_fps,
+        storage=args.storage,
+        command=command.strip(),
+        progress=not args.quiet,
+    )
+    if not args.quiet:
+        print(
+            f"wrote {args.out}: {sim.scenario.name}, {sim.drive.duration:.1f} s, "
+            f"{sim.drive.path_length():.2f} m, {len(sim.scan_stamps)} scans, {len(sim.images)} frames"
+        )
+    return 0

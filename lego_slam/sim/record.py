@@ -1,0 +1,408 @@
+"""Run a scenario and write it as a ROS 2 bag, with the topics and frames of the real robot.
+
+=============================================  ==========================  ===========  =======
+topic                                          type (Jazzy)                frame        rate
+=============================================  ==========================  ===========  =======
+``/scan``                                      sensor_msgs/LaserScan       laser        10 Hz
+``/joint_states``                              sensor_msgs/JointState      –            40 Hz
+``/odom``                                      nav_msgs/Odometry           odom         30 Hz
+``/imu``                                       sensor_msgs/Imu             imu_link     100 Hz
+``/tf``                                        tf2_msgs/TFMessage          odom         30 Hz
+``/tf_static``                                 tf2_msgs/TFMessage          base_link    once
+``/camera/camera/color/image_raw/compressed``  sensor_msgs/CompressedImage optical      5–15 Hz
+``/camera/camera/color/camera_info``           sensor_msgs/CameraInfo      optical      5–15 Hz
+``/ground_truth``                              geometry_msgs/PoseStamped   map          50 Hz
+=============================================  ==========================  ===========  =======
+
+Every sensor has its own clock phase and a little stamp jitter.  ``/odom``
+and ``/tf`` are what the EV3 driver computes from the quantised encoder
+counts with the *nominal* geometry.  ``map → odom`` is not published (that
+is what SLAM estimates); ``truth.yaml`` beside the bag holds it, the true and
+nominal parameters, the seed and the command.
+
+Determinism: every random process draws from its own child of
+``numpy.random.SeedSequence(seed)``, so the same seed gives the same
+message data, and a different seed different noise everywhere.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import geometry as geo
+from .lidar import URG_TIME_INCREMENT, laser_height, simulate_scans
+from .robot import DriveLog, driver_odometry, encoder_ticks, sensor_stamps, simulate_drive, simulate_gyro
+from .scenarios import Scenario, make_scenario
+from .teleop import TeleopDriver
+from .world import World
+
+#: bag clock at the start of every simulated recording (2025-06-16 12:00 UTC, day 1 of the report)
+BAG_START = 1750075200.0
+
+TOPICS = {
+    "scan": "/scan",
+    "joints": "/joint_states",
+    "odom": "/odom",
+    "imu": "/imu",
+    "image": "/camera/camera/color/image_raw/compressed",
+    "camera_info": "/camera/camera/color/camera_info",
+    "ground_truth": "/ground_truth",
+}
+JOINT_NAMES = ["left_wheel_joint", "right_wheel_joint"]
+GROUND_TRUTH_RATE = 50.0
+_STREAMS = ("drive", "teleop", "stamps", "lidar", "gyro", "camera", "exposure")
+
+
+def mount_transform(mount: list) -> np.ndarray:
+    """``(4, 4)`` from a mount ``[x, y, z, roll, pitch, yaw]``."""
+    return geo.make_transform(geo.rpy_to_matrix(*mount[3:6]), mount[:3])
+
+
+@dataclass
+class Simulation:
+    """Everything a scenario produced, on the bag clock (seconds).
+
+    Attributes
+    ----------
+    world, scenario, seed
+    drive : DriveLog
+        True motion (times from 0; bag time = ``t0 + drive.t``).
+    t0 : float
+        Bag time of the start of the drive.
+    scan_stamps, scans : (N,), (N, B) float32
+    joint_stamps, joint_positions, joint_velocities : (J,), (J, 2), (J, 2)
+        Radians, rad/s (whole encoder degrees; speed over the last reading).
+    odom_stamps, odom_poses, odom_velocities : (K,), (K, 3), (K, 3)
+        Driver odometry, ``base_link`` in ``odom``.
+    imu_stamps, gyro_rate, gyro_angle, gyro_bias : (G,) each
+    gt_stamps, gt_poses : (T,), (T, 3)
+        Ground truth, ``base_link`` in ``map``.
+    image_stamps : (F,)
+    images : list of bytes
+        JPEG frames (empty when simulated with ``camera=False``).
+    exposures : (F,)
+    """
+
+    world: World
+    scenario: Scenario
+    seed: int
+    drive: DriveLog
+    t0: float
+    scan_stamps: np.ndarray
+    scans: np.ndarray
+    joint_stamps: np.ndarray
+    joint_positions: np.ndarray
+    joint_velocities: np.ndarray
+    odom_stamps: np.ndarray
+    odom_poses: np.ndarray
+    odom_velocities: np.ndarray
+    imu_stamps: np.ndarray
+    gyro_rate: np.ndarray
+    gyro_angle: np.ndarray
+    gyro_bias: np.ndarray
+    gt_stamps: np.ndarray
+    gt_poses: np.ndarray
+    image_stamps: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    images: list = field(default_factory=list)
+    exposures: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def T_map_odom(self) -> np.ndarray:
+        """``(4, 4)``: ``odom`` is where the robot started."""
+        return geo.transform_from_se2(self.scenario.start)
+
+
+def _camera_world(world: World, min_height: float):
+    """World-like view for the renderer: only walls/obstacles tall enough to hide a marker."""
+
+    class _View:
+        markers = world.markers
+
+        @staticmethod
+        def segments():
+            return world.segments(min_height=min_height)
+
+    return _View()
+
+
+def simulate(
+    world: World,
+    scenario: str,
+    seed: int,
+    *,
+    camera: bool = True,
+    camera_fps: float | None = None,
+    progress: bool = False,
+) -> Simulation:
+    """Run ``scenario`` in ``world`` and produce every sensor stream (nothing is written).
+
+    Parameters
+    ----------
+    world : World
+    scenario : str
+        ``"loop"``, ``"spin"`` or ``"short"`` (:mod:`lego_slam.sim.scenarios`).
+    seed : int
+        Seeds every random process.
+    camera : bool
+        Render and JPEG-encode the colour frames (the slow part).
+    camera_fps : float or None
+        Override the scenario's frame rate.
+    progress : bool
+        Show a tqdm bar while rendering.
+    """
+    rngs = dict(
+        zip(_STREAMS, (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(len(_STREAMS))))
+    )
+    sc = make_scenario(world, scenario, rngs["teleop"], camera_fps=camera_fps)
+    robot = world.robot
+    drive = simulate_drive(
+        robot, TeleopDriver(sc.plan, _teleop_params(world), rngs["teleop"]), sc.start, rngs["drive"]
+    )
+    t0 = BAG_START
+    t1 = t0 + drive.duration
+    rs = rngs["stamps"]
+    jit = robot.stamp_jitter
+
+    scan_stamps = sensor_stamps(t0, t1 - 0.1, world.lidar.rate_hz, jit, rs)
+    segs = world.segments(min_height=laser_height(world.lidar, robot.base_height))
+    scans = simulate_scans(drive, scan_stamps, world.lidar, segs, rngs["lidar"], t_offset=t0)
+
+    joint_stamps = sensor_stamps(t0, t1, robot.joint_rate_hz, jit, rs)
+    ticks = encoder_ticks(drive, joint_stamps - t0, robot.ticks_per_rev)
+    tick_rad = 2 * np.pi / robot.ticks_per_rev
+    joint_pos = ticks * tick_rad
+    joint_vel = np.zeros_like(joint_pos)
+    joint_vel[1:] = np.diff(joint_pos, axis=0) / np.diff(joint_stamps)[:, None]
+
+    odom_stamps = sensor_stamps(t0, t1, robot.odom_rate_hz, jit, rs)
+    odom_ticks = encoder_ticks(drive, odom_stamps - t0, robot.ticks_per_rev)
+    odom_poses, odom_vel = driver_odometry(odom_stamps, odom_ticks, robot)
+
+    imu_stamps = sensor_stamps(t0, t1, robot.gyro.rate_hz, jit, rs)
+    gyro = simulate_gyro(drive, imu_stamps - t0, robot.gyro, rngs["gyro"])
+
+    gt_stamps = sensor_stamps(t0, t1, GROUND_TRUTH_RATE, 0.0, rs, offset=0.0)
+    gt_poses = drive.pose_at(gt_stamps - t0)
+
+    sim = Simulation(
+        world, sc, int(seed), drive, t0, scan_stamps, scans, joint_stamps, joint_pos, joint_vel,
+        odom_stamps, odom_poses, odom_vel, imu_stamps, gyro.rate, gyro.angle, gyro.bias, gt_stamps, gt_poses,
+    )  # fmt: skip
+    if camera:
+        _render(sim, rngs["camera"], rngs["exposure"], rs, progress=progress)
+    return sim
+
+
+def _teleop_params(world: World):
+    from .teleop import TeleopParams
+
+    return TeleopParams.from_robot(world.robot)
+
+
+def _render(
+    sim: Simulation, rng: np.random.Generator, rng_exp: np.random.Generator, rs, *, progress: bool
+) -> None:
+    from .camera import encode_jpeg, motion_blur, render_frame
+
+    cam = sim.world.camera
+    fps = sim.scenario.camera_fps
+    stamps = sensor_stamps(sim.t0, sim.t0 + sim.drive.duration, fps, sim.world.robot.stamp_jitter, rs)
+    # auto-exposure wandering around 1 (Ornstein-Uhlenbeck, tau 3 s, std 0.15)
+    a = np.exp(-1.0 / (fps * 3.0))
+    e = np.zeros(len(stamps))
+    steps = rng_exp.normal(0.0, 0.15 * np.sqrt(1 - a * a), len(stamps))
+    for k in range(1, len(stamps)):
+        e[k] = a * e[k - 1] + steps[k]
+    exposures = np.clip(1.0 + e, 0.55, 1.5)
+    T_base_opt = cam.T_base_optical()
+    view = _camera_world(sim.world, float(cam.mount_xyz[2]) + sim.world.robot.base_height)
+    poses = sim.drive.pose_at(stamps - sim.t0)
+    dt = 0.01
+    ahead = sim.drive.pose_at(stamps - sim.t0 + dt)
+    iterator = range(len(stamps))
+    if progress:
+        from tqdm.auto import tqdm
+
+        iterator = tqdm(iterator, desc=f"rendering {sim.scenario.name}", unit="frame")
+    images = []
+    R_opt_base = T_base_opt[:3, :3].T
+    for k in iterator:
+        T_map_base = geo.transform_from_se2(poses[k], z=sim.world.robot.base_height)
+        wz = float(geo.wrap_angle(ahead[k, 2] - poses[k, 2])) / dt
+        v = float(np.linalg.norm(ahead[k, :2] - poses[k, :2])) / dt
+        blur = motion_blur(cam, R_opt_base @ np.array([0.0, 0.0, wz]), R_opt_base @ np.array([v, 0.0, 0.0]))
+        img = render_frame(view, T_map_base @ T_base_opt, cam, rng, exposure=float(exposures[k]), blur=blur)
+        images.append(encode_jpeg(img, sim.scenario.jpeg_quality))
+    sim.image_stamps, sim.images, sim.exposures = stamps, images, exposures
+
+
+def static_transforms(world: World) -> list[tuple[str, str, np.ndarray]]:
+    """``/tf_static``: base_link → laser, imu_link, camera_link; camera_link → optical frame."""
+    out = [
+        ("base_link", world.lidar.frame_id, mount_transform(world.lidar.mount)),
+        ("base_link", world.robot.gyro.frame_id, mount_transform(world.robot.gyro_mount)),
+    ]
+    cam = world.camera
+    if hasattr(cam, "T_base_link"):
+        out.append(("base_link", cam.link_frame_id, cam.T_base_link()))
+        out.append((cam.link_frame_id, cam.frame_id, cam.T_link_optical()))
+    return out
+
+
+def write_bag(sim: Simulation, out: str | os.PathLike[str], *, storage: str = "mcap") -> Path:
+    """Write ``sim`` as a ROS 2 bag folder ``out`` (atomically); messages in time order."""
+    from ..io.writer import BagWriter
+
+    world, robot, lidar = sim.world, sim.world.robot, sim.world.lidar
+    deg = np.pi / 180
+    events: list[tuple[float, int, str, int]] = []  # (stamp, priority, kind, index)
+    for kind, stamps in (
+        ("scan", sim.scan_stamps),
+        ("joints", sim.joint_stamps),
+        ("odom", sim.odom_stamps),
+        ("imu", sim.imu_stamps),
+        ("gt", sim.gt_stamps),
+        ("image", sim.image_stamps if sim.images else np.zeros(0)),
+    ):
+        events += [(float(s), 1, kind, i) for i, s in enumerate(stamps)]
+    events.sort()
+    odom_cov = np.diag([2e-3, 2e-3, 1e6, 1e6, 1e6, 5e-3])
+    twist_cov = np.diag([1e-3, 1e6, 1e6, 1e6, 1e6, 5e-3])
+    gyro_var = (robot.gyro.rate_resolution_deg_s * deg) ** 2 / 12 + (robot.gyro.noise_deg_s * deg) ** 2
+    ori_cov = np.diag([1e6, 1e6, (robot.gyro.angle_resolution_deg * deg) ** 2])
+    no_acc = np.zeros(9)
+    no_acc[0] = -1.0  # REP 145: no accelerometer on the EV3 gyro
+    info = world.camera.to_camera_info() if hasattr(world.camera, "to_camera_info") else None
+    out = Path(out)
+    with BagWriter(out, storage=storage) as w:
+        w.tf(sim.t0, static_transforms(world), static=True)
+        for stamp, _, kind, i in events:
+            if kind == "scan":
+                w.scan(
+                    TOPICS["scan"], stamp, sim.scans[i], angle_min=lidar.angle_min, angle_increment=lidar.angle_increment,
+                    range_min=lidar.range_min, range_max=lidar.range_max, frame_id=lidar.frame_id,
+                    time_increment=URG_TIME_INCREMENT, scan_time=lidar.scan_time,
+                )  # fmt: skip
+            elif kind == "joints":
+                w.joint_states(
+                    TOPICS["joints"], stamp, JOINT_NAMES, sim.joint_positions[i], sim.joint_velocities[i]
+                )
+            elif kind == "odom":
+                w.odometry(
+                    TOPICS["odom"], stamp, sim.odom_poses[i], sim.odom_velocities[i],
+                    pose_covariance=odom_cov, twist_covariance=twist_cov,
+                )  # fmt: skip
+                w.tf(stamp, [("odom", "base_link", geo.transform_from_se2(sim.odom_poses[i]))])
+            elif kind == "imu":
+                w.imu(
+                    TOPICS["imu"], stamp, orientation=geo.quat_from_yaw(sim.gyro_angle[i]),
+                    angular_velocity=[0.0, 0.0, sim.gyro_rate[i]], linear_acceleration=[0.0, 0.0, 0.0],
+                    frame_id=robot.gyro.frame_id, orientation_covariance=ori_cov,
+                    angular_velocity_covariance=np.diag([1e6, 1e6, gyro_var]), linear_acceleration_covariance=no_acc,
+                )  # fmt: skip
+            elif kind == "gt":
+                T = geo.transform_from_se2(sim.gt_poses[i], z=robot.base_height)
+                w.pose_stamped(TOPICS["ground_truth"], stamp, T, frame_id="map")
+            elif kind == "image":
+                w.compressed_image(
+                    TOPICS["image"], stamp, sim.images[i], format="jpeg", frame_id=world.camera.frame_id
+                )
+                if info is not None:
+                    info.stamp = stamp
+                    w.camera_info(TOPICS["camera_info"], stamp, info)
+    return out
+
+
+def truth_dict(sim: Simulation, *, command: str = "") -> dict[str, Any]:
+    """The ``truth.yaml`` content: true and nominal parameters, seed, command, frames, summary."""
+    from .params import to_mapping
+
+    r = sim.world.robot
+    cam = sim.world.camera
+    world_path = sim.world.path
+    odom_err = _odometry_error(sim)
+    d: dict[str, Any] = {
+        "scenario": sim.scenario.name,
+        "description": sim.scenario.description,
+        "seed": sim.seed,
+        "command": command,
+        "world": world_path.name if world_path else sim.world.name,
+        "bag_start": sim.t0,
+        "duration": round(sim.drive.duration, 3),
+        "path_length": round(sim.drive.path_length(), 4),
+        "start_pose_map": [round(float(v), 6) for v in sim.scenario.start],
+        "T_map_odom": np.round(sim.T_map_odom, 9).tolist(),
+        "true": {
+            "wheel_radius_left": r.true_wheel_radius_left,
+            "wheel_radius_right": r.true_wheel_radius_right,
+            "track_width": r.true_track_width,
+            "ticks_per_rev": r.ticks_per_rev,
+            "slip_std": r.slip_std,
+            "gyro_bias_deg_s_start": float(np.degrees(sim.gyro_bias[0])),
+            "gyro_bias_deg_s_end": float(np.degrees(sim.gyro_bias[-1])),
+            "gyro_scale_error": r.gyro.scale_error,
+            "laser_mount": list(sim.world.lidar.mount),
+            "imu_mount": list(r.gyro_mount),
+        },
+        "nominal": {
+            "wheel_radius": r.wheel_radius,
+            "track_width": r.track_width,
+            "ticks_per_rev": r.ticks_per_rev,
+        },
+        "robot": to_mapping(r),
+        "lidar": to_mapping(sim.world.lidar),
+        "summary": {
+            "odometry_final_position_error_m": round(odom_err[0], 4),
+            "odometry_final_yaw_error_deg": round(odom_err[1], 3),
+            "gyro_final_yaw_error_deg": round(_gyro_error(sim), 3),
+            "frames": len(sim.images),
+            "scans": len(sim.scan_stamps),
+        },
+    }
+    if hasattr(cam, "to_dict"):
+        d["true"]["camera_mount_xyz"] = list(cam.mount_xyz)
+        d["true"]["camera_mount_rpy"] = list(cam.mount_rpy)
+        d["camera"] = cam.to_dict()
+        d["camera_fps"] = sim.scenario.camera_fps
+        d["jpeg_quality"] = sim.scenario.jpeg_quality
+    return d
+
+
+def _odometry_error(sim: Simulation) -> tuple[float, float]:
+    gt = geo.compose(geo.inverse(sim.scenario.start), sim.drive.pose_at(sim.odom_stamps[-1:] - sim.t0))[0]
+    od = sim.odom_poses[-1]
+    return float(np.linalg.norm(od[:2] - gt[:2])), float(np.degrees(geo.wrap_angle(od[2] - gt[2])))
+
+
+def _gyro_error(sim: Simulation) -> float:
+    yaw = np.interp(sim.imu_stamps[-1] - sim.t0, sim.drive.t, sim.drive.poses[:, 2]) - sim.scenario.start[2]
+    return float(np.degrees(geo.wrap_angle(sim.gyro_angle[-1] - yaw)))
+
+
+def record(
+    world: World,
+    scenario: str,
+    seed: int,
+    out: str | os.PathLike[str],
+    *,
+    camera: bool = True,
+    camera_fps: float | None = None,
+    storage: str = "mcap",
+    command: str = "",
+    progress: bool = False,
+) -> Simulation:
+    """Simulate and write the bag folder ``out`` with ``truth.yaml`` inside it."""
+    import yaml
+
+    from ..atomic import write_text
+
+    sim = simulate(world, scenario, seed, camera=camera, camera_fps=camera_fps, progress=progress)
+    out = Path(out)
+    write_bag(sim, out, storage=storage)
+    write_text(out / "truth.yaml", yaml.safe_dump(truth_dict(sim, command=command), sort_keys=False))
+    return sim
