@@ -83,10 +83,20 @@ def build_optics(params) -> Optics:
     """Remap tables, canvas intrinsics, vignetting and gamma table for ``params``."""
     s = int(params.supersample)
     W, H = int(params.width), int(params.height)
-    a = (np.arange(W * s) + 0.5) / s - 0.5
-    b = (np.arange(H * s) + 0.5) / s - 0.5
-    uu, vv = np.meshgrid(a, b)
-    xy = undistort_normalized(uu, vv, params.K, params.D)
+    # exact inverse at the pixel centres (and one pixel beyond), bilinear in between: the field is so
+    # smooth that interpolating it errs by < 1e-4 px
+    xy = undistort_normalized(
+        *np.meshgrid(np.arange(-1.0, W + 1), np.arange(-1.0, H + 1)), params.K, params.D
+    )
+    if s > 1:
+        a = (np.arange(W * s) + 0.5) / s - 0.5 + 1.0  # supersample positions, in grid index units
+        b = (np.arange(H * s) + 0.5) / s - 0.5 + 1.0
+        ia, ib = np.floor(a).astype(int), np.floor(b).astype(int)
+        wa, wb = (a - ia)[None, :, None], (b - ib)[:, None, None]
+        xy = (1 - wa) * xy[:, ia] + wa * xy[:, ia + 1]  # along u, then along v (separable)
+        xy = (1 - wb) * xy[ib] + wb * xy[ib + 1]
+    else:
+        xy = xy[1:-1, 1:-1]
     fx, fy = s * params.fx, s * params.fy
     margin = 3.0
     cx = margin - fx * xy[..., 0].min()
