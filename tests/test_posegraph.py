@@ -18,6 +18,7 @@ from lego_slam.posegraph import (
     write_g2o,
 )
 from lego_slam.posegraph.kernels import kernel_cost, kernel_weight
+from lego_slam.posegraph.optimize import errors, log_chart
 
 
 def square_loop(n_side: int = 5, side: float = 2.0) -> np.ndarray:
@@ -167,9 +168,39 @@ def test_jacobians_match_finite_differences():
                 np.testing.assert_allclose(J[n][:, k], num, atol=1e-6)
     # the error agrees with the geometry module's relative(): inverse(Z) ⊕ inverse(X_i) ⊕ X_j
     np.testing.assert_allclose(e, relative(z, relative(poses[i], poses[j])), atol=1e-12)
+    # the GTSAM-style logarithm chart: Jacobians by finite differences too
+    e_log, A_log, _ = linearize(poses, i, j, z, error="log")
+    for k in range(3):
+        dp, dm = poses.copy(), poses.copy()
+        dp[i[0], k] += h
+        dm[i[0], k] -= h
+        num = (errors(dp, i[:1], j[:1], z[:1], "log") - errors(dm, i[:1], j[:1], z[:1], "log"))[0] / (2 * h)
+        np.testing.assert_allclose(A_log[0][:, k], num, atol=1e-6)
 
 
-@pytest.mark.parametrize("method", ["lm", "gn"])
+def se2_exp(v: np.ndarray) -> np.ndarray:
+    """Exponential map of twists ``[vx, vy, w]`` (E, 3) → poses (reference formula)."""
+    w = v[:, 2]
+    a, b = np.sin(w) / w, (1 - np.cos(w)) / w
+    return np.stack([a * v[:, 0] - b * v[:, 1], b * v[:, 0] + a * v[:, 1], w], -1)
+
+
+def test_log_chart_inverts_the_exponential_map():
+    rng = np.random.default_rng(4)
+    v = np.c_[rng.normal(0, 2, (200, 2)), rng.uniform(-3.1, 3.1, 200)]
+    v[:5, 2] = [1e-9, -1e-7, 5e-5, -9e-5, 2e-4]  # the small-angle series branch and its edge
+    log, F = log_chart(se2_exp(v))
+    np.testing.assert_allclose(log, v, atol=1e-10)
+    h = 1e-6
+    t = se2_exp(v[:20])
+    for k in range(3):
+        d = np.zeros(3)
+        d[k] = h
+        num = (log_chart(t + d)[0] - log_chart(t - d)[0]) / (2 * h)
+        np.testing.assert_allclose(F[:20, :, k], num, atol=1e-6)
+
+
+@pytest.mark.parametrize("method", ["dogleg", "lm", "gn"])
 def test_square_loop_recovers_exact_poses(method):
     truth = square_loop()
     g = exact_graph(truth, [(19, 0), (4, 14)])

@@ -26,12 +26,21 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["DEFAULT_WIDTH", "KERNELS", "kernel_cost", "kernel_weight"]
+__all__ = ["CHI2_3DOF_95", "DEFAULT_WIDTH", "KERNELS", "kernel_cost", "kernel_weight"]
 
 FloatArray = NDArray[np.float64]
 KERNELS = ("none", "huber", "cauchy", "dcs")
-#: Default widths: Huber at the 95 % point of χ²(3 dof), Cauchy c = 1, DCS Φ = 1 (Agarwal 2013).
-DEFAULT_WIDTH = {"none": 1.0, "huber": float(np.sqrt(7.814727903251178)), "cauchy": 1.0, "dcs": 1.0}
+#: The 95 % point of χ² with 3 degrees of freedom: a correct SE(2) edge stays below it 19 times in 20.
+CHI2_3DOF_95 = 7.814727903251178
+#: Default widths: every kernel leaves a correct edge (``s`` up to :data:`CHI2_3DOF_95`) almost
+#: untouched.  Agarwal et al. suggest DCS Φ = 1; on simulated Manhattan graphs that also
+#: down-weights many correct loop closures and IRLS then needs ~10× more iterations.
+DEFAULT_WIDTH = {
+    "none": 1.0,
+    "huber": float(np.sqrt(CHI2_3DOF_95)),
+    "cauchy": float(np.sqrt(CHI2_3DOF_95)),
+    "dcs": CHI2_3DOF_95,
+}
 
 
 def _check(kernel: str, width: float) -> None:

@@ -10,8 +10,9 @@ error ``e_ij = t2v(Z_ij⁻¹ (X_i⁻¹ X_j))`` with analytic Jacobians
     A = [[−M, R(θ_z)ᵀ [u_y, −u_x]ᵀ], [0, 0, −1]],   B = [[M, 0], [0, 0, 1]]
 
 The normal equations ``H Δ = −b`` with ``H = Σ Jᵀ w Ω J`` and ``b = Σ Jᵀ w Ω e``
-are assembled in one vectorised COO construction per iteration and solved by
-a sparse LU (SuperLU, minimum-degree ordering on ``Hᵀ + H``).  Robust kernels
+are assembled in one vectorised COO construction per linearisation and solved
+by a sparse LU (SuperLU, minimum-degree ordering on ``Hᵀ + H``).  Steps are
+chosen by Powell's dogleg (default), Levenberg–Marquardt or plain Gauss–Newton.  Robust kernels
 (:mod:`lego_slam.posegraph.kernels`) enter through the weights ``w``.
 """
 
@@ -30,7 +31,7 @@ from lego_slam.geometry import wrap_angle
 from .graph import PoseGraph, PoseGraphError, edge_errors
 from .kernels import DEFAULT_WIDTH, KERNELS, kernel_cost, kernel_weight
 
-__all__ = ["OptimizationResult", "OptimizerParams", "linearize", "optimize"]
+__all__ = ["OptimizationResult", "OptimizerParams", "errors", "linearize", "log_chart", "optimize"]
 
 FloatArray = NDArray[np.float64]
 
@@ -41,10 +42,12 @@ class OptimizerParams:
 
     Attributes
     ----------
-    method : {"lm", "gn"}
-        Levenberg–Marquardt (damped, safe from a poor initial guess) or plain Gauss–Newton.
+    method : {"dogleg", "lm", "gn"}
+        Powell's dogleg trust region (default: Gauss–Newton steps where the model
+        holds, a safe descent otherwise), Levenberg–Marquardt, or plain Gauss–Newton
+        (every step accepted).
     max_iterations : int
-        Linear solves at most (rejected LM steps count too).
+        Step proposals at most (rejected LM / dogleg steps count too).
     rel_tol : float
         Stop when an accepted step lowers the cost by less than ``rel_tol × cost``.
     step_tol : float
@@ -59,14 +62,18 @@ class OptimizerParams:
     robust_edges : {"flagged", "loop", "all"}
         Which edges the kernel applies to: those with ``Edge.robust`` set
         (loop closures by default), every loop edge, or every edge.
+    error : {"t2v", "log"}
+        Edge error: the standard ``t2v`` (g2o) or the SE(2) logarithm (GTSAM), see :func:`linearize`.
     lambda_init : float
         Initial LM damping λ: the damped system is ``(H + λ diag(H)) Δ = −b`` (Marquardt's
         scale-invariant form, needed when information entries span 10¹² as in intel.g2o).
     lambda_max : float
         LM gives up (not converged) when the damping exceeds this.
+    radius_init : float
+        Initial dogleg trust-region radius (Euclidean norm of the step over all free poses).
     """
 
-    method: str = "lm"
+    method: str = "dogleg"
     max_iterations: int = 100
     rel_tol: float = 1e-10
     step_tol: float = 1e-10
@@ -74,8 +81,10 @@ class OptimizerParams:
     kernel: str = "none"
     kernel_width: float | None = None
     robust_edges: str = "flagged"
+    error: str = "t2v"
     lambda_init: float = 1e-6
     lambda_max: float = 1e12
+    radius_init: float = 1.0
 
     def width(self) -> float:
         return DEFAULT_WIDTH[self.kernel] if self.kernel_width is None else float(self.kernel_width)
@@ -95,7 +104,7 @@ class OptimizationResult:
         The robust cost ``Σ ρ(eᵀΩe)`` the optimiser minimises, same indexing (equal to
         ``chi2`` without a kernel).
     iterations : int
-        Linear solves carried out.
+        Step proposals made (accepted or rejected); ``len(chi2) - 1`` were accepted.
     time : float
         Wall-clock seconds.
     converged : bool
@@ -128,8 +137,46 @@ class OptimizationResult:
         return self.chi2[-1]
 
 
+def log_chart(e: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """SE(2) logarithm of relative poses given as ``t2v`` vectors, and its Jacobian.
+
+    ``Log([t, θ]) = [V(θ)⁻¹ t, θ]`` with ``V(θ)⁻¹ = α I − (θ/2) J``,
+    ``α = (θ/2) cot(θ/2)``, ``J`` the 90° rotation: GTSAM's ``Pose2.Logmap``,
+    the error its ``BetweenFactorPose2`` uses.
+
+    Parameters
+    ----------
+    e : (E, 3) float
+        ``[tx, ty, θ]`` with θ in ``[-π, π)``.
+
+    Returns
+    -------
+    log : (E, 3) float
+    F : (E, 3, 3) float
+        ``∂ log / ∂ e``.
+    """
+    tx, ty, th = e[:, 0], e[:, 1], e[:, 2]
+    h = 0.5 * th
+    small = np.abs(th) < 1e-4
+    hs = np.where(small, 1.0, h)
+    alpha = np.where(small, 1.0 - th * th / 12.0, hs / np.tan(hs))
+    dalpha = np.where(small, -th / 6.0, 0.5 / np.tan(hs) - 0.5 * hs / np.sin(hs) ** 2)
+    log = np.stack([alpha * tx + h * ty, alpha * ty - h * tx, th], -1)
+    F = np.zeros((len(e), 3, 3))
+    F[:, 0, 0], F[:, 0, 1], F[:, 1, 0], F[:, 1, 1], F[:, 2, 2] = alpha, h, -h, alpha, 1.0
+    F[:, 0, 2] = dalpha * tx + 0.5 * ty
+    F[:, 1, 2] = dalpha * ty - 0.5 * tx
+    return log, F
+
+
+def errors(poses: FloatArray, i: NDArray, j: NDArray, z: FloatArray, error: str = "t2v") -> FloatArray:
+    """``(E, 3)`` edge errors in the chosen chart (``"t2v"`` or ``"log"``, see :func:`linearize`)."""
+    e = edge_errors(poses, i, j, z)
+    return log_chart(e)[0] if error == "log" else e
+
+
 def linearize(
-    poses: FloatArray, i: NDArray, j: NDArray, z: FloatArray
+    poses: FloatArray, i: NDArray, j: NDArray, z: FloatArray, error: str = "t2v"
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Errors and Jacobians of ``E`` edges.
 
@@ -140,11 +187,15 @@ def linearize(
         Edge end nodes.
     z : (E, 3) float
         Measurements (pose of ``j`` in the frame of ``i``).
+    error : {"t2v", "log"}
+        ``"t2v"``: the standard error ``t2v(Z⁻¹ X_i⁻¹ X_j)`` of g2o and the
+        graph-SLAM tutorial; ``"log"``: ``Log(Z⁻¹ X_i⁻¹ X_j)`` as GTSAM does.
+        The two agree to first order and have slightly different minima.
 
     Returns
     -------
     e : (E, 3) float
-        ``t2v(Z⁻¹ X_i⁻¹ X_j)``, angle wrapped.
+        The errors, angle wrapped.
     A, B : (E, 3, 3) float
         ``∂e/∂x_i`` and ``∂e/∂x_j``.
     """
@@ -162,6 +213,9 @@ def linearize(
     A = -B
     A[:, 0, 2] = cz * uy - sz * ux
     A[:, 1, 2] = -sz * uy - cz * ux
+    if error == "log":
+        e, F = log_chart(e)
+        A, B = F @ A, F @ B
     return e, A, B
 
 
@@ -219,8 +273,29 @@ def _check_connected(n_nodes: int, fixed: set[int], i: NDArray, j: NDArray) -> N
 
 
 def _solve(H: sp.csc_matrix, rhs: FloatArray) -> FloatArray:
-    lu = spla.splu(H, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-    return lu.solve(rhs)
+    """Solve the symmetric positive-definite system ``H x = rhs`` by sparse LU."""
+    try:
+        lu = spla.splu(H, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+        out = lu.solve(rhs)
+    except RuntimeError as exc:  # SuperLU: exactly singular
+        raise PoseGraphError(f"singular pose-graph system ({exc})") from None
+    if not np.all(np.isfinite(out)):
+        raise PoseGraphError("pose-graph solve produced NaN or inf: the system is singular or ill-posed")
+    return out
+
+
+def _dogleg(h_gn: FloatArray, h_sd: FloatArray, radius: float) -> FloatArray:
+    """Powell's dogleg step inside a trust region of ``radius`` (Euclidean norm)."""
+    n_gn = float(np.linalg.norm(h_gn))
+    if n_gn <= radius:
+        return h_gn
+    n_sd = float(np.linalg.norm(h_sd))
+    if n_sd >= radius or n_sd == 0.0:
+        return h_sd * (radius / n_sd) if n_sd > 0 else h_gn * (radius / n_gn)
+    d = h_gn - h_sd
+    a, b2, c = float(d @ d), 2.0 * float(h_sd @ d), n_sd * n_sd - radius * radius
+    beta = (-b2 + np.sqrt(b2 * b2 - 4.0 * a * c)) / (2.0 * a)
+    return h_sd + beta * d
 
 
 def optimize(
@@ -247,10 +322,12 @@ def optimize(
         Empty graph, or a singular system (a node not connected to a fixed one).
     """
     p = replace(params or OptimizerParams(), **overrides)
-    if p.method not in ("lm", "gn"):
-        raise PoseGraphError(f"method must be 'lm' or 'gn', got {p.method!r}")
+    if p.method not in ("dogleg", "lm", "gn"):
+        raise PoseGraphError(f"method must be 'dogleg', 'lm' or 'gn', got {p.method!r}")
     if p.kernel not in KERNELS:
         raise PoseGraphError(f"unknown robust kernel {p.kernel!r}; choose one of {KERNELS}")
+    if p.error not in ("t2v", "log"):
+        raise PoseGraphError(f"error must be 't2v' or 'log', got {p.error!r}")
     if p.robust_edges not in ("flagged", "loop", "all"):
         raise PoseGraphError(f"robust_edges must be 'flagged', 'loop' or 'all', got {p.robust_edges!r}")
     t0 = time.perf_counter()
@@ -272,82 +349,81 @@ def optimize(
     free = system.free
 
     def evaluate(poses):
-        e = edge_errors(poses, ei, ej, ez)
+        e = errors(poses, ei, ej, ez, p.error)
         s = np.einsum("ea,eab,eb->e", e, eom, e)
         cost = np.where(robust, kernel_cost(p.kernel, s, width), s) if p.kernel != "none" else s
         return e, s, float(cost.sum())
 
     _, s, cost = evaluate(x)
     chi2s, costs = [float(s.sum())], [cost]
-    lam, nu = None, 2.0
+    lam, nu, radius = p.lambda_init, 2.0, p.radius_init
     converged, message, it = False, "maximum iterations reached", 0
     if cost <= p.abs_tol:
         converged, message = True, "cost below abs_tol"
+    lin: dict | None = None  # linear system at the current x
     while not converged and it < p.max_iterations and system.n > 0:
         it += 1
-        e, A, B = linearize(x, ei, ej, ez)
-        w = np.where(robust, kernel_weight(p.kernel, s, width), 1.0)
-        H, b = system.assemble(e, A, B, eom * w[:, None, None])
-        if p.method == "lm":
-            d = H.diagonal()
-            if lam is None:
-                lam = p.lambda_init
-            damp = np.maximum(d, 1e-12 * float(d.max()))
-            Hd = H + sp.diags(lam * damp, format="csc")
+        if lin is None:
+            e, A, B = linearize(x, ei, ej, ez, p.error)
+            w = np.where(robust, kernel_weight(p.kernel, s, width), 1.0)
+            H, b = system.assemble(e, A, B, eom * w[:, None, None])
+            lin = {"H": H, "b": b}
+            if p.method != "lm":
+                lin["gn"] = _solve(H, -b)
+            if p.method == "dogleg":
+                curv = float(b @ (H @ b))
+                lin["sd"] = -(float(b @ b) / curv) * b if curv > 0 else np.zeros_like(b)
+        H, b = lin["H"], lin["b"]
+        if p.method == "gn":
+            step = lin["gn"]
+        elif p.method == "lm":
+            damp = np.maximum(H.diagonal(), 1e-12 * float(H.diagonal().max()))
+            step = _solve((H + sp.diags(lam * damp, format="csc")).tocsc(), -b)
         else:
-            Hd = H
-        try:
-            step = _solve(Hd.tocsc(), -b)
-        except RuntimeError as exc:  # SuperLU: exactly singular
-            raise PoseGraphError(
-                f"singular pose-graph system ({exc}): every node must be linked to a fixed node"
-            ) from None
-        if not np.all(np.isfinite(step)):
-            raise PoseGraphError("pose-graph solve produced NaN: the system is singular or ill-posed")
+            step = _dogleg(lin["gn"], lin["sd"], radius)
         xn = x.copy()
         xn[free] += step.reshape(-1, 3)
         xn[:, 2] = wrap_angle(xn[:, 2])
         _, sn, cost_n = evaluate(xn)
+        pred = -float(2.0 * b @ step + step @ (H @ step))
+        gain = (cost - cost_n) / pred if pred > 0 else -1.0
         small_step = float(np.abs(step).max()) < p.step_tol
-        if p.method == "lm":
-            pred = float(step @ (H @ step) + 2.0 * lam * step @ (damp * step))
-            rho = (cost - cost_n) / pred if pred > 0 else -1.0
-            if rho > 0:
-                rel = (cost - cost_n) / max(cost, 1e-300)
-                x, s, cost = xn, sn, cost_n
-                chi2s.append(float(sn.sum()))
-                costs.append(cost)
-                lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+        if p.method == "gn" or gain > 0:
+            rel = (cost - cost_n) / max(cost, 1e-300)
+            x, s, cost, lin = xn, sn, cost_n, None
+            chi2s.append(float(sn.sum()))
+            costs.append(cost)
+            if p.method == "lm":
+                lam *= max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3)
                 nu = 2.0
-                if rel < p.rel_tol:
-                    converged, message = True, "relative cost decrease below rel_tol"
-                elif small_step:
-                    converged, message = True, "step below step_tol"
-                elif cost <= p.abs_tol:
-                    converged, message = True, "cost below abs_tol"
-            else:
-                if small_step or abs(cost - cost_n) <= p.rel_tol * max(cost, 1e-300):
-                    converged, message = True, "no further decrease possible (at a minimum)"
-                    continue
+            elif p.method == "dogleg":
+                if gain > 0.75:
+                    radius = max(radius, 3.0 * float(np.linalg.norm(step)))
+                elif gain < 0.25:
+                    radius *= 0.5
+            if abs(rel) < p.rel_tol:
+                converged, message = True, "relative cost decrease below rel_tol"
+            elif small_step:
+                converged, message = True, "step below step_tol"
+            elif cost <= p.abs_tol:
+                converged, message = True, "cost below abs_tol"
+        else:
+            if small_step or abs(cost - cost_n) <= p.rel_tol * max(cost, 1e-300):
+                converged, message = True, "no further decrease possible (at a minimum)"
+            elif p.method == "lm":
                 lam *= nu
                 nu *= 2.0
                 if lam > p.lambda_max:
                     message = "damping exceeded lambda_max without decrease"
                     break
-        else:
-            rel = (cost - cost_n) / max(cost, 1e-300)
-            x, s, cost = xn, sn, cost_n
-            chi2s.append(float(sn.sum()))
-            costs.append(cost)
-            if abs(rel) < p.rel_tol:
-                converged, message = True, "relative cost change below rel_tol"
-            elif small_step:
-                converged, message = True, "step below step_tol"
-            elif cost <= p.abs_tol:
-                converged, message = True, "cost below abs_tol"
+            else:
+                radius = 0.5 * float(np.linalg.norm(step))
+                if radius < p.step_tol:
+                    message = "trust region collapsed without decrease"
+                    break
     if system.n == 0:
         converged, message = True, "every node is fixed"
-    e_all = edge_errors(x, ea_all.i, ea_all.j, ea_all.z)
+    e_all = errors(x, ea_all.i, ea_all.j, ea_all.z, p.error)
     s_all = np.einsum("ea,eab,eb->e", e_all, ea_all.information, e_all)
     w_all = np.zeros(len(s_all))
     w_on = np.where(robust, kernel_weight(p.kernel, s_all[on], width), 1.0)
