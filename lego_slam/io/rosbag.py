@@ -108,7 +108,17 @@ def header_stamp_from_raw(raw: bytes | memoryview, *, cdr: bool = True) -> float
 
 def _wrap(path: Path, what: str, exc: BaseException) -> RecordingError:
     detail = str(exc).strip() or type(exc).__name__
-    return RecordingError(f"{path.name}: {what} ({type(exc).__name__}: {detail})")
+    hint = ""
+    if "end magic" in detail or "magic" in detail.lower() and path.suffix != ".bag":
+        hint = (
+            "; an mcap file without its end (recording interrupted?) can be repaired with "
+            "'mcap recover IN.mcap -o OUT.mcap' (mcap CLI) or 'ros2 bag reindex'"
+        )
+    elif "malformed" in detail:
+        hint = "; try 'sqlite3 IN.db3 .recover | sqlite3 OUT.db3' and 'ros2 bag reindex'"
+    elif "metadata" in detail.lower():
+        hint = "; 'ros2 bag reindex BAG_FOLDER' rewrites metadata.yaml from the storage files"
+    return RecordingError(f"{path.name}: {what} ({type(exc).__name__}: {detail}){hint}")
 
 
 def _image_loader(
