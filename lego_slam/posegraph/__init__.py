@@ -4,27 +4,45 @@
   edges with 3×3 information matrices, fixed nodes).
 * :mod:`lego_slam.posegraph.g2o` — ``VERTEX_SE2`` / ``EDGE_SE2`` / ``FIX`` import and export.
 * :mod:`lego_slam.posegraph.kernels` — Huber, Cauchy and DCS robust kernels.
-* :mod:`lego_slam.posegraph.optimize` — sparse Gauss–Newton / Levenberg–Marquardt.
+* :mod:`lego_slam.posegraph.optimize` — sparse dogleg / Gauss–Newton / Levenberg–Marquardt.
+* :mod:`lego_slam.posegraph.loop_closure` — proximity candidates and matcher verification.
+* :mod:`lego_slam.posegraph.synthetic` — Manhattan-world graphs with truth, false loop closures.
+
+Examples
+--------
+>>> import numpy as np
+>>> from lego_slam.posegraph import optimize
+>>> from lego_slam.posegraph.synthetic import manhattan_graph
+>>> graph, truth = manhattan_graph(100, np.random.default_rng(0), grid=4)
+>>> result = optimize(graph, kernel="dcs")
+>>> result.converged, bool(result.final_chi2 < 0.01 * result.chi2[0])
+(True, True)
 """
 
 from .g2o import format_g2o, read_g2o, write_g2o
 from .graph import Edge, PoseGraph, PoseGraphError, information_from_covariance
 from .kernels import KERNELS, kernel_cost, kernel_weight
+from .loop_closure import LoopClosure, add_loop_closures, icp_matcher, proximity_candidates, verify_candidates
 from .optimize import OptimizationResult, OptimizerParams, linearize, optimize
 
 __all__ = [
     "KERNELS",
     "Edge",
+    "LoopClosure",
     "OptimizationResult",
     "OptimizerParams",
     "PoseGraph",
     "PoseGraphError",
+    "add_loop_closures",
     "format_g2o",
+    "icp_matcher",
     "information_from_covariance",
     "kernel_cost",
     "kernel_weight",
     "linearize",
     "optimize",
+    "proximity_candidates",
     "read_g2o",
+    "verify_candidates",
     "write_g2o",
 ]

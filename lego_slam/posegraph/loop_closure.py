@@ -1,0 +1,266 @@
+"""Loop-closure candidates by proximity, and their verification by a scan matcher.
+
+Finding a loop closure takes two steps:
+
+1. :func:`proximity_candidates` — keyframes whose current pose estimates lie
+   within ``max_distance`` of each other but at least ``min_index_gap``
+   keyframes apart in time (a KD-tree over the positions, never all pairs);
+2. :func:`verify_candidates` — a matcher ``match(i, j, initial_guess) ->
+   (relative_pose, information, fitness_ok)`` registers the two keyframes'
+   scans from the pose-graph guess; only matches that pass its fitness test
+   (and an optional gate on how far they moved from the guess) are kept.
+   :func:`icp_matcher` builds such a matcher from :func:`lego_slam.icp.icp`.
+
+:func:`add_loop_closures` does both and puts the accepted edges into a graph
+as robust loop edges, so a false match that slips through is still caught by
+the optimiser's kernel.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
+
+from lego_slam.errors import LegoSlamError
+from lego_slam.geometry import matrix_to_se2, relative, wrap_angle
+
+from .graph import PoseGraph, PoseGraphError, information_from_covariance
+
+__all__ = [
+    "LoopClosure",
+    "Matcher",
+    "add_loop_closures",
+    "icp_matcher",
+    "proximity_candidates",
+    "verify_candidates",
+]
+
+FloatArray = NDArray[np.float64]
+#: ``match(i, j, initial_guess) -> (relative_pose (3,), information (3, 3), fitness_ok)``:
+#: the pose of keyframe ``j`` in the frame of keyframe ``i``.
+Matcher = Callable[[int, int, FloatArray], tuple[ArrayLike, ArrayLike, bool]]
+
+
+def proximity_candidates(
+    poses: ArrayLike,
+    *,
+    max_distance: float = 2.0,
+    min_index_gap: int = 20,
+    max_yaw_difference: float | None = None,
+    max_per_node: int | None = None,
+    nodes: ArrayLike | None = None,
+    exclude: set[tuple[int, int]] | None = None,
+) -> NDArray[np.int64]:
+    """Pairs of keyframes close in space but distant in time.
+
+    Parameters
+    ----------
+    poses : (N, 3) float
+        Current keyframe pose estimates ``[x, y, yaw]`` (metres, radians, map frame).
+    max_distance : float
+        Largest distance between the two positions, metres.
+    min_index_gap : int
+        Smallest ``j - i``: neighbours in time are already linked by odometry.
+    max_yaw_difference : float, optional
+        Largest heading difference, radians (e.g. for a forward-looking lidar
+        with a narrow field of view).
+    max_per_node : int, optional
+        Keep only the nearest ``max_per_node`` candidates of each later keyframe ``j``.
+    nodes : (K,) int, optional
+        Only pairs whose later keyframe ``j`` is one of these (e.g. the newest keyframe).
+    exclude : set of (i, j), optional
+        Pairs to leave out (already linked).
+
+    Returns
+    -------
+    (M, 2) int
+        Rows ``(i, j)`` with ``i < j``, sorted by ``j`` then by distance.
+
+    Examples
+    --------
+    >>> p = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [0.2, 0.1, 0]])
+    >>> proximity_candidates(p, max_distance=0.5, min_index_gap=2).tolist()
+    [[0, 3]]
+    """
+    p = np.asarray(poses, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise PoseGraphError(f"poses must have shape (N, 3), got {p.shape}")
+    if max_distance <= 0 or min_index_gap < 1:
+        raise PoseGraphError("max_distance must be positive and min_index_gap at least 1")
+    if len(p) < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    tree = cKDTree(p[:, :2])
+    if nodes is None:
+        pairs = tree.query_pairs(max_distance, output_type="ndarray").astype(np.int64)
+    else:
+        js = np.unique(np.asarray(nodes, dtype=np.int64))
+        hits = tree.query_ball_point(p[js, :2], max_distance)
+        pairs = np.array([(i, j) for j, h in zip(js, hits) for i in h], dtype=np.int64).reshape(-1, 2)
+    pairs = np.sort(pairs, axis=1)
+    keep = pairs[:, 1] - pairs[:, 0] >= min_index_gap
+    if max_yaw_difference is not None:
+        dyaw = np.abs(wrap_angle(p[pairs[:, 1], 2] - p[pairs[:, 0], 2]))
+        keep &= dyaw <= max_yaw_difference
+    if exclude:
+        keep &= np.array([(int(a), int(b)) not in exclude for a, b in pairs], dtype=bool)
+    pairs = pairs[keep]
+    dist = np.hypot(*(p[pairs[:, 1], :2] - p[pairs[:, 0], :2]).T)
+    order = np.lexsort((dist, pairs[:, 1]))
+    pairs, dist = pairs[order], dist[order]
+    if max_per_node is not None and len(pairs):
+        first = np.r_[0, np.flatnonzero(np.diff(pairs[:, 1])) + 1]
+        rank = np.arange(len(pairs)) - np.repeat(first, np.diff(np.r_[first, len(pairs)]))
+        pairs = pairs[rank < max_per_node]
+    return pairs
+
+
+@dataclass
+class LoopClosure:
+    """The outcome of verifying one candidate pair.
+
+    Attributes
+    ----------
+    i, j : int
+        Keyframes (``j`` later).
+    initial_guess : (3,) float
+        Pose of ``j`` in the frame of ``i`` from the pose estimates.
+    z : (3,) float or None
+        Matched relative pose (None when the matcher raised).
+    information : (3, 3) float or None
+    accepted : bool
+    reason : str
+        Why a candidate was rejected (empty when accepted).
+    edge : int or None
+        Index of the edge added by :func:`add_loop_closures`.
+    """
+
+    i: int
+    j: int
+    initial_guess: FloatArray
+    z: FloatArray | None
+    information: FloatArray | None
+    accepted: bool
+    reason: str = ""
+    edge: int | None = None
+
+
+def verify_candidates(
+    poses: ArrayLike,
+    candidates: ArrayLike,
+    match: Matcher,
+    *,
+    max_correction: tuple[float, float] | None = None,
+) -> list[LoopClosure]:
+    """Run ``match`` on every candidate and keep those that pass.
+
+    Parameters
+    ----------
+    poses : (N, 3) float
+        Keyframe pose estimates (the initial guesses come from them).
+    candidates : (M, 2) int
+        Pairs ``(i, j)``, e.g. from :func:`proximity_candidates`.
+    match : Matcher
+        ``match(i, j, initial_guess) -> (relative_pose, information, fitness_ok)``.
+        A :class:`lego_slam.errors.LegoSlamError` it raises (e.g. too few
+        points) rejects the candidate; any other exception propagates.
+    max_correction : (metres, radians), optional
+        Reject matches that moved farther than this from the initial guess.
+
+    Returns
+    -------
+    list of LoopClosure
+        One per candidate, in order.
+    """
+    p = np.asarray(poses, dtype=float)
+    out: list[LoopClosure] = []
+    for i, j in np.asarray(candidates, dtype=np.int64).reshape(-1, 2).tolist():
+        guess = relative(p[i], p[j])
+        try:
+            z, info, ok = match(i, j, guess.copy())
+        except LegoSlamError as exc:
+            out.append(LoopClosure(i, j, guess, None, None, False, f"matcher failed: {exc}"))
+            continue
+        z = np.asarray(z, dtype=float).reshape(3)
+        info = np.asarray(info, dtype=float).reshape(3, 3)
+        reason = "" if ok else "fitness test failed"
+        if ok and not (np.all(np.isfinite(z)) and np.all(np.isfinite(info))):
+            reason = "matcher returned NaN or inf"
+        if not reason and max_correction is not None:
+            d = relative(guess, z)
+            if np.hypot(d[0], d[1]) > max_correction[0] or abs(d[2]) > max_correction[1]:
+                reason = f"moved {np.hypot(d[0], d[1]):.3f} m / {abs(d[2]):.3f} rad from the guess"
+        out.append(LoopClosure(i, j, guess, z, info, not reason, reason))
+    return out
+
+
+def add_loop_closures(
+    graph: PoseGraph,
+    candidates: ArrayLike,
+    match: Matcher,
+    *,
+    max_correction: tuple[float, float] | None = None,
+    robust: bool = True,
+) -> list[LoopClosure]:
+    """Verify ``candidates`` against the graph's current poses and add the accepted ones as loop edges."""
+    closures = verify_candidates(graph.poses, candidates, match, max_correction=max_correction)
+    for c in closures:
+        if c.accepted:
+            c.edge = graph.add_loop_edge(c.i, c.j, c.z, c.information, robust=robust)
+    return closures
+
+
+def icp_matcher(
+    points: Sequence[ArrayLike],
+    *,
+    config=None,
+    max_rmse: float | None = None,
+    min_inlier_fraction: float = 0.5,
+    min_variance: float = 1e-8,
+    icp: Callable | None = None,
+) -> Matcher:
+    """A :data:`Matcher` that registers keyframe scans with ICP.
+
+    Parameters
+    ----------
+    points : sequence of (M_k, 2) float
+        Each keyframe's scan points in its own (robot or laser) frame, metres.
+    config : ICPConfig, optional
+        Passed to the ICP.
+    max_rmse : float, optional
+        Fitness test: largest accepted inlier RMSE, metres.
+    min_inlier_fraction : float
+        Fitness test: smallest share of source points with a correspondence.
+    min_variance : float
+        Floor on the ICP covariance eigenvalues before inversion (see
+        :func:`lego_slam.posegraph.information_from_covariance`).
+    icp : callable, optional
+        ``icp(source, target, init=..., config=...)`` returning a result with the
+        transform (``.T`` or ``.transform``, (3, 3) mapping source into target),
+        ``.covariance``, ``.converged``, ``.degenerate``, ``.rmse``,
+        ``.inlier_fraction``; default :func:`lego_slam.icp.icp`.
+
+    Returns
+    -------
+    Matcher
+        Registers scan ``j`` (source) onto scan ``i`` (target), so the transform
+        is the pose of ``j`` in the frame of ``i``.
+    """
+    if icp is None:
+        from lego_slam.icp import icp
+
+    def match(i: int, j: int, guess: FloatArray):
+        res = icp(points[j], points[i], init=guess, config=config)
+        T = getattr(res, "transform", None)
+        T = res.T if T is None else T
+        ok = bool(getattr(res, "converged", True)) and not bool(getattr(res, "degenerate", False))
+        if max_rmse is not None:
+            ok &= float(res.rmse) <= max_rmse
+        ok &= float(getattr(res, "inlier_fraction", 1.0)) >= min_inlier_fraction
+        info = information_from_covariance(res.covariance, min_variance=min_variance)
+        return matrix_to_se2(np.asarray(T, dtype=float)), info, ok
+
+    return match

@@ -1,0 +1,134 @@
+"""Loop-closure candidates by proximity and their verification through a matcher."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from lego_slam.errors import RegistrationError
+from lego_slam.geometry import compose, relative, se2_to_matrix
+from lego_slam.posegraph import PoseGraph, PoseGraphError, optimize
+from lego_slam.posegraph.loop_closure import (
+    add_loop_closures,
+    icp_matcher,
+    proximity_candidates,
+    verify_candidates,
+)
+from lego_slam.posegraph.synthetic import manhattan_graph
+
+
+def brute_force_pairs(p, r, gap, max_yaw=None):
+    out = []
+    for j in range(len(p)):
+        for i in range(j):
+            ok = j - i >= gap and np.hypot(*(p[j, :2] - p[i, :2])) <= r
+            if max_yaw is not None:
+                ok &= abs((p[j, 2] - p[i, 2] + np.pi) % (2 * np.pi) - np.pi) <= max_yaw
+            if ok:
+                out.append((i, j))
+    return sorted(out)
+
+
+def test_candidates_match_brute_force():
+    rng = np.random.default_rng(0)
+    p = np.c_[rng.uniform(0, 10, (400, 2)), rng.uniform(-np.pi, np.pi, 400)]
+    for r, gap, yaw in ((0.7, 5, None), (1.5, 50, 0.5)):
+        got = proximity_candidates(p, max_distance=r, min_index_gap=gap, max_yaw_difference=yaw)
+        assert sorted(map(tuple, got.tolist())) == brute_force_pairs(p, r, gap, yaw)
+        assert len(got) > 10 and np.all(np.diff(got[:, 1]) >= 0)
+
+
+def test_candidates_per_node_limit_newest_node_and_exclusions():
+    rng = np.random.default_rng(1)
+    p = np.c_[rng.uniform(0, 5, (300, 2)), np.zeros(300)]
+    full = proximity_candidates(p, max_distance=1.0, min_index_gap=10)
+    nearest = proximity_candidates(p, max_distance=1.0, min_index_gap=10, max_per_node=2)
+    for j in np.unique(full[:, 1]):
+        mine = full[full[:, 1] == j]
+        d = np.hypot(*(p[mine[:, 0], :2] - p[j, :2]).T)
+        want = mine[np.argsort(d, kind="stable")[:2]]
+        np.testing.assert_array_equal(nearest[nearest[:, 1] == j], want)
+    newest = proximity_candidates(p, max_distance=1.0, min_index_gap=10, nodes=[299])
+    np.testing.assert_array_equal(newest, full[full[:, 1] == 299])
+    skip = {tuple(full[0])}
+    fewer = proximity_candidates(p, max_distance=1.0, min_index_gap=10, exclude=skip)
+    assert len(fewer) == len(full) - 1 and tuple(full[0]) not in set(map(tuple, fewer.tolist()))
+    with pytest.raises(PoseGraphError, match="shape"):
+        proximity_candidates(np.zeros((4, 2)))
+
+
+def test_fake_matcher_closes_the_loops():
+    """Candidates from the drifted estimate, verified by a matcher that sees the truth."""
+    rng = np.random.default_rng(2)
+    full, truth = manhattan_graph(200, rng, grid=5)
+    odo = PoseGraph()  # the same graph with the odometry edges only
+    for p in full.poses:
+        odo.add_node(p)
+    odo.fix(0)
+    for e in full.edges:
+        if e.kind == "odometry":
+            odo.add_odometry_edge(e.i, e.j, e.z, e.information)
+    info = np.diag([400.0, 400.0, 1e4])
+    calls = []
+
+    def match(i, j, guess):
+        calls.append((i, j, guess))
+        true_rel = relative(truth[i], truth[j])
+        overlap = np.hypot(*true_rel[:2]) < 0.5  # scans overlap only when really close
+        return compose(true_rel, rng.normal(0, [0.05, 0.05, 0.01])), info, overlap
+
+    cand = proximity_candidates(odo.poses, max_distance=1.5, min_index_gap=10, max_per_node=3)
+    closures = add_loop_closures(odo, cand, match)
+    assert len(calls) == len(cand) and len(closures) == len(cand)
+    np.testing.assert_allclose(calls[0][2], relative(odo.poses[cand[0, 0]], odo.poses[cand[0, 1]]))
+    ok = [c for c in closures if c.accepted]
+    assert len(ok) >= 20 and any(not c.accepted and c.reason == "fitness test failed" for c in closures)
+    assert [e.kind for e in odo.edges].count("loop") == len(ok)
+    assert all(odo.edges[c.edge].robust and odo.edges[c.edge].i == c.i for c in ok)
+    before = np.abs(odo.poses[:, :2] - truth[:, :2]).max()
+    after = np.abs(optimize(odo, kernel="dcs").poses[:, :2] - truth[:, :2]).max()
+    assert after < before / 3
+
+
+def test_verification_gate_and_matcher_errors():
+    poses = np.array([[0, 0, 0], [1, 0, 0], [0.1, 0, 0.05]])
+    info = np.eye(3) * 100
+
+    def match(i, j, guess):
+        if j == 1:
+            raise RegistrationError("too few points in scan 1")
+        return compose(guess, [0.4, 0.0, 0.0]), info, True
+
+    res = verify_candidates(poses, [[0, 1], [0, 2]], match, max_correction=(0.3, 0.2))
+    assert not res[0].accepted and "too few points" in res[0].reason and res[0].z is None
+    assert not res[1].accepted and res[1].reason.startswith("moved 0.400 m")
+    res = verify_candidates(poses, [[0, 2]], match, max_correction=(0.5, 0.2))
+    assert res[0].accepted and res[0].reason == ""
+
+
+def test_icp_matcher_adapts_an_icp_result():
+    """The adapter's conventions, with a stand-in ICP: scan j is the source, scan i the target."""
+    truth_rel = np.array([0.5, -0.2, 0.3])
+    seen = {}
+
+    def fake_icp(source, target, init=None, config=None):
+        seen.update(source=source, target=target, init=init)
+        return SimpleNamespace(
+            T=se2_to_matrix(truth_rel),
+            covariance=np.diag([1e-4, 4e-4, 1e-6]),
+            converged=True,
+            degenerate=False,
+            rmse=0.02,
+            inlier_fraction=0.9,
+        )
+
+    scans = [np.full((5, 2), k, dtype=float) for k in range(3)]
+    match = icp_matcher(scans, icp=fake_icp, max_rmse=0.05)
+    z, info, ok = match(0, 2, np.zeros(3))
+    assert ok and seen["source"] is scans[2] and seen["target"] is scans[0]
+    np.testing.assert_allclose(z, truth_rel, atol=1e-12)
+    np.testing.assert_allclose(info, np.diag([1e4, 2.5e3, 1e6]), rtol=1e-9)
+    assert not icp_matcher(scans, icp=fake_icp, max_rmse=0.01)(0, 2, np.zeros(3))[2]
+    assert not icp_matcher(scans, icp=fake_icp, min_inlier_fraction=0.95)(0, 2, np.zeros(3))[2]
