@@ -19,12 +19,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lego_slam.io import open_recording
 from lego_slam.odometry import (
     DiffDriveParams,
     body_increments,
     integrate,
     odometry_from_wheels,
     wheel_increments,
+    wheel_positions,
 )
 
 ROVER = DiffDriveParams(0.077, 0.077, 2 * 0.165, 2000)
@@ -32,17 +34,16 @@ ROVER = DiffDriveParams(0.077, 0.077, 2 * 0.165, 2000)
 
 @pytest.fixture(scope="module")
 def exp1(request):
-    path = request.getfixturevalue("shared_data")("breezyslam/exp1.dat")
-    d = np.loadtxt(path)
-    stamps = d[:, 0] * 1e-6
-    ticks = d[:, 2:4]
-    ranges = d[:, 24:706] / 1000.0
-    return stamps, ticks, ranges
+    rec = open_recording(request.getfixturevalue("shared_data")("breezyslam/exp1.dat"))
+    joints, scans = rec.joints(), rec.scan()
+    assert joints.units == "ticks"
+    ranges = np.asarray(scans.ranges, dtype=float)
+    ranges[~scans.valid()] = 0.0
+    return joints.stamps, wheel_positions(joints), ranges, scans.angles
 
 
-def _wall_orientation(ranges: np.ndarray) -> np.ndarray:
+def _wall_orientation(ranges: np.ndarray, ang: np.ndarray) -> np.ndarray:
     """Dominant wall direction (rad, modulo 90°) of every scan, laser frame."""
-    ang = np.radians(np.linspace(-120.0, 120.0, ranges.shape[1]))
     out = np.empty(len(ranges))
     for k, r in enumerate(ranges):
         m = (r > 0.1) & (r < 5.0)
@@ -56,9 +57,9 @@ def _wall_orientation(ranges: np.ndarray) -> np.ndarray:
 
 
 def test_exp1_ticks_per_revolution_agrees_with_the_laser(exp1):
-    stamps, ticks, ranges = exp1
+    stamps, ticks, ranges, angles = exp1
     theta = integrate(*body_increments(wheel_increments(ticks, ROVER, units="ticks"), ROVER))[:, 2]
-    psi = _wall_orientation(ranges)
+    psi = _wall_orientation(ranges, angles)
     win = 10  # scans, about one second
     d_scan = -np.angle(np.exp(4j * (psi[win:] - psi[:-win]))) / 4
     d_odo = theta[win:] - theta[:-win]
@@ -72,7 +73,7 @@ def test_exp1_ticks_per_revolution_agrees_with_the_laser(exp1):
 
 
 def test_exp1_odometry_is_plausible(exp1):
-    stamps, ticks, _ = exp1
+    stamps, ticks, _, _ = exp1
     traj = odometry_from_wheels(stamps, ticks, ROVER, units="ticks", name="exp1 odometry")
     assert len(traj) == 756 and traj.duration == pytest.approx(74.62, abs=0.01)
     # 46 m in 75 s: a brisk indoor rover (0.62 m/s mean), never faster than 2 m/s
