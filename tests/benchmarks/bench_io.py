@@ -1,0 +1,109 @@
+"""Benchmarks of lego_slam.io (run with ``./kit bench`` or ``pytest -s tests/benchmarks/bench_io.py``).
+
+1. The Intel CARMEN log (13,631 scans): the kit's vectorised parser against
+   a plain Python line-by-line parser of the same records, and against the
+   bare bzip2 decompression that both must pay.
+2. A ROS 2 bag of 3,000 scans of 681 beams written in tmp: the kit's
+   reader (``open_recording(...).scan()``) against a plain rosbags
+   ``AnyReader`` loop that deserialises the same scans into a numpy array.
+"""
+
+from __future__ import annotations
+
+import bz2
+import time
+
+import numpy as np
+
+from lego_slam.io import open_recording
+from lego_slam.io.writer import BagWriter
+
+
+def _best(fn, repeat=3):
+    best, out = float("inf"), None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def _naive_carmen(path):
+    stamps, ranges = [], []
+    with bz2.open(path, "rt") as f:
+        for line in f:
+            tok = line.split()
+            if tok and tok[0] == "FLASER":
+                n = int(tok[1])
+                ranges.append([float(x) for x in tok[2 : 2 + n]])
+                stamps.append(float(tok[2 + n + 6]))
+    return np.asarray(stamps), np.asarray(ranges, dtype=np.float32)
+
+
+def test_bench_intel_parse(shared_data):
+    path = shared_data("carmen/intel.clf.bz2")
+    t_kit, rec = _best(lambda: open_recording(path))
+    t_naive, (stamps, ranges) = _best(lambda: _naive_carmen(path))
+    t_bz2, _ = _best(lambda: bz2.open(path, "rb").read())
+    s = rec.scan()
+    np.testing.assert_array_equal(s.ranges, ranges)
+    np.testing.assert_array_equal(s.stamps, stamps)
+    n = len(s)
+    print(
+        f"\nIntel CARMEN log, {n} scans + {len(rec.odom())} odometry lines:"
+        f"\n  kit open_recording      {t_kit:.3f} s  ({n / t_kit:,.0f} scans/s)"
+        f"\n  plain Python parser     {t_naive:.3f} s  ({n / t_naive:,.0f} scans/s, FLASER only)"
+        f"\n  bzip2 decompression     {t_bz2:.3f} s  (floor for both)"
+        f"\n  kit speed-up vs plain:  {t_naive / t_kit:.2f}x; kit time / decompression: {t_kit / t_bz2:.2f}"
+    )
+    assert n == 13631
+    assert t_kit < t_naive, "the vectorised parser must beat a plain Python loop"
+    assert t_kit < 4 * t_bz2, "parsing should cost at most a few times the decompression"
+
+
+def _write_bag(path, n=3000, beams=681):
+    rng = np.random.default_rng(0)
+    ranges = rng.uniform(0.02, 5.6, (n, beams)).astype(np.float32)
+    with BagWriter(path) as w:
+        for i in range(n):
+            w.scan(
+                "/scan",
+                1000.0 + 0.1 * i,
+                ranges[i],
+                angle_min=-2.0862,
+                angle_increment=0.0061359,
+                range_min=0.02,
+                range_max=5.6,
+            )
+    return ranges
+
+
+def _plain_anyreader(path):
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    stamps, rows = [], []
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        conns = [c for c in reader.connections if c.topic == "/scan"]
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+            rows.append(msg.ranges)
+    return np.asarray(stamps), np.vstack(rows)
+
+
+def test_bench_bag_reader_vs_anyreader(tmp_path):
+    path = tmp_path / "scans"
+    ranges = _write_bag(path)
+    t_kit, scans = _best(lambda: open_recording(path).scan())
+    t_plain, (stamps, plain) = _best(lambda: _plain_anyreader(path))
+    np.testing.assert_array_equal(scans.ranges, ranges)
+    np.testing.assert_array_equal(plain, ranges)
+    n = len(scans)
+    print(
+        f"\nROS 2 mcap bag, {n} scans x {scans.n_beams} beams:"
+        f"\n  kit open_recording().scan()   {t_kit:.3f} s  ({n / t_kit:,.0f} scans/s)"
+        f"\n  plain rosbags AnyReader loop  {t_plain:.3f} s  ({n / t_plain:,.0f} scans/s)"
+        f"\n  kit / plain time ratio: {t_kit / t_plain:.2f}"
+    )
+    assert t_kit < 1.5 * t_plain, "the kit's reader must not cost much more than a bare rosbags loop"
