@@ -15,8 +15,10 @@ Examples
 >>> from lego_slam.posegraph.synthetic import manhattan_graph
 >>> graph, truth = manhattan_graph(100, np.random.default_rng(0), grid=4)
 >>> result = optimize(graph, kernel="dcs")
->>> result.converged, bool(result.final_chi2 < 0.01 * result.chi2[0])
-(True, True)
+>>> def worst(poses):  # largest position error against the truth, metres
+...     return float(np.abs(poses[:, :2] - truth[:, :2]).max())
+>>> result.converged, worst(graph.poses) > 0.5, worst(result.poses) < 0.15
+(True, True, True)
 """
 
 from .g2o import format_g2o, read_g2o, write_g2o
