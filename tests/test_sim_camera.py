@@ -251,3 +251,36 @@ def test_jpeg_round_trip_and_bad_dictionary():
         raster.marker_texture("DICT_9X9_50", 1)
     with pytest.raises(MarkerError, match="outside dictionary"):
         raster.marker_texture(DICT, 100)
+
+
+class HeightWorld(FakeWorld):
+    def __init__(self, markers, segments, heights):
+        super().__init__(markers, segments)
+        self._h = np.asarray(heights, dtype=float)
+
+    def segment_heights(self):
+        return self._h
+
+
+def test_low_obstacles_hide_only_what_is_behind_and_below_their_top():
+    walls, partition, hidden, visible = room_with_partition()
+    p, T = camera_pose()  # camera 0.2 m above the floor, marker centres at 0.2 m
+    rng = np.random.default_rng
+    low = render_frame(HeightWorld([hidden, visible], walls + partition, [2.5, 0.05]), T, p, rng(2))
+    tall = render_frame(HeightWorld([hidden, visible], walls + partition, [2.5, 0.6]), T, p, rng(2))
+    assert set(detect(low)) == {1, 2}  # a 5 cm strip on the floor hides nothing
+    assert set(detect(tall)) == {2}
+    # a marker high on the back wall is seen over the 0.6 m partition (camera tilted up a little)
+    R_wall = hidden.T_map_marker[:3, :3]
+    high = Marker(3, DICT, 0.12, make_transform(R_wall, [3.0, 0.0, 1.25]))
+    up = CameraParams(mount_rpy=(0.0, -0.15, 0.0), mount_xyz=(0.0, 0.0, 0.2))
+    img = render_frame(
+        HeightWorld([hidden, high], walls + partition, [2.5, 0.6]), up.T_base_optical(), up, rng(3)
+    )
+    assert set(detect(img)) == {3}
+    img = render_frame(
+        HeightWorld([hidden, high], walls + partition, [2.5, 2.5]), up.T_base_optical(), up, rng(3)
+    )
+    assert set(detect(img)) == set()
+    with pytest.raises(WorldError, match="heights"):
+        render_frame(HeightWorld([], walls + partition, [2.5]), T, p, rng(0))

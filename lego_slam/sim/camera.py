@@ -265,8 +265,9 @@ def render_frame(
         Anything with ``.segments()`` → ``(M, 4)`` wall/obstacle edges (metres,
         ``map``) and ``.markers`` (objects with ``id``, ``dictionary``, ``size``
         (black square side, metres) and ``T_map_marker`` (4, 4); marker frame:
-        z out of the wall, x right, y up).  An optional ``wall_height`` attribute
-        overrides ``params.wall_height``.
+        z out of the wall, x right, y up).  Optional: ``segment_heights()`` →
+        ``(M,)`` height of each edge (metres; else every edge is
+        ``params.wall_height`` tall, or ``world.wall_height`` if it has one).
     T_map_optical : (4, 4) float
         Pose of ``camera_color_optical_frame`` in ``map``.
     params : CameraParams
@@ -284,14 +285,25 @@ def render_frame(
     """
     opt = optics(params)
     T_map_optical = np.asarray(T_map_optical, dtype=float)
-    height = float(getattr(world, "wall_height", params.wall_height))
-    segments = np.asarray(world.segments(), dtype=float).reshape(-1, 4)
-    scene = raster.WallScene(segments, height, T_map_optical, opt)
+    segments, heights = scene_edges(world, params)
+    scene = raster.WallScene(segments, heights, T_map_optical, opt)
     canvas = scene.background()
     T_optical_map = invert_transform(T_map_optical)
     quads = [raster.marker_quad(m, T_optical_map, scene) for m in world.markers]
     raster.draw_quads(canvas, [q for q in quads if q is not None], opt, scene)
     return finish(canvas, params, rng, exposure=exposure, blur=blur)
+
+
+def scene_edges(world, params: CameraParams) -> tuple[np.ndarray, np.ndarray]:
+    """``(M, 4)`` edges and ``(M,)`` heights (metres) of a World-like object, validated."""
+    segments = np.asarray(world.segments(), dtype=float).reshape(-1, 4)
+    if hasattr(world, "segment_heights"):
+        heights = np.asarray(world.segment_heights(), dtype=float).reshape(-1)
+        if heights.shape != (len(segments),):
+            raise WorldError(f"segment_heights() gives {heights.shape[0]} heights for {len(segments)} edges")
+    else:
+        heights = np.full(len(segments), float(getattr(world, "wall_height", params.wall_height)))
+    return segments, heights
 
 
 def finish(

@@ -141,21 +141,30 @@ def light_shade(normal_xy: np.ndarray, z: np.ndarray, wall_height: float) -> np.
 
 
 class WallScene:
-    """Walls of a world seen from one camera pose, ray-cast into the canvas.
+    """Walls and obstacles of a world seen from one camera pose, ray-cast into the canvas.
+
+    Every edge is a vertical surface from the floor to its height.  For each
+    azimuth the ``layers`` nearest edges are kept, so a ray passing over a low
+    obstacle goes on to the wall behind it.
 
     Parameters
     ----------
     segments : (M, 4) float
         ``[x0, y0, x1, y1]`` wall and obstacle edges, metres, ``map``.
-    wall_height : float
-        Height of every wall and obstacle, metres.
+    heights : (M,) float
+        Height of each edge, metres; the ceiling is at the tallest.
     T_map_optical : (4, 4) float
     optics : Optics
+    layers : int
+        Edges kept per azimuth.
     """
 
-    def __init__(self, segments: np.ndarray, wall_height: float, T_map_optical: np.ndarray, optics: Optics):
+    def __init__(self, segments: np.ndarray, heights: np.ndarray, T_map_optical: np.ndarray, optics: Optics,
+                 layers: int = 4):  # fmt: skip
         self.seg = segments
-        self.height = wall_height
+        self.seg_h = np.append(np.broadcast_to(np.asarray(heights, dtype=float), (len(segments),)), 0.0)
+        self.height = float(self.seg_h.max()) if len(segments) else 2.5
+        self.layers = max(1, min(int(layers), len(segments)))
         self.R = T_map_optical[:3, :3]
         self.c = T_map_optical[:3, 3]
         self.opt = optics
@@ -176,7 +185,7 @@ class WallScene:
         self._bg_dirs = d
         e = segments[:, 2:] - segments[:, :2]
         nrm = np.stack([-e[:, 1], e[:, 0]], -1) / np.maximum(np.linalg.norm(e, axis=-1, keepdims=True), 1e-12)
-        self._seg_light = np.append(0.55 + 0.4 * np.abs(nrm @ _LIGHT), 1.0)  # padded: k = 0 always valid
+        self._seg_light = np.append(0.55 + 0.4 * np.abs(nrm @ _LIGHT), 1.0)  # index M: "no edge"
         self._colours = np.vstack(
             [_PALETTE[np.arange(len(segments)) % len(_PALETTE)], _FLOOR, _CEILING, (0.5, 0.5, 0.5), _SKIRTING]
         ).astype(np.float32)
@@ -186,17 +195,16 @@ class WallScene:
         return (az + np.pi) % (2 * np.pi) - np.pi
 
     def _cast(self, az: np.ndarray):
-        """First wall hit per azimuth: horizontal distance, segment index, arc length along it."""
-        n = len(az)
-        if len(self.seg) == 0:
-            return np.full(n, np.inf), np.zeros(n, int), np.zeros(n)
+        """Nearest ``layers`` edge hits per azimuth: horizontal distance, edge index, arc length along it.
+
+        Shapes ``(n, layers)``; missing hits have distance ``inf`` and edge index ``M``.
+        """
+        n, m = len(az), len(self.seg)
+        if m == 0:
+            return np.full((n, 1), np.inf), np.zeros((n, 1), int), np.zeros((n, 1))
         ux, uy = np.cos(az + self.yaw)[:, None], np.sin(az + self.yaw)[:, None]
-        ax, ay, ex, ey = (
-            self.seg[:, 0],
-            self.seg[:, 1],
-            self.seg[:, 2] - self.seg[:, 0],
-            self.seg[:, 3] - self.seg[:, 1],
-        )
+        ax, ay = self.seg[:, 0], self.seg[:, 1]
+        ex, ey = self.seg[:, 2] - ax, self.seg[:, 3] - ay
         wx, wy = ax - self.c[0], ay - self.c[1]
         den = ux * ey - uy * ex
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -204,28 +212,74 @@ class WallScene:
             sg = (wx * uy - wy * ux) / den
         ok = (np.abs(den) > 1e-12) & (t > 1e-6) & (sg >= 0.0) & (sg <= 1.0)
         t = np.where(ok, t, np.inf)
-        k = np.argmin(t, axis=1)
-        r = t[np.arange(n), k]
-        along = sg[np.arange(n), k] * np.hypot(ex, ey)[k]
-        return r, k, along
+        L = self.layers
+        k = np.argpartition(t, L - 1, axis=1)[:, :L] if L < m else np.broadcast_to(np.arange(m), (n, m))
+        rows = np.arange(n)[:, None]
+        order = np.argsort(t[rows, k], axis=1)
+        k = k[rows, order]
+        r = t[rows, k]
+        along = sg[rows, k] * np.hypot(ex, ey)[k]
+        k = np.where(np.isfinite(r), k, m)
+        return r, k, np.where(np.isfinite(r), along, 0.0)
 
-    def lookup(self, d: np.ndarray):
-        """Horizontal wall distance, segment index and arc length for map-frame rays ``d (..., 3)``."""
-        i = np.clip(np.rint((self._azimuth(d) - self.az0) / self.da).astype(int), 0, len(self.table_r) - 1)
-        return self.table_r[i], self.table_seg[i], self.table_s[i]
+    def _index(self, d: np.ndarray):
+        """Table row per map ray ``d (..., 3)`` and the ray's slope ``dz / horizontal``."""
+        i = np.clip(
+            np.rint((self._azimuth(d) - self.az0) / self.da).astype(np.int32), 0, len(self.table_r) - 1
+        )
+        rho = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-9)
+        return i, d[..., 2] / rho, rho
+
+    def _slopes(self):
+        """Per table entry and layer: the slopes between which a ray meets the edge (floor to top)."""
+        if not hasattr(self, "_lo"):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                self._lo = np.where(np.isfinite(self.table_r), -self.c[2] / self.table_r, np.inf)
+                self._hi = np.where(
+                    np.isfinite(self.table_r),
+                    (self.seg_h[self.table_seg] - self.c[2]) / self.table_r,
+                    -np.inf,
+                )
+        return self._lo, self._hi
+
+    def first_hit(self, d: np.ndarray):
+        """First edge met by map rays ``d (..., 3)``: ray parameter, edge index (M: none), arc length, height z."""
+        i, slope, rho = self._index(d)
+        lo, hi = self._slopes()
+        r = np.full(slope.shape, np.inf)
+        k = np.full(slope.shape, len(self.seg), dtype=self.table_seg.dtype)
+        along = np.zeros(slope.shape)
+        todo = np.ones(slope.shape, bool)
+        for layer in range(self.table_r.shape[1]):
+            hit = todo & (slope >= lo[i, layer]) & (slope <= hi[i, layer])
+            r[hit] = self.table_r[i[hit], layer]
+            k[hit] = self.table_seg[i[hit], layer]
+            along[hit] = self.table_s[i[hit], layer]
+            todo &= ~hit
+        t = r / rho
+        return t, k, along, np.where(np.isfinite(t), self.c[2] + t * d[..., 2], 0.0)
+
+    def occluded(self, d: np.ndarray, t_surface: np.ndarray) -> np.ndarray:
+        """``(...,)`` bool: an edge hides the point at ray parameter ``t_surface`` along map rays ``d``."""
+        i, slope, rho = self._index(d)
+        lo, hi = self._slopes()
+        r_pt = t_surface * rho
+        limit = r_pt - 0.02 - 0.01 * r_pt
+        block = np.zeros(slope.shape, bool)
+        for layer in range(self.table_r.shape[1]):
+            block |= (self.table_r[i, layer] < limit) & (slope >= lo[i, layer]) & (slope <= hi[i, layer])
+        return block
 
     def background(self) -> np.ndarray:
-        """Canvas ``(h, w, 3)`` float32 BGR linear radiance of walls, floor and ceiling."""
+        """Canvas ``(h, w, 3)`` float32 BGR linear radiance of walls, obstacles, floor and ceiling."""
         d = self._bg_dirs
-        r, k, along = self.lookup(d)
+        t_wall, k, along, z = self.first_hit(d)
         rho = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-9)
-        t_wall = r / rho
         dz = d[..., 2]
         cz = float(self.c[2])
         with np.errstate(divide="ignore", invalid="ignore"):
             t_floor = np.where(dz < 0, -cz / dz, np.inf)
             t_ceil = np.where(dz > 0, (self.height - cz) / dz, np.inf)
-            z = cz + t_wall * dz
         floor = t_floor < np.minimum(t_wall, t_ceil)
         ceil = t_ceil < np.minimum(t_wall, t_floor)
         wall = np.isfinite(t_wall) & ~floor & ~ceil
@@ -245,6 +299,7 @@ class WallScene:
             1.0 + 0.035 * np.sin(along * 17.0 + k) * np.sin(zw * 23.0)
         )
         intensity = np.where(wall, self._seg_light[k] * tex, np.where(floor, tone, 1.0)).astype(np.float32)
+        k = np.minimum(k, max(m - 1, 0))
         cls = np.where(wall, np.where(zw < 0.07, m + 3, k), np.where(floor, m, np.where(ceil, m + 1, m + 2)))
         img = self._colours[cls] * intensity[..., None]
         w, h = self.opt.size
@@ -384,11 +439,7 @@ def draw_quads(canvas: np.ndarray, quads: list[Quad], optics: Optics, scene: Wal
                 continue
             rays = optics.rays(uu + float(x0), vv + float(y0))
             normal = np.cross(q.tr - q.tl, q.bl - q.tl)
-            depth_t = float(normal @ q.tl) / (rays @ normal)
-            d = rays @ scene.R.T
-            r_quad = depth_t * np.hypot(d[:, 0], d[:, 1])
-            r_wall = scene.lookup(d)[0]
-            hidden = r_quad > r_wall + 0.02 + 0.01 * r_wall
+            hidden = scene.occluded(rays @ scene.R.T, float(normal @ q.tl) / (rays @ normal))
             alpha[vv[hidden], uu[hidden]] = 0.0
             val[vv[hidden], uu[hidden]] = 0.0
         region = canvas[y0:y1, x0:x1]
