@@ -15,10 +15,12 @@ from lego_slam.grid import (
     GridSpec,
     LogOddsGrid,
     SensorModel,
+    beam_poses,
     bresenham,
     bresenham_many,
     build_map,
     logit,
+    scan_poses,
     threshold_map,
 )
 from lego_slam.io.types import ScanStream
@@ -160,10 +162,11 @@ def test_single_beam_known_cells_and_log_odds():
     np.testing.assert_allclose(row[30], logit(0.7), rtol=1e-6)
     assert np.all(row[31:] == l0) and np.all(row[:20] == l0)
     assert np.count_nonzero(g.logodds != l0) == 11
-    # one miss (p = 0.4) is not yet "free" with free_thresh 0.35; two are
-    assert g.to_occupancy()[20, 25] == UNKNOWN and g.to_occupancy()[20, 30] == OCCUPIED
+    # one miss (p = 0.4) is not yet "free" (free_thresh 0.35), one hit (0.7) not yet occupied (0.8)
+    assert g.to_occupancy()[20, 25] == UNKNOWN and g.to_occupancy()[20, 30] == UNKNOWN
     g.integrate(np.array([1.0]), np.array([0.0]), np.array([0.05, 0.05, 0.0]), 0.0, 5.0)
-    assert g.to_occupancy()[20, 25] == FREE
+    assert g.to_occupancy()[20, 25] == FREE and g.to_occupancy()[20, 30] == OCCUPIED
+    assert g.to_occupancy()[20, 31] == UNKNOWN
     p = g.probability()
     assert p[20, 25] == pytest.approx(1 / (1 + (0.6 / 0.4) ** 2))
 
@@ -202,7 +205,7 @@ def test_no_return_clears_without_a_hit_and_invalid_beams_are_ignored():
     np.testing.assert_allclose(g.logodds[20:31, 20], logit(0.4), rtol=1e-6)
     assert g.logodds.max() == pytest.approx(l0)
     assert np.count_nonzero(g.logodds != l0) == 21
-    # max_range: a valid return longer than max_range is treated like no return
+    # max_range: a valid return beyond max_range clears up to max_range, without a hit
     g = _one_beam_grid(max_range=0.5)
     g.integrate(np.array([1.0]), np.array([0.0]), pose, 0.0, 5.0)
     assert g.logodds.max() == pytest.approx(l0)
@@ -244,14 +247,16 @@ def test_auto_grow_keeps_old_cells_in_place():
     g = LogOddsGrid(SPEC, SensorModel(), auto_grow=True, grow_step=1.0)
     pose = np.array([0.05, 0.05, 0.0])
     g.integrate(np.array([1.0]), np.array([0.0]), pose, 0.0, 5.0)
-    before = g.to_occupancy()
+    before = g.logodds.copy()
     g.integrate(np.array([1.0]), np.array([np.pi]), np.array([-1.95, 0.05, 0.0]), 0.0, 5.0)
     assert g.spec.width == 50 and g.spec.height == 40
     assert g.spec.origin == pytest.approx((-3.0, -2.0, 0.0))
-    after = g.to_occupancy()
-    np.testing.assert_array_equal(after[:, 10:], before)
-    hit = g.spec.world_to_cell(np.array([-2.95 + 0.0, 0.05]))
-    assert after[hit[1], hit[0]] == OCCUPIED
+    # the old cells moved by exactly 10 columns; the new beam starts in old column 0
+    np.testing.assert_array_equal(g.logodds[:, 11:], before[:, 1:])
+    hit = g.spec.world_to_cell(np.array([-2.95, 0.05]))
+    assert hit.tolist() == [0, 20]
+    assert g.logodds[20, 0] == pytest.approx(logit(0.7))
+    np.testing.assert_allclose(g.logodds[20, 1:11], logit(0.4), rtol=1e-6)
 
 
 # ---------------------------------------------------------------- the report's story, on a tiny world
@@ -321,3 +326,62 @@ def test_build_map_skips_and_counts_bad_scans():
         build_map(scans, poses[:5])
     with pytest.raises(MapError, match="strategy"):
         build_map(scans, poses, strategy="magic")
+
+
+def test_beam_poses_interpolate_at_constant_velocity():
+    bp = beam_poses(np.array([0.0, 0.0, 3.0]), np.array([1.0, 2.0, -3.0]), 5)
+    np.testing.assert_allclose(bp[:, 0], [0, 0.25, 0.5, 0.75, 1.0])
+    np.testing.assert_allclose(bp[:, 1], [0, 0.5, 1.0, 1.5, 2.0])
+    # the short way round through ±pi
+    d = (2 * np.pi - 6.0) / 4
+    np.testing.assert_allclose(np.unwrap(bp[:, 2]), 3.0 + d * np.arange(5), atol=1e-12)
+
+
+def test_deskewing_a_turning_scan_sharpens_the_walls():
+    from lego_slam.grid import score_map
+    from lego_slam.grid.groundtruth import rasterize_segments
+    from lego_slam.trajectory import Trajectory
+
+    angles = np.linspace(-2.0, 2.0, 681)
+    dt = 1e-4  # 68 ms sweep, like the URG-04LX
+    t_traj = np.linspace(0.0, 10.0, 1001)
+    traj = Trajectory.from_se2(
+        t_traj, np.c_[0.3 * np.cos(0.2 * t_traj), 0.2 * np.sin(0.2 * t_traj), 1.5 * t_traj]
+    )
+    stamps = np.arange(0.0, 9.0, 0.1)
+    ranges = []
+    for t0 in stamps:
+        per_beam = traj.interpolate(t0 + dt * np.arange(angles.size)).se2
+        ranges.append([_box_scan(p, a[None])[0] for p, a in zip(per_beam, angles)])
+    scans = ScanStream(
+        stamps=stamps, ranges=np.array(ranges, np.float32), angles=angles, range_min=0.02, range_max=5.0,
+        time_increment=dt,
+    )  # fmt: skip
+    start, end = scan_poses(traj, scans)
+    assert end is not None
+    np.testing.assert_allclose(end, traj.interpolate(stamps + 680 * dt).se2, atol=1e-9)
+    spec = GridSpec(80, 60, 0.05, (-2.0, -1.5, 0.0))
+    box = np.array([[-1.5, -1, 1.5, -1], [1.5, -1, 1.5, 1], [1.5, 1, -1.5, 1], [-1.5, 1, -1.5, -1]])
+    truth = rasterize_segments(box, spec, seed=(0.0, 0.0))
+    sharp = score_map(build_map(scans, start, poses_end=end, spec=spec).occupancy, truth)
+    smeared = score_map(build_map(scans, start, spec=spec).occupancy, truth)
+    assert sharp.occupied_precision > 0.97 and sharp.occupied_recall > 0.97
+    assert smeared.occupied_precision < 0.95 and smeared.n_occupied > 1.2 * sharp.n_occupied
+
+
+def test_sensor_model_presets_and_validation():
+    m = SensorModel()
+    assert (m.p_hit, m.p_miss, m.occupied_thresh, m.free_thresh, m.max_range, m.clear_range) == (
+        0.7, 0.4, 0.8, 0.35, 4.0, 0.5,
+    )  # fmt: skip
+    assert m.l_hit == pytest.approx(np.log(0.7 / 0.3)) and m.l_miss == pytest.approx(np.log(0.4 / 0.6))
+    s = SensorModel.sick_lms(clear_range=0.0)
+    assert s.p_hit == 0.9 and s.max_range is None and s.clear_range == 0.0
+    with pytest.raises(MapError, match="p_miss < p_prior < p_hit"):
+        SensorModel(p_hit=0.4)
+    with pytest.raises(MapError, match="between 0 and 1"):
+        SensorModel(p_max=1.0)
+    with pytest.raises(MapError, match="free_thresh < occupied_thresh"):
+        SensorModel(free_thresh=0.9)
+    with pytest.raises(MapError, match="resolution"):
+        GridSpec(resolution=0.0)

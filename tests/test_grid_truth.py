@@ -132,3 +132,19 @@ def test_bundled_room_world():
     cab = GridSpec().world_to_cell(np.array([4.6, 0.01 + 0.43]))
     assert gt[cab[1], cab[0]] == OCCUPIED
     assert np.all(gt[:, :190] == UNKNOWN)  # x < -0.5 m is outside the room
+
+
+def test_visible_truth_hides_what_the_robot_cannot_see():
+    from lego_slam.grid import visible_truth
+
+    gt = world_map(TinyWorld(), SPEC)
+    vis = visible_truth(gt, SPEC, np.array([[0.5, 0.5]]), max_range=3.0)
+    assert np.all((vis == OCCUPIED) == (gt == OCCUPIED))
+    at = lambda x, y: vis[tuple(SPEC.world_to_cell(np.array([x, y]))[::-1])]  # noqa: E731
+    assert at(0.5, 1.8) == FREE and at(1.8, 0.5) == FREE
+    assert at(1.85, 1.85) == UNKNOWN  # in the box's shadow
+    # out of range: a viewpoint sees only up to max_range
+    near = visible_truth(gt, SPEC, np.array([[0.3, 0.3]]), max_range=0.5)
+    assert np.count_nonzero(near == FREE) < np.count_nonzero(gt == FREE) / 5
+    s = score_map(gt, vis)
+    assert s.n_true_surface < s.n_true_occupied and s.occupied_recall == 1.0

@@ -10,9 +10,9 @@
 
 from .bresenham import bresenham, bresenham_many
 from .grid import FREE, OCCUPIED, UNKNOWN, GridSpec, LogOddsGrid, ScanRays, SensorModel, logit
-from .groundtruth import rasterize_segments, segment_cells, world_map
+from .groundtruth import rasterize_segments, segment_cells, visible_truth, world_map
 from .mapfile import MapMetadata, load_map, read_pgm, save_map, write_map_bag
-from .mapping import MapResult, build_map, laser_poses, threshold_map
+from .mapping import MapResult, beam_poses, build_map, laser_poses, scan_poses, threshold_map
 from .metrics import MapScore, endpoint_hit_fraction, score_map
 
 __all__ = [
@@ -26,6 +26,7 @@ __all__ = [
     "MapScore",
     "ScanRays",
     "SensorModel",
+    "beam_poses",
     "bresenham",
     "bresenham_many",
     "build_map",
@@ -36,9 +37,11 @@ __all__ = [
     "rasterize_segments",
     "read_pgm",
     "save_map",
+    "scan_poses",
     "score_map",
     "segment_cells",
     "threshold_map",
+    "visible_truth",
     "world_map",
     "write_map_bag",
 ]

@@ -18,9 +18,9 @@ Inverse sensor model
 Each scan changes a cell at most once: cells crossed by a beam (Bresenham)
 get the miss log-odds, the cell where a beam ends gets the hit log-odds; a
 cell that is both (one beam ends where another passes) counts as a hit.
-Beams without a return (``+inf`` or at/above ``range_max``) and beams longer
-than the model's ``max_range`` clear free space up to ``clear_range`` but add
-no hit.  NaN, ``-inf``, zero and readings below ``range_min`` are ignored.
+Returns beyond the model's ``max_range`` clear free space up to
+``max_range``; beams without a return (``+inf`` or at/above ``range_max``)
+clear it up to ``clear_range``; neither adds a hit.  NaN, ``-inf``, zero and readings below ``range_min`` are ignored.
 Log-odds are clamped to ``[logit(p_min), logit(p_max)]`` so that the map can
 still change its mind.
 
@@ -178,6 +178,12 @@ class GridSpec:
 class SensorModel:
     """Inverse sensor model and thresholds (probabilities in (0, 1), ranges in metres).
 
+    The defaults suit the kit's Hokuyo URG-04LX (range noise 1 % beyond 1 m)
+    at 5 cm cells: a cell needs two net hits to count as occupied, two misses
+    to count as free, and returns beyond 4 m only clear.  :meth:`sick_lms`
+    suits the accurate SICK scanners of the classic CARMEN logs, where a
+    single hit is trusted.
+
     Attributes
     ----------
     p_hit, p_miss : float
@@ -190,10 +196,14 @@ class SensorModel:
         :meth:`LogOddsGrid.to_occupancy`: above ``occupied_thresh`` → 100,
         below ``free_thresh`` → 0, otherwise −1 (unknown).
     max_range : float or None
-        Beams longer than this (metres) are treated like beams without a return.
+        Returns beyond this (metres) only clear free space up to it, without a
+        hit (None: the scan's ``range_max``).  Lidar noise grows with range;
+        4 m suits the URG-04LX at 5 cm cells (default).
     clear_range : float or None
-        How far beams without a return clear free space (None: the scan's
-        ``range_max``; 0: they do nothing).
+        How far beams *without* a return (``+inf``, ``>= range_max``) clear
+        free space (None: up to ``max_range``; 0: not at all).  A dropout on a
+        dark or grazing wall also reads "no return", so clearing far erases
+        real walls: the default is 1 m.
     """
 
     p_hit: float = 0.7
@@ -201,10 +211,10 @@ class SensorModel:
     p_prior: float = 0.5
     p_min: float = 0.12
     p_max: float = 0.97
-    occupied_thresh: float = 0.65
+    occupied_thresh: float = 0.8
     free_thresh: float = 0.35
-    max_range: float | None = None
-    clear_range: float | None = None
+    max_range: float | None = 4.0
+    clear_range: float | None = 0.5
 
     def __post_init__(self) -> None:
         for name in ("p_hit", "p_miss", "p_prior", "p_min", "p_max", "occupied_thresh", "free_thresh"):
@@ -217,6 +227,13 @@ class SensorModel:
             raise MapError("SensorModel needs p_miss < p_prior < p_hit")
         if not self.free_thresh < self.occupied_thresh:
             raise MapError("SensorModel needs free_thresh < occupied_thresh")
+
+    @classmethod
+    def sick_lms(cls, **overrides) -> SensorModel:
+        """A model for SICK LMS scanners (≈1 cm noise, 80 m): one hit is enough, no range cap."""
+        params = dict(p_hit=0.9, p_miss=0.45, occupied_thresh=0.65, max_range=None, clear_range=0.5)
+        params.update(overrides)
+        return cls(**params)
 
     @property
     def l_hit(self) -> float:
@@ -311,36 +328,58 @@ class LogOddsGrid:
         ----------
         ranges : (B,) float, metres
         angles : (B,) float, radians in the laser frame
-        laser_pose : (3,) ``[x, y, yaw]`` of the laser in the grid's frame
+        laser_pose : (3,) or (B, 3)
+            ``[x, y, yaw]`` of the laser in the grid's frame: one for the scan, or one
+            per beam (de-skewing a scan taken while the robot moved; the rays
+            then start from the middle beam's position).
         range_min, range_max : float
             The scan's usable range limits, metres.
         """
-        pose = np.asarray(laser_pose, dtype=float).reshape(-1)
-        if pose.shape != (3,) or not np.isfinite(pose).all():
-            raise MapError(f"laser pose must be three finite numbers [x, y, yaw], got {pose.tolist()}")
         r = np.asarray(ranges, dtype=float).reshape(-1)
         a = np.asarray(angles, dtype=float).reshape(-1)
         if r.shape != a.shape:
             raise MapError(f"scan has {r.size} ranges but {a.size} beam angles")
+        beam_pose = np.asarray(laser_pose, dtype=float)
+        if beam_pose.shape == (r.size, 3) and r.size != 1:
+            pose = beam_pose[r.size // 2]  # rays start where the laser was half-way through the sweep
+        else:
+            beam_pose = beam_pose.reshape(-1)
+            if beam_pose.shape != (3,):
+                raise MapError(f"laser pose must be [x, y, yaw] or one per beam, got shape {beam_pose.shape}")
+            pose = beam_pose
+        if not np.isfinite(beam_pose).all():
+            raise MapError(f"laser pose must be finite numbers [x, y, yaw], got {pose.tolist()}")
         m = self.model
         far = range_max if m.max_range is None else min(range_max, m.max_range)
+        clear = m.clear_range
+        if clear is None:
+            clear = far
+        clear = min(clear, far)
         with np.errstate(invalid="ignore"):
             hit = np.isfinite(r) & (r > 0) & (r >= range_min) & (r < far)
-            no_return = (r >= far) & ~np.isnan(r) & (r >= range_min)
-        clear = range_max if m.clear_range is None else m.clear_range
-        clear = min(clear, far) if math.isfinite(far) else clear
-        if not math.isfinite(clear) or clear <= 0:
+            # a real return beyond max_range: the space up to max_range is free for sure
+            long = np.isfinite(r) & (r >= far) & (r < range_max) & (r >= range_min)
+            # no return at all (+inf, or at/above range_max): free up to clear_range, maybe
+            no_return = (r >= range_max) & (r >= range_min)
+        if not (math.isfinite(clear) and clear > 0):
             no_return[:] = False
-        use = hit | no_return
+        if not math.isfinite(far):
+            long[:] = False
+        use = hit | long | no_return
         if not use.any():
             raise MapError(
                 f"scan has no usable beam ({r.size} beams, range limits {range_min}..{range_max} m): "
                 "nothing to integrate"
             )
-        length = np.where(hit, r, clear)[use]
+        length = np.where(hit, r, np.where(long, far, clear))[use]
         is_hit = hit[use]
-        theta = pose[2] + a[use]
-        ends = pose[:2] + length[:, None] * np.c_[np.cos(theta), np.sin(theta)]
+        if beam_pose.ndim == 2:  # de-skewed: every beam from where the laser was when it fired
+            bp = beam_pose[use]
+            theta = bp[:, 2] + a[use]
+            ends = bp[:, :2] + length[:, None] * np.c_[np.cos(theta), np.sin(theta)]
+        else:
+            theta = pose[2] + a[use]
+            ends = pose[:2] + length[:, None] * np.c_[np.cos(theta), np.sin(theta)]
         start = self.spec.world_to_cell(pose[:2])
         if self.auto_grow:
             self._grow_to_hold(np.vstack([pose[None, :2], ends]))

@@ -2,9 +2,9 @@
 
 Rules (a choice, documented here and used by :mod:`~lego_slam.grid.metrics`):
 
-- **occupied**: every cell a wall or obstacle edge passes through (the exact
-  "supercover" of each segment, not just a Bresenham line between its end
-  cells);
+- **occupied**: every cell a wall or obstacle edge passes through or touches
+  (the exact "supercover" of each segment, not just a Bresenham line between
+  its end cells; a wall exactly on a grid line marks both neighbouring cells);
 - **free**: the cells connected (4-neighbourhood, not crossing an occupied
   cell) to the seed — the robot's start position — i.e. the room the robot
   can see into; obstacle interiors and the outside of the room are not free;
@@ -26,8 +26,8 @@ def segment_cells(segments: np.ndarray, spec: GridSpec) -> np.ndarray:
     """Cells (K, 2) ``[col, row]`` crossed by line segments (M, 4) ``[x0, y0, x1, y1]`` (metres).
 
     Each segment is cut at every grid line it crosses; the midpoint of every
-    piece names one crossed cell (a segment that runs exactly along a grid line
-    is assigned to the cells above / right of it).
+    piece names one crossed cell.  Cells are closed squares: a segment that runs
+    exactly along a grid line belongs to the cells on both sides of it.
     """
     seg = np.asarray(segments, dtype=float).reshape(-1, 4)
     out = []
@@ -44,7 +44,15 @@ def segment_cells(segments: np.ndarray, spec: GridSpec) -> np.ndarray:
         t = np.unique(np.clip(np.concatenate(ts), 0.0, 1.0))
         mid = (t[:-1] + t[1:]) / 2 if t.size > 1 else t
         pts = g0 + mid[:, None] * d
-        out.append(np.floor(pts).astype(np.int64))
+        base = np.floor(pts).astype(np.int64)
+        out.append(base)
+        # a piece lying exactly on a grid line touches the cells on both sides of it
+        on_line = np.abs(pts - np.rint(pts)) < 1e-9
+        for axis in (0, 1):
+            if on_line[:, axis].any():
+                other = base[on_line[:, axis]].copy()
+                other[:, axis] -= 1
+                out.append(other)
     if not out:
         return np.zeros((0, 2), dtype=np.int64)
     cells = np.unique(np.vstack(out), axis=0)
@@ -124,3 +132,60 @@ def world_map(
     if seed is None:
         seed = np.asarray(getattr(world, "start", np.zeros(3)), dtype=float)[:2]
     return rasterize_segments(segments, spec, seed=seed, bounds=world.bounds())
+
+
+def visible_truth(
+    truth: np.ndarray,
+    spec: GridSpec,
+    viewpoints: np.ndarray,
+    max_range: float,
+    n_rays: int = 720,
+) -> np.ndarray:
+    """The part of a true map a lidar at ``viewpoints`` could have seen.
+
+    Rays are cast through ``truth`` from every viewpoint (``n_rays`` over 360°,
+    up to ``max_range`` metres) and stop at the first occupied cell.  Free cells
+    no ray reaches become unknown; occupied cells stay occupied, so
+    :func:`~lego_slam.grid.metrics.score_map` then asks for the wall surfaces
+    that faced the robot (recall) while still judging every mapped wall
+    against all true walls (precision).
+
+    Parameters
+    ----------
+    truth : (H, W) int8
+        −1 / 0 / 100 (e.g. :func:`world_map`).
+    spec : GridSpec
+    viewpoints : (P, 2) or (P, 3) float
+        Laser positions in the grid's frame, metres (e.g. the true laser poses).
+    max_range : float
+        Metres.
+    n_rays : int
+    """
+    from .bresenham import _trace
+
+    truth = np.asarray(truth)
+    occ = (truth == OCCUPIED).reshape(-1)
+    seen = np.zeros(occ.size, dtype=bool)
+    pts = np.asarray(viewpoints, dtype=float).reshape(len(viewpoints), -1)[:, :2]
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    theta = np.linspace(-np.pi, np.pi, n_rays, endpoint=False)
+    unit = np.c_[np.cos(theta), np.sin(theta)]
+    w, h = spec.width, spec.height
+    for p in pts:
+        start = spec.world_to_cell(p)
+        if not spec.inside(start):
+            continue
+        ends = spec.world_to_cell(p + max_range * unit)
+        x, y, line, last = _trace(start[0], start[1], ends[:, 0], ends[:, 1])
+        inside = (x.view(np.uint32) < w) & (y.view(np.uint32) < h)
+        flat = np.where(inside, y * w + x, 0)
+        blocked = occ[flat] & inside
+        # occupied cells met so far along each ray (excluding the current one)
+        run = np.cumsum(blocked) - blocked
+        first = last - (np.diff(np.r_[-1, last]) - 1)  # index of each ray's first cell
+        run = run - run[first][line]
+        visible = inside & (run == 0)
+        seen[flat[visible]] = True
+    out = truth.copy().reshape(-1)
+    out[(out == FREE) & ~seen] = UNKNOWN
+    return out.reshape(truth.shape)

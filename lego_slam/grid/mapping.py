@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import MapError
-from ..geometry import compose, se2_from_transform
+from ..geometry import compose, se2_from_transform, wrap_angle
 from ..io.types import ScanStream
 from .grid import FREE, OCCUPIED, UNKNOWN, GridSpec, LogOddsGrid, SensorModel
 
@@ -89,10 +89,42 @@ def laser_poses(
     return poses, ok
 
 
+def beam_poses(start: np.ndarray, end: np.ndarray, n_beams: int) -> np.ndarray:
+    """Per-beam laser poses (B, 3), moving at constant velocity from ``start`` (first beam) to ``end`` (last)."""
+    start = np.asarray(start, dtype=float)
+    end = np.asarray(end, dtype=float)
+    delta = end - start
+    delta[2] = wrap_angle(delta[2])
+    f = np.linspace(0.0, 1.0, n_beams)[:, None]
+    out = start + f * delta
+    out[:, 2] = wrap_angle(out[:, 2])
+    return out
+
+
+def scan_poses(
+    trajectory,
+    scans: ScanStream,
+    T_base_laser: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Laser poses at the first and the last beam of every scan (for :func:`build_map`).
+
+    The last beam fires ``(B - 1) * time_increment`` after the first (the scan's
+    stamp); with ``time_increment == 0`` only the start poses are returned
+    (``end`` is None).  Rows outside the trajectory are NaN.
+    """
+    start, _ = laser_poses(trajectory, scans.stamps, T_base_laser)
+    sweep = scans.time_increment * max(scans.n_beams - 1, 0)
+    if not sweep > 0:
+        return start, None
+    end, _ = laser_poses(trajectory, scans.stamps + sweep, T_base_laser)
+    return start, end
+
+
 def build_map(
     scans: ScanStream,
     poses: np.ndarray,
     *,
+    poses_end: np.ndarray | None = None,
     spec: GridSpec | None = None,
     model: SensorModel | None = None,
     strategy: str = "accumulate",
@@ -110,6 +142,11 @@ def build_map(
     poses : (N, 3) float
         Laser pose ``[x, y, yaw]`` of each scan in the map frame; rows with
         NaN are skipped (counted under ``"no pose"``).
+    poses_end : (N, 3) float, optional
+        Laser pose at the *last* beam of each scan (see :func:`scan_poses`): the
+        beams in between are de-skewed at constant velocity.  A robot turning at
+        0.8 rad/s during the URG's 67 ms sweep would otherwise smear a wall 3 m
+        away by 15 cm.
     spec : GridSpec, optional
         Default: the report's 20 × 20 m at 5 cm centred on the origin.
     model : SensorModel, optional
@@ -130,6 +167,10 @@ def build_map(
     poses = np.asarray(poses, dtype=float)
     if poses.shape != (len(scans), 3):
         raise MapError(f"need one laser pose [x, y, yaw] per scan: {len(scans)} scans, poses {poses.shape}")
+    if poses_end is not None:
+        poses_end = np.asarray(poses_end, dtype=float)
+        if poses_end.shape != poses.shape:
+            raise MapError(f"poses_end {poses_end.shape} must match poses {poses.shape}")
     grid = LogOddsGrid(spec or GridSpec(), model or SensorModel(), auto_grow=auto_grow)
     order = np.arange(len(scans)) if indices is None else np.asarray(indices, dtype=int).reshape(-1)
     integrated = np.zeros(len(scans), dtype=bool)
@@ -141,11 +182,14 @@ def build_map(
 
         iterator = tqdm(order, desc="mapping", unit="scan")
     for i in iterator:
-        if not np.isfinite(poses[i]).all():
+        pose = poses[i]
+        if poses_end is not None:
+            pose = beam_poses(poses[i], poses_end[i], scans.n_beams)
+        if not np.isfinite(pose).all():
             skipped["no pose"] = skipped.get("no pose", 0) + 1
             continue
         try:
-            rays = grid.rays(scans.ranges[i], scans.angles, poses[i], scans.range_min, scans.range_max)
+            rays = grid.rays(scans.ranges[i], scans.angles, pose, scans.range_min, scans.range_max)
         except MapError as exc:
             reason = "no usable beam" if "no usable beam" in str(exc) else "laser outside the grid"
             skipped[reason] = skipped.get(reason, 0) + 1

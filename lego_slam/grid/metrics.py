@@ -23,21 +23,28 @@ class MapScore:
         Share of the map's occupied cells that lie within ``tolerance_cells``
         (chessboard distance) of a truly occupied cell.
     occupied_recall : float
-        Share of the truly occupied cells that have a mapped occupied cell within the tolerance.
+        Share of the truly occupied *surface* cells — those with a truly free
+        4-neighbour, i.e. facing the room — that have a mapped occupied cell
+        within the tolerance.  The back of a wall or of a cabinet standing
+        against one cannot be seen and is not asked for.
+    occupied_recall_all : float
+        The same over every truly occupied cell.
     free_iou : float
         |mapped free ∩ true free| / |mapped free ∪ true free|.
     unknown_fraction : float
         Share of the truly free cells (the room) that the map leaves unknown.
-    n_occupied, n_true_occupied, n_free, n_true_free : int
+    n_occupied, n_true_occupied, n_true_surface, n_free, n_true_free : int
     tolerance_cells : float
     """
 
     occupied_precision: float
     occupied_recall: float
+    occupied_recall_all: float
     free_iou: float
     unknown_fraction: float
     n_occupied: int
     n_true_occupied: int
+    n_true_surface: int
     n_free: int
     n_true_free: int
     tolerance_cells: float = 1.0
@@ -87,13 +94,17 @@ def score_map(estimate: np.ndarray, truth: np.ndarray, tolerance_cells: float = 
 
     near_true = dist_to(t_occ) <= tolerance_cells
     near_est = dist_to(e_occ) <= tolerance_cells
+    cross = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
+    surface = t_occ & ndimage.binary_dilation(t_free, structure=cross)
     return MapScore(
         occupied_precision=_ratio(int((e_occ & near_true).sum()), int(e_occ.sum())),
-        occupied_recall=_ratio(int((t_occ & near_est).sum()), int(t_occ.sum())),
+        occupied_recall=_ratio(int((surface & near_est).sum()), int(surface.sum())),
+        occupied_recall_all=_ratio(int((t_occ & near_est).sum()), int(t_occ.sum())),
         free_iou=_ratio(int((e_free & t_free).sum()), int((e_free | t_free).sum())),
         unknown_fraction=_ratio(int((t_free & (est == -1)).sum()), int(t_free.sum())),
         n_occupied=int(e_occ.sum()),
         n_true_occupied=int(t_occ.sum()),
+        n_true_surface=int(surface.sum()),
         n_free=int(e_free.sum()),
         n_true_free=int(t_free.sum()),
         tolerance_cells=float(tolerance_cells),
