@@ -1,0 +1,114 @@
+"""``lego-slam evaluate``: ATE, RPE and drift against a reference, or the Kümmerle relations metric."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+COMMAND = "evaluate"
+HELP = "score trajectories (TUM) against ground truth (ATE/RPE/drift) or a relations file"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("estimates", nargs="+", help="estimated trajectories (TUM files)")
+    parser.add_argument("--gt", help="reference: a TUM file, or a recording with /ground_truth")
+    parser.add_argument("--relations", help="relations file (t1 t2 x y z roll pitch yaw per line)")
+    parser.add_argument("--align", choices=("se3", "sim3", "se2", "first", "none"), default="se3")
+    parser.add_argument("--delta", type=float, default=1.0, help="RPE delta (default 1)")
+    parser.add_argument("--delta-unit", choices=("m", "s", "frames"), default="m")
+    parser.add_argument("--all-pairs", action="store_true", help="RPE over all pairs, not consecutive ones")
+    parser.add_argument("--method", choices=("interpolate", "nearest"), default="interpolate")
+    parser.add_argument("--max-dt", type=float, default=0.02, help="nearest-neighbour tolerance, s")
+    parser.add_argument("--plot", help="save a top-view plot of the aligned trajectories (PNG/PDF/SVG)")
+    parser.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+def _reference(path: str):
+    from pathlib import Path
+
+    from ..errors import TrajectoryError
+    from ..trajectory import read_tum
+
+    p = Path(path)
+    if p.is_file() and p.suffix in (".tum", ".txt", ".csv"):
+        return read_tum(p)
+    from ..io import open_recording
+
+    rec = open_recording(p)
+    if rec.ground_truth is None:
+        raise TrajectoryError(f"{p}: recording holds no ground truth (/ground_truth)")
+    return rec.ground_truth.with_name(f"{p.name} ground truth")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..errors import TrajectoryError
+    from ..evaluation import ate, compare, drift, read_relations, relations_error, rpe
+    from ..trajectory import read_tum
+
+    if not args.gt and not args.relations:
+        raise TrajectoryError("give --gt REFERENCE and/or --relations FILE")
+    ests = [read_tum(p) for p in args.estimates]
+    names = [e.name for e in ests]
+    if len(set(names)) != len(names):
+        ests = [e.with_name(str(p)) for e, p in zip(ests, args.estimates)]
+    ref = _reference(args.gt) if args.gt else None
+    rel = read_relations(args.relations) if args.relations else None
+    assoc = {"method": args.method, "max_dt": args.max_dt}
+    out: dict = {"estimates": []}
+    for est in ests:
+        entry: dict = {"name": est.name}
+        if ref is not None:
+            entry["ate"] = ate(est, ref, align=args.align, **assoc).to_dict()
+            entry["rpe"] = rpe(
+                est, ref, delta=args.delta, unit=args.delta_unit, all_pairs=args.all_pairs, **assoc
+            ).to_dict()
+            entry["drift"] = drift(est, ref, **assoc).to_dict()
+        if rel is not None:
+            entry["relations"] = relations_error(est, rel).to_dict()
+        out["estimates"].append(entry)
+    table = compare(
+        ests, ref, relations=rel, align=args.align, rpe_delta=args.delta if ref is not None else None,
+        rpe_unit=args.delta_unit, **assoc,
+    )  # fmt: skip
+    out["table"] = table.to_dict()
+    if args.plot:
+        if ref is None:
+            raise TrajectoryError("--plot needs --gt")
+        from ..viz.trajectories import plot_trajectories
+
+        fig = plot_trajectories(ests, ref, align=args.align, title=f"aligned ({args.align})")
+        from ..atomic import atomic_path
+
+        with atomic_path(args.plot) as tmp:
+            fig.savefig(tmp, dpi=120)
+        out["plot"] = str(args.plot)
+    if args.json:
+        print(json.dumps(out, indent=2, default=float))
+        return 0
+    for e in out["estimates"]:
+        print(e["name"])
+        if "ate" in e:
+            a, r, d = e["ate"], e["rpe"], e["drift"]
+            print(
+                f"  ATE ({args.align}): rmse {a['translation_m']['rmse']:.4f} m, mean {a['translation_m']['mean']:.4f} m, "
+                f"max {a['translation_m']['max']:.4f} m, rotation rmse {a['rotation_deg']['rmse']:.3f} deg "
+                f"({a['settings']['n_pairs']} pairs)"
+            )
+            print(
+                f"  RPE (delta {args.delta:g} {args.delta_unit}): translation rmse {r['translation_m']['rmse']:.4f} m, "
+                f"rotation rmse {r['rotation_deg']['rmse']:.3f} deg ({r['settings']['n_pairs']} pairs)"
+            )
+            print(
+                f"  drift: {d['final_error']:.4f} m after {d['path_length']:.2f} m = {d['drift_percent']:.2f} %, "
+                f"final heading error {d['final_heading_error_deg']:+.3f} deg"
+            )
+        if "relations" in e:
+            x = e["relations"]
+            print(
+                f"  relations ({x['n']}): translation {x['trans_mean']:.4f} ± {x['trans_std']:.4f} m, "
+                f"rotation {x['rot_mean_deg']:.3f} ± {x['rot_std_deg']:.3f} deg"
+            )
+    if len(ests) > 1:
+        print()
+        print(table.to_text())
+    return 0

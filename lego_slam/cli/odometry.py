@@ -1,0 +1,93 @@
+"""``lego-slam odometry``: wheel (and gyro) odometry of a recording, written as a TUM trajectory."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+COMMAND = "odometry"
+HELP = "integrate wheel encoders (optionally fused with the gyro) of a recording into a TUM trajectory"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("source", help="recording: ROS 2 bag folder, ROS 1 .bag, BreezySLAM .dat")
+    parser.add_argument("--out", required=True, help="output TUM file (written atomically)")
+    parser.add_argument("--robot", help="robot geometry YAML (DiffDriveParams, robot file or truth.yaml)")
+    parser.add_argument(
+        "--robot-which", choices=("nominal", "true"), default="nominal", help="which geometry of --robot"
+    )
+    parser.add_argument("--gyro", action="store_true", help="fuse the gyro heading (Kalman filter with bias)")
+    parser.add_argument("--method", choices=("exact", "midpoint", "euler"), default="exact")
+    parser.add_argument(
+        "--calibrate",
+        action="store_true",
+        help="calibrate wheel radii and track width against the recording's ground truth first",
+    )
+    parser.add_argument("--save-robot", help="write the geometry used (e.g. calibrated) to this YAML file")
+    parser.add_argument("--joints", help="joint-state topic (default: the only one)")
+    parser.add_argument("--imu", help="IMU topic (default: the only one)")
+    parser.add_argument("--left", default="left_wheel_joint")
+    parser.add_argument("--right", default="right_wheel_joint")
+    parser.add_argument("--json", action="store_true", help="print a JSON summary instead of text")
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ..errors import RecordingError
+    from ..io import open_recording
+    from ..odometry import DiffDriveParams, odometry_from_joints, wheel_positions
+    from ..trajectory import write_tum
+
+    rec = open_recording(args.source)
+    params = (
+        DiffDriveParams.from_yaml(args.robot, which=args.robot_which) if args.robot else DiffDriveParams()
+    )
+    joints = rec.joints(args.joints)
+    wheels = wheel_positions(joints, args.left, args.right)
+    summary: dict = {"source": str(args.source), "poses": len(joints)}
+    if args.calibrate:
+        from ..odometry.calibration import calibrate
+
+        if rec.ground_truth is None:
+            raise RecordingError(
+                f"{args.source}: --calibrate needs a ground-truth trajectory in the recording"
+            )
+        res = calibrate(joints.stamps, wheels, rec.ground_truth, params, units=joints.units)
+        params = res.params
+        summary["calibration"] = res.to_dict()
+    if args.gyro:
+        from ..odometry.gyro import fuse_heading, imu_yaw
+
+        stamps, angle, rate = imu_yaw(rec.imu_stream(args.imu))
+        fused = fuse_heading(
+            joints.stamps, wheels, params, stamps, gyro_angle=angle, gyro_rate=rate, units=joints.units
+        )
+        traj = fused.trajectory
+        summary["gyro"] = fused.to_dict()
+    else:
+        traj = odometry_from_joints(joints, params, method=args.method, left=args.left, right=args.right)
+    write_tum(args.out, traj)
+    if args.save_robot:
+        params.to_yaml(args.save_robot)
+    end = traj.se2[-1]
+    summary.update(
+        out=str(args.out),
+        params=params.to_dict(),
+        method="gyro fusion" if args.gyro else args.method,
+        path_length_m=traj.path_length,
+        duration_s=traj.duration,
+        final_pose=[float(end[0]), float(end[1]), float(np.degrees(end[2]))],
+    )
+    if args.json:
+        print(json.dumps(summary, indent=2, default=float))
+    else:
+        print(
+            f"{traj.name}: {len(traj)} poses over {traj.duration:.1f} s, path {traj.path_length:.3f} m, "
+            f"final pose x={end[0]:.3f} m y={end[1]:.3f} m yaw={np.degrees(end[2]):.2f} deg -> {args.out}"
+        )
+        print(
+            f"  robot: r_L={params.wheel_radius_left:.6f} m r_R={params.wheel_radius_right:.6f} m "
+            f"b={params.track_width:.6f} m ticks/rev={params.ticks_per_rev:g}"
+        )
+    return 0
