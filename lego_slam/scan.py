@@ -153,13 +153,12 @@ def voxel_downsample(points: ArrayLike, voxel: float) -> np.ndarray:
     if voxel <= 0 or len(pts) == 0:
         return pts.copy()
     cells = np.floor(pts / voxel).astype(np.int64)
-    _, first, inverse, counts = np.unique(
-        cells, axis=0, return_index=True, return_inverse=True, return_counts=True
-    )
-    inverse = inverse.reshape(-1)
-    sums = np.zeros((len(first), 2))
-    np.add.at(sums, inverse, pts)
-    centroids = sums / counts[:, None]
+    cells -= cells.min(axis=0)
+    keys = cells[:, 0] * (int(cells[:, 1].max()) + 1) + cells[:, 1]  # one integer per cell
+    _, first, inverse, counts = np.unique(keys, return_index=True, return_inverse=True, return_counts=True)
+    sx = np.bincount(inverse, weights=pts[:, 0], minlength=len(first))
+    sy = np.bincount(inverse, weights=pts[:, 1], minlength=len(first))
+    centroids = np.column_stack([sx, sy]) / counts[:, None]
     return centroids[np.argsort(first, kind="stable")]
 
 
@@ -246,43 +245,58 @@ def normals_pca(
 def normals_from_beams(
     points: ArrayLike,
     *,
+    window: int = 2,
     max_gap: float = 0.2,
     viewpoint: ArrayLike | None = (0.0, 0.0),
+    min_straightness: float = 0.95,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Normals of an ordered scan from its neighbouring beams (no tree needed).
+    """Normals of an ordered scan from neighbouring beams (no tree needed, O(M)).
 
-    The tangent at point ``i`` is ``p[i+1] − p[i−1]`` (one-sided at the ends
-    and next to a gap), its normal the tangent turned by 90°.
+    The tangent at point ``i`` is the chord ``p[hi] − p[lo]`` across the beams
+    ``lo = i − window .. hi = i + window``, cut short where consecutive points
+    jump by more than ``max_gap``; the normal is the chord turned by 90°.  A
+    chord much shorter than the path along the points (a corner, clutter)
+    marks the normal unusable.
 
     Parameters
     ----------
     points : (M, 2) float
         Points in beam order (as from :func:`ranges_to_points`).
+    window : int
+        Half-width of the beam window.
     max_gap : float
-        Neighbours farther apart than this (metres) are not used.
+        Consecutive points farther apart than this (metres) belong to different surfaces.
     viewpoint : (2,) float or None
         Normals face this point (the laser origin by default).
+    min_straightness : float
+        Smallest chord / path-length ratio of a usable normal.
 
     Returns
     -------
     normals : (M, 2) float
     ok : (M,) bool
-        A close neighbour existed on at least one side.
+        At least 3 points in the window and they lie on a line.
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     m = len(pts)
     if m < 2:
         raise RegistrationError(f"normals need at least 2 points, got {m}")
-    step = np.diff(pts, axis=0)  # (M-1, 2)
-    close = np.linalg.norm(step, axis=1) <= max_gap
-    fwd = np.zeros_like(pts)
-    bwd = np.zeros_like(pts)
-    fwd[:-1][close] = step[close]
-    bwd[1:][close] = step[close]
-    tangent = fwd + bwd
-    norm = np.linalg.norm(tangent, axis=1)
-    ok = norm > 0
-    tangent[ok] /= norm[ok, None]
-    normals = np.column_stack([-tangent[:, 1], tangent[:, 0]])
-    normals[~ok] = (0.0, 0.0)
+    step = np.diff(pts, axis=0)
+    step_len = np.sqrt(step[:, 0] ** 2 + step[:, 1] ** 2)
+    jump = step_len > max_gap
+    seg = np.zeros(m, dtype=np.intp)
+    np.cumsum(jump, out=seg[1:])  # surface id of every point
+    starts = np.flatnonzero(np.concatenate(([True], jump)))
+    ends = np.append(starts[1:] - 1, m - 1)
+    i = np.arange(m)
+    lo = np.maximum(i - window, starts[seg])
+    hi = np.minimum(i + window, ends[seg])
+    chord = pts[hi] - pts[lo]
+    chord_len = np.sqrt(chord[:, 0] ** 2 + chord[:, 1] ** 2)
+    path = np.zeros(m)
+    np.cumsum(step_len, out=path[1:])
+    path_len = path[hi] - path[lo]
+    ok = (hi - lo >= 2) & (chord_len > 0) & (chord_len >= min_straightness * path_len)
+    safe = np.where(chord_len > 0, chord_len, 1.0)
+    normals = np.column_stack([-chord[:, 1] / safe, chord[:, 0] / safe])
     return _orient(normals, pts, viewpoint), ok

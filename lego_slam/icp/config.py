@@ -51,6 +51,12 @@ class ICPConfig:
         Neighbours for PCA normals of the target.
     normal_radius : float
         Neighbours farther than this are not used for normals, metres.
+    coarse_stride : int
+        Coarse-to-fine: iterate first on every ``coarse_stride``-th source
+        point (1 disables; used only for sources of at least
+        ``4 · coarse_stride · min_points`` points).
+    coarse_eps : float
+        Update size (metres, radians) that ends the coarse stage.
     """
 
     method: str = "p2l"
@@ -67,6 +73,8 @@ class ICPConfig:
     degeneracy_threshold: float = 2e-3
     normal_k: int = 7
     normal_radius: float = 0.5
+    coarse_stride: int = 1
+    coarse_eps: float = 1e-3
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -83,6 +91,8 @@ class ICPConfig:
             raise ValueError(f"ICPConfig.max_distance must be positive, got {self.max_distance}")
         if self.max_iterations < 1:
             raise ValueError(f"ICPConfig.max_iterations must be >= 1, got {self.max_iterations}")
+        if self.coarse_stride < 1:
+            raise ValueError(f"ICPConfig.coarse_stride must be >= 1, got {self.coarse_stride}")
         if self.robust != "none" and not self.robust_scale > 0:
             raise ValueError(f"ICPConfig.robust_scale must be positive, got {self.robust_scale}")
 

@@ -39,6 +39,8 @@ Examples
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
@@ -85,6 +87,7 @@ class ICPTarget:
         self.viewpoint = viewpoint
         self._normals: np.ndarray | None = None
         self._normal_ok: np.ndarray | None = None
+        self._all_ok: bool | None = None
         if normals is not None:
             self._normals = np.asarray(normals, dtype=float).reshape(-1, 2)
             if len(self._normals) != len(self.points):
@@ -96,6 +99,15 @@ class ICPTarget:
     def __len__(self) -> int:
         return len(self.points)
 
+    @property
+    def all_normals_ok(self) -> bool:
+        """Every normal is usable (set once the normals exist)."""
+        if self._normal_ok is None:
+            return False
+        if self._all_ok is None:
+            self._all_ok = bool(self._normal_ok.all())
+        return self._all_ok
+
     def normals(self, k: int = 7, radius: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
         """``(normals (M, 2), ok (M,))``, computed once and cached."""
         if self._normals is None:
@@ -106,7 +118,7 @@ class ICPTarget:
                 )
             elif self.ordered:
                 self._normals, self._normal_ok = normals_from_beams(
-                    self.points, max_gap=radius, viewpoint=self.viewpoint
+                    self.points, window=max(1, (k - 1) // 2), max_gap=radius, viewpoint=self.viewpoint
                 )
             else:
                 self._normals, self._normal_ok = normals_pca(
@@ -145,8 +157,9 @@ def _match(moved: np.ndarray, target: ICPTarget, cfg: ICPConfig, normals, normal
         keep = back == si
         si, di, dd = si[keep], di[keep], dd[keep]
     if normals is not None:
-        ok = normal_ok[di]
-        si, di = si[ok], di[ok]
+        if not target.all_normals_ok:
+            ok = normal_ok[di]
+            si, di = si[ok], di[ok]
         r = np.einsum("ij,ij->i", normals[di], moved[si] - target.points[di])
     else:
         r = dd
@@ -198,11 +211,25 @@ def _p2l_system(p: np.ndarray, n: np.ndarray, r: np.ndarray, w: np.ndarray, cent
     return Jw.T @ J, Jw.T @ r
 
 
-def _solve(H: np.ndarray, g: np.ndarray) -> np.ndarray:
-    try:
-        return -np.linalg.solve(H, g)
-    except np.linalg.LinAlgError:
-        return -np.linalg.lstsq(H, g, rcond=None)[0]
+def _solve(H: np.ndarray, g: np.ndarray) -> tuple[float, float, float]:
+    """``−H⁻¹ g`` for a symmetric 3×3 ``H`` (Cramer's rule; least squares when singular)."""
+    (a, b, c), (_, e, f), (_, _, i) = H.tolist()
+    g0, g1, g2 = g.tolist()
+    A = e * i - f * f
+    B = c * f - b * i
+    C = b * f - c * e
+    det = a * A + b * B + c * C
+    if abs(det) <= 1e-12 * max(abs(a * e * i), 1e-300):
+        x = -np.linalg.lstsq(H, g, rcond=None)[0]
+        return float(x[0]), float(x[1]), float(x[2])
+    E = a * i - c * c
+    F = b * c - a * f
+    I_ = a * e - b * b
+    return (
+        -(A * g0 + B * g1 + C * g2) / det,
+        -(B * g0 + E * g1 + F * g2) / det,
+        -(C * g0 + F * g1 + I_ * g2) / det,
+    )
 
 
 def _p2p_hessian(p: np.ndarray, w: np.ndarray, centre: np.ndarray) -> np.ndarray:
@@ -217,6 +244,61 @@ def _p2p_hessian(p: np.ndarray, w: np.ndarray, centre: np.ndarray) -> np.ndarray
 
 
 # --------------------------------------------------------------------------- the loop
+def _iterate(src, tgt, R, t, cfg, normals, normal_ok, eps_t, eps_r, max_it, states, stride):
+    """ICP iterations on ``src`` from ``(R, t)``; returns the estimate, counts and the last matches."""
+    converged = False
+    reason = ""
+    prev_rmse = np.inf
+    iterations = 0
+    last = None
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    tx, ty = float(t[0]), float(t[1])
+    tp = tgt.points
+    weighted = cfg.robust != "none"
+    for it in range(1, max_it + 1):
+        c, s = math.cos(yaw), math.sin(yaw)
+        moved = src @ np.array([[c, s], [-s, c]])
+        moved += (tx, ty)
+        si, di, r, n_cand = _match(moved, tgt, cfg, normals, normal_ok)
+        if len(si) < cfg.min_points:
+            reason = f"only {len(si)} correspondences within {cfg.max_distance} m (need {cfg.min_points})"
+            break
+        iterations = it
+        last = (si, di)
+        if states is not None or cfg.eps_error > 0:
+            rmse = float(np.sqrt(np.mean(r * r)))
+        if states is not None:
+            Tk = np.eye(3)
+            Tk[:2, :2], Tk[:2, 2] = [[c, -s], [s, c]], (tx, ty)
+            states.append(IterationState(Tk, si * stride, di.copy(), rmse, n_cand))
+        w = _weights(r, cfg) if weighted else None
+        p = moved[si]
+        if cfg.method == "p2p":
+            theta, Rs, ts = _p2p_step(p, tp[di], np.ones(len(si)) if w is None else w)
+            shift = math.hypot(*(Rs @ p.mean(0) + ts - p.mean(0)))
+        else:
+            centre = p.mean(0)
+            H, g = _p2l_system(p, normals[di], r, np.ones(len(si)) if w is None else w, centre)
+            dx, dy, theta = _solve(H, g)
+            cs, sn = math.cos(theta), math.sin(theta)
+            Rs = np.array([[cs, -sn], [sn, cs]])
+            ts = centre + (dx, dy) - Rs @ centre
+            shift = math.hypot(dx, dy)  # the update's motion of the matched points' centroid
+        cs, sn = math.cos(theta), math.sin(theta)
+        tx, ty = cs * tx - sn * ty + float(ts[0]), sn * tx + cs * ty + float(ts[1])
+        yaw += theta
+        if shift < eps_t and abs(theta) < eps_r:
+            converged = True
+            break
+        if cfg.eps_error > 0:
+            if abs(prev_rmse - rmse) < cfg.eps_error:
+                converged = True
+                break
+            prev_rmse = rmse
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s], [s, c]]), np.array([tx, ty]), iterations, converged, reason, last
+
+
 def icp(
     source: ArrayLike,
     target: ArrayLike | ICPTarget,
@@ -226,6 +308,10 @@ def icp(
     history: bool = False,
 ) -> ICPResult:
     """Register ``source`` onto ``target``.
+
+    With ``config.coarse_stride > 1`` the first iterations use every
+    ``coarse_stride``-th source point until the update falls below
+    ``config.coarse_eps``; the remaining iterations use all points.
 
     Parameters
     ----------
@@ -263,54 +349,51 @@ def icp(
     if cfg.method == "p2l":
         normals, normal_ok = tgt.normals(cfg.normal_k, cfg.normal_radius)
     states: list[IterationState] | None = [] if history else None
-    converged = False
-    reason = ""
-    prev_rmse = np.inf
     iterations = 0
-    for it in range(1, cfg.max_iterations + 1):
-        moved = src @ R.T + t
-        si, di, r, n_cand = _match(moved, tgt, cfg, normals, normal_ok)
-        if len(si) < cfg.min_points:
-            reason = f"only {len(si)} correspondences within {cfg.max_distance} m (need {cfg.min_points})"
-            break
-        iterations = it
-        rmse = float(np.sqrt(np.mean(r * r)))
-        if states is not None:
-            Tk = np.eye(3)
-            Tk[:2, :2], Tk[:2, 2] = R, t
-            states.append(IterationState(Tk, si.copy(), di.copy(), rmse, n_cand))
-        w = _weights(r, cfg)
-        p = moved[si]
-        if cfg.method == "p2p":
-            theta, Rs, ts = _p2p_step(p, tgt.points[di], w)
-        else:
-            centre = w @ p / w.sum()
-            H, g = _p2l_system(p, normals[di], r, w, centre)
-            dx, dy, theta = _solve(H, g)
-            c, s = np.cos(theta), np.sin(theta)
-            Rs = np.array([[c, -s], [s, c]])
-            ts = centre + np.array([dx, dy]) - Rs @ centre
-        R, t = Rs @ R, Rs @ t + ts
-        # how far the update moved the matched points' centroid
-        cen = p.mean(0)
-        shift = float(np.hypot(*(Rs @ cen + ts - cen)))
-        if shift < cfg.eps_translation and abs(theta) < cfg.eps_rotation:
-            converged = True
-            break
-        if cfg.eps_error > 0 and abs(prev_rmse - rmse) < cfg.eps_error:
-            converged = True
-            break
-        prev_rmse = rmse
+    stride = cfg.coarse_stride
+    if stride > 1 and len(src) >= 4 * stride * cfg.min_points:
+        eps = max(cfg.coarse_eps, cfg.eps_translation)
+        epsr = max(cfg.coarse_eps, cfg.eps_rotation)
+        R, t, iterations, _, _, _ = _iterate(
+            src[::stride], tgt, R, t, cfg, normals, normal_ok, eps, epsr, cfg.max_iterations, states, stride
+        )
+    R, t, n_fine, converged, reason, last = _iterate(
+        src,
+        tgt,
+        R,
+        t,
+        cfg,
+        normals,
+        normal_ok,
+        cfg.eps_translation,
+        cfg.eps_rotation,
+        max(cfg.max_iterations - iterations, 1),
+        states,
+        1,
+    )
+    iterations += n_fine
     T = np.eye(3)
     T[:2, :2], T[:2, 2] = R, t
-    return _finish(src, tgt, T, cfg, iterations, converged, reason, states)
+    return _finish(src, tgt, T, cfg, iterations, converged, reason, states, last if converged else None)
 
 
-def _finish(src, tgt, T, cfg, iterations, converged, reason, states) -> ICPResult:
-    """Quality, covariance and degeneracy of the final estimate."""
+def _finish(src, tgt, T, cfg, iterations, converged, reason, states, last) -> ICPResult:
+    """Quality, covariance and degeneracy of the final estimate.
+
+    ``last``: the correspondences of the final iteration; after convergence
+    the update was below the tolerances, so they are re-evaluated at ``T``
+    instead of searching again.
+    """
     moved = src @ T[:2, :2].T + T[:2, 2]
     normals, normal_ok = tgt.normals(cfg.normal_k, cfg.normal_radius)
-    si, di, r, _ = _match(moved, tgt, cfg, normals if cfg.method == "p2l" else None, normal_ok)
+    if last is not None:
+        si, di = last
+        if cfg.method == "p2l":
+            r = np.einsum("ij,ij->i", normals[di], moved[si] - tgt.points[di])
+        else:
+            r = np.linalg.norm(moved[si] - tgt.points[di], axis=1)
+    else:
+        si, di, r, _ = _match(moved, tgt, cfg, normals if cfg.method == "p2l" else None, normal_ok)
     nan3 = np.full((3, 3), np.nan)
     if len(si) < max(cfg.min_points, 4):
         why = reason or f"only {len(si)} correspondences at the final estimate (need {cfg.min_points})"
