@@ -1,0 +1,132 @@
+"""ArUco detection with :class:`cv2.aruco.ArucoDetector`: dictionaries, settings, corners.
+
+Corners come in OpenCV's order: top-left, top-right, bottom-right,
+bottom-left as printed on the marker, pixels with ``(0, 0)`` the centre of
+the top-left pixel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..errors import MarkerError
+from .refine import refine_corners_lines
+
+REFINEMENT = {
+    "lines": cv2.aruco.CORNER_REFINE_NONE,  # OpenCV's polygon, then refine_corners_lines()
+    "none": cv2.aruco.CORNER_REFINE_NONE,
+    "subpix": cv2.aruco.CORNER_REFINE_SUBPIX,
+    "contour": cv2.aruco.CORNER_REFINE_CONTOUR,
+    "apriltag": cv2.aruco.CORNER_REFINE_APRILTAG,
+}
+
+
+def dictionary_names() -> list[str]:
+    """Names of OpenCV's predefined dictionaries (``"DICT_6X6_250"``, ...)."""
+    return sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_") and n == n.upper())
+
+
+def get_dictionary(name: str) -> cv2.aruco.Dictionary:
+    """A predefined dictionary by name; raises :class:`MarkerError` listing the valid names."""
+    key = str(name).strip().upper()
+    if not key.startswith("DICT_"):
+        key = "DICT_" + key
+    if key not in dictionary_names():
+        raise MarkerError(f"unknown ArUco dictionary {name!r}; known: {', '.join(dictionary_names())}")
+    return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, key))
+
+
+@dataclass
+class MarkerDetection:
+    """Markers found in one image.
+
+    Attributes
+    ----------
+    ids : (N,) int32
+    corners : (N, 4, 2) float32
+        Pixels, corners TL, TR, BR, BL of each marker.
+    rejected : int
+        Number of square candidates whose bits did not decode.
+    rejected_corners : (R, 4, 2) float32
+        Those candidates (for drawing).
+    """
+
+    ids: np.ndarray
+    corners: np.ndarray
+    rejected: int
+    rejected_corners: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def corners_of(self, marker_id: int) -> np.ndarray:
+        """(4, 2) corners of ``marker_id`` (the first one, if seen twice); ``KeyError`` if absent."""
+        hit = np.flatnonzero(self.ids == marker_id)
+        if hit.size == 0:
+            raise KeyError(f"marker {marker_id} not detected (seen: {self.ids.tolist()})")
+        return self.corners[hit[0]]
+
+
+class MarkerDetector:
+    """An :class:`cv2.aruco.ArucoDetector` with its settings.
+
+    Parameters
+    ----------
+    dictionary : str
+        Predefined dictionary name, e.g. ``"DICT_6X6_250"``.
+    refinement : str
+        Corner refinement: ``"lines"`` (default: edge lines fitted to sub-pixel
+        gradient peaks, :func:`refine_corners_lines`), OpenCV's ``"subpix"``,
+        ``"contour"``, ``"apriltag"``, or ``"none"``.
+    gamma : float
+        Encoding gamma of the image, undone before the ``"lines"`` refinement
+        locates edges: cameras (the D435, the simulator) store light as
+        ``value ∝ light^(1/2.2)``, which shifts a blurred edge towards the
+        dark side by a few tenths of a pixel.  Use 1.0 for linear images.
+    **params
+        Any attribute of :class:`cv2.aruco.DetectorParameters`
+        (``adaptiveThreshWinSizeMax=30``, ``cornerRefinementWinSize=5``, ...).
+
+    Examples
+    --------
+    >>> det = MarkerDetector("DICT_4X4_50")
+    >>> img = np.full((200, 200), 255, np.uint8)
+    >>> img[50:150, 50:150] = cv2.aruco.generateImageMarker(get_dictionary("DICT_4X4_50"), 7, 100)
+    >>> found = det.detect(img)
+    >>> found.ids.tolist(), found.corners[0, 0].round().tolist()
+    ([7], [50.0, 50.0])
+    """
+
+    def __init__(
+        self, dictionary: str = "DICT_6X6_250", *, refinement: str = "lines", gamma: float = 2.2, **params
+    ) -> None:
+        self.dictionary_name = dictionary
+        self.refinement = refinement
+        self.gamma = float(gamma)
+        self.dictionary = get_dictionary(dictionary)
+        p = cv2.aruco.DetectorParameters()
+        if refinement not in REFINEMENT:
+            raise MarkerError(f"unknown corner refinement {refinement!r}; use one of {sorted(REFINEMENT)}")
+        p.cornerRefinementMethod = REFINEMENT[refinement]
+        for key, value in params.items():
+            if not hasattr(p, key):
+                raise MarkerError(f"cv2.aruco.DetectorParameters has no parameter {key!r}")
+            setattr(p, key, value)
+        self.parameters = p
+        self.detector = cv2.aruco.ArucoDetector(self.dictionary, p)
+
+    def detect(self, image: np.ndarray) -> MarkerDetection:
+        """Detect markers in a BGR ``(H, W, 3)`` or grayscale ``(H, W)`` uint8 image."""
+        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+        corners, ids, rejected = self.detector.detectMarkers(gray)
+        n = 0 if ids is None else len(ids)
+        c = np.array(corners, dtype=np.float32).reshape(n, 4, 2)
+        r = np.array(rejected, dtype=np.float32).reshape(len(rejected), 4, 2)
+        if self.refinement == "lines" and n:
+            c = refine_corners_lines(gray, c, cells=self.dictionary.markerSize + 2, gamma=self.gamma)
+        return MarkerDetection(
+            np.zeros(0, np.int32) if ids is None else ids.ravel().astype(np.int32), c, len(rejected), r
+        )

@@ -1,0 +1,260 @@
+"""Marker pose ``T_cam_m`` with ``cv2.solvePnPGeneric(..., SOLVEPNP_IPPE_SQUARE)``, and frames.
+
+See the package docstring (:mod:`lego_slam.aruco`) for the marker frame and
+the planar ambiguity.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..camera import CameraModel
+from ..errors import MarkerError, RecordingError
+from ..geometry import invert_transform, make_transform, rotation_angle
+from .detect import MarkerDetection
+
+
+def marker_object_points(size: float) -> np.ndarray:
+    """(4, 3) float64 corners of a marker of side ``size`` metres in the marker frame (TL, TR, BR, BL)."""
+    h = float(size) / 2.0
+    return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
+
+
+@dataclass
+class MarkerPose:
+    """Pose of one detected marker.
+
+    Attributes
+    ----------
+    id : int
+    size : float
+        Marker side, metres.
+    T_cam_m : (4, 4) float64
+        Marker frame → camera optical frame (the chosen solution).
+    error : float
+        RMS reprojection error of the four corners (root of the mean squared
+        pixel distance, as ``cv2.calibrateCamera`` reports it), pixels.
+    ambiguous : bool
+        ``ratio`` above the threshold and the two solutions more than 1 degree
+        apart: the other solution fits almost as well.
+    ratio : float
+        ``error / error_alt`` in [0, 1]; near 1 means ambiguous.
+    T_alt : (4, 4) float64
+        The other IPPE solution.
+    error_alt : float
+        Its RMS reprojection error, pixels.
+    covariance : (6, 6) float64
+        First-order covariance of ``[rvec, tvec]`` (rad, metres, optical frame)
+        for independent corner noise of ``corner_sigma`` px:
+        ``σ² (JᵀJ)⁻¹`` with ``J`` the projection Jacobian.  Face-on markers
+        have a nearly singular tilt direction: there the figure is large and
+        only a lower bound on the true spread.
+    """
+
+    id: int
+    size: float
+    T_cam_m: np.ndarray
+    error: float
+    ambiguous: bool
+    ratio: float
+    T_alt: np.ndarray
+    error_alt: float
+    covariance: np.ndarray
+
+    @property
+    def rotation_sigma(self) -> float:
+        """Largest standard deviation of the orientation, degrees (from ``covariance``)."""
+        return float(np.degrees(np.sqrt(max(np.linalg.eigvalsh(self.covariance[:3, :3]).max(), 0.0))))
+
+    @property
+    def position_sigma(self) -> float:
+        """Standard deviation of the marker centre (3-D, root of the trace), metres."""
+        return float(np.sqrt(max(np.trace(self.covariance[3:, 3:]), 0.0)))
+
+    @property
+    def rvec(self) -> np.ndarray:
+        """(3,) Rodrigues vector of ``T_cam_m`` (for ``cv2.drawFrameAxes``)."""
+        return cv2.Rodrigues(self.T_cam_m[:3, :3])[0].ravel()
+
+    @property
+    def tvec(self) -> np.ndarray:
+        """(3,) marker centre in the optical frame, metres."""
+        return self.T_cam_m[:3, 3].copy()
+
+    @property
+    def distance(self) -> float:
+        """Camera–marker centre distance, metres."""
+        return float(np.linalg.norm(self.T_cam_m[:3, 3]))
+
+
+def _rt_to_T(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
+    # Listing 2 of the report: rvec --Rodrigues--> R; T = [R t; 0 1]
+    R, _ = cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3))
+    return make_transform(R, np.asarray(tvec, dtype=np.float64).reshape(3))
+
+
+def estimate_pose(
+    corners: np.ndarray,
+    size: float,
+    camera: CameraModel,
+    *,
+    marker_id: int = -1,
+    ambiguity_threshold: float = 0.6,
+    prior: np.ndarray | None = None,
+    corner_sigma: float = 0.1,
+    refine: bool = True,
+) -> MarkerPose:
+    """Pose of one square marker from its four corners (IPPE_SQUARE, then Levenberg–Marquardt).
+
+    IPPE solves the pose in closed form from the marker's homography; it is
+    not the pose that minimises the reprojection error, and near face-on it
+    can be several degrees off (2.8 degrees median at 0.5 m for 0.1 px corner
+    noise).  Each of its two solutions is therefore polished with
+    ``cv2.solvePnPRefineLM`` (``refine=True``) before they are compared.
+
+    Parameters
+    ----------
+    corners : (4, 2) float, pixels, TL, TR, BR, BL (in the image ``camera`` describes)
+    size : float
+        Marker side, metres.
+    camera : CameraModel
+        Intrinsics and distortion of that image (``camera.rectified()`` for rectified images).
+    ambiguity_threshold : float
+        ``error / error_alt`` above which the pose is flagged ambiguous.
+    prior : (4, 4) float, optional
+        Expected ``T_cam_m``; an ambiguous pose takes the solution closest to it in rotation.
+    corner_sigma : float
+        Corner noise, pixels, assumed for :attr:`MarkerPose.covariance`.
+    refine : bool
+        Polish both IPPE solutions by minimising the reprojection error.
+    """
+    img = np.asarray(corners, dtype=np.float64).reshape(4, 2)
+    obj = marker_object_points(size)
+    n, rvecs, tvecs, errs = cv2.solvePnPGeneric(obj, img, camera.K, camera.D, flags=cv2.SOLVEPNP_IPPE_SQUARE)
+    if n < 1:
+        raise MarkerError(f"marker {marker_id}: IPPE found no pose for corners {img.tolist()}")
+    errs = np.asarray(errs, dtype=np.float64).ravel()
+    if refine:
+        rvecs, tvecs = zip(
+            *[
+                cv2.solvePnPRefineLM(obj, img, camera.K, camera.D, r.copy(), t.copy())
+                for r, t in zip(rvecs, tvecs)
+            ]
+        )
+        errs = np.array([_rms(obj, img, r, t, camera) for r, t in zip(rvecs, tvecs)])
+    Ts = [_rt_to_T(r, t) for r, t in zip(rvecs, tvecs)]
+    order = np.argsort(errs[:n])
+    best, alt = int(order[0]), int(order[-1])
+    e_best, e_alt = float(errs[best]), float(errs[alt])
+    if n < 2:
+        ratio = 0.0
+    else:
+        ratio = e_best / e_alt if e_alt > 0 else 1.0
+    # two solutions that explain the corners equally well and really differ (after refinement
+    # both may have settled in the same minimum: then there is nothing to choose)
+    apart = n >= 2 and np.degrees(rotation_angle(Ts[best][:3, :3].T @ Ts[alt][:3, :3])) > 1.0
+    ambiguous = bool(ratio > ambiguity_threshold and apart)
+    if ambiguous and prior is not None and n >= 2:
+        Rp = np.asarray(prior, dtype=np.float64)[:3, :3]
+        d = [rotation_angle(Rp.T @ Ts[i][:3, :3]) for i in (best, alt)]
+        if d[1] < d[0]:
+            best, alt, e_best, e_alt = alt, best, e_alt, e_best
+    return MarkerPose(
+        int(marker_id),
+        float(size),
+        Ts[best],
+        e_best,
+        bool(ambiguous),
+        ratio,
+        Ts[alt],
+        e_alt,
+        _covariance(obj, Ts[best], camera, corner_sigma),
+    )
+
+
+def _rms(obj: np.ndarray, img: np.ndarray, rvec, tvec, camera: CameraModel) -> float:
+    uv, _ = cv2.projectPoints(obj, rvec, tvec, camera.K, camera.D)
+    return float(np.sqrt(np.mean(np.sum((uv.reshape(-1, 2) - img) ** 2, axis=1))))
+
+
+def _covariance(obj: np.ndarray, T: np.ndarray, camera: CameraModel, sigma: float) -> np.ndarray:
+    rvec = cv2.Rodrigues(T[:3, :3])[0]
+    _, J = cv2.projectPoints(obj, rvec, T[:3, 3].copy(), camera.K, camera.D)
+    J = J[:, :6]
+    return sigma**2 * np.linalg.pinv(J.T @ J)
+
+
+def estimate_poses(
+    detection: MarkerDetection,
+    sizes: float | Mapping[int, float],
+    camera: CameraModel,
+    *,
+    ambiguity_threshold: float = 0.6,
+    priors: Mapping[int, np.ndarray] | None = None,
+    corner_sigma: float = 0.1,
+) -> list[MarkerPose]:
+    """Pose of every detected marker (the report's Listing 2, one ``T_cam_m`` per id).
+
+    ``sizes`` is one side length for all markers or a mapping id → side
+    (metres); markers whose id is not in the mapping get no pose.
+    ``priors`` maps ids to expected ``T_cam_m`` (see :func:`estimate_pose`).
+    """
+    out = []
+    for mid, c in zip(detection.ids.tolist(), detection.corners):
+        if isinstance(sizes, Mapping):
+            if mid not in sizes:
+                continue
+            s = sizes[mid]
+        else:
+            s = sizes
+        prior = None if priors is None else priors.get(mid)
+        out.append(
+            estimate_pose(
+                c,
+                s,
+                camera,
+                marker_id=mid,
+                ambiguity_threshold=ambiguity_threshold,
+                prior=prior,
+                corner_sigma=corner_sigma,
+            )
+        )
+    return out
+
+
+def camera_mount(recording, base_frame: str = "base_link", optical_frame: str | None = None) -> np.ndarray:
+    """The static ``T_base_optical`` (4, 4) of a recording's camera, from its ``/tf_static``.
+
+    ``optical_frame`` defaults to the frame of the recording's camera info
+    (``camera_color_optical_frame``).  The report found this transform was
+    needed before marker poses stopped "wandering" as the robot moved.
+    """
+    if optical_frame is None:
+        try:
+            optical_frame = recording.camera().frame_id
+        except RecordingError:  # no camera_info topic: fall back to the RealSense name
+            optical_frame = "camera_color_optical_frame"
+    return np.asarray(recording.tf.lookup(base_frame, optical_frame), dtype=np.float64)
+
+
+def poses_in_frame(poses: list[MarkerPose], T_frame_optical: np.ndarray) -> dict[int, np.ndarray]:
+    """Marker poses in another frame: id → ``T_frame_m = T_frame_optical @ T_cam_m`` (4, 4).
+
+    With ``T_frame_optical = camera_mount(rec)`` this gives ``T_base_m``.
+    A marker seen twice keeps the pose with the smaller reprojection error.
+    """
+    T = np.asarray(T_frame_optical, dtype=np.float64).reshape(4, 4)
+    best: dict[int, MarkerPose] = {}
+    for p in poses:
+        if p.id not in best or p.error < best[p.id].error:
+            best[p.id] = p
+    return {i: T @ p.T_cam_m for i, p in best.items()}
+
+
+def camera_in_marker(pose: MarkerPose) -> np.ndarray:
+    """``T_m_cam`` (4, 4): where the camera is in the marker's frame."""
+    return invert_transform(pose.T_cam_m)
