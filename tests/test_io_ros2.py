@@ -240,3 +240,40 @@ def test_images_stream_instead_of_loading(tmp_path):
     assert peak_frame < 0.2 * total, (peak_frame, total)
     # iteration yields every frame in order
     assert [int(im[0, 0, 0]) for _, im in rec.image().frames(range(0, n, 7))] == list(range(0, n, 7))
+
+
+@pytest.mark.parametrize(("storage", "mode"), [("mcap", "STORAGE"), ("mcap", "FILE"), ("sqlite3", "MESSAGE")])
+def test_zstd_compressed_bags(tmp_path, storage, mode):
+    """Bags recorded with ros2 bag's --compression-mode file/message or mcap chunk compression."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    T = ts.types
+    path = tmp_path / f"z_{storage}_{mode}"
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    w = Writer(path, version=8, storage_plugin=plugin)
+    w.set_compression(getattr(CompressionMode, mode), CompressionFormat.ZSTD)
+    ranges = np.random.default_rng(4).uniform(0.1, 5, (10, 50)).astype(np.float32)
+    with w:
+        c = w.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=ts)
+        for i in range(10):
+            hdr = T["std_msgs/msg/Header"](
+                stamp=T["builtin_interfaces/msg/Time"](sec=5, nanosec=i * 10**8), frame_id="laser"
+            )
+            msg = T["sensor_msgs/msg/LaserScan"](
+                header=hdr,
+                angle_min=-1.0,
+                angle_max=1.0,
+                angle_increment=2.0 / 49,
+                time_increment=0.0,
+                scan_time=0.1,
+                range_min=0.05,
+                range_max=6.0,
+                ranges=ranges[i],
+                intensities=np.zeros(0, np.float32),
+            )
+            w.write(c, 5 * 10**9 + i * 10**8, ts.serialize_cdr(msg, "sensor_msgs/msg/LaserScan"))
+    s = open_recording(path).scan()
+    np.testing.assert_array_equal(s.ranges, ranges)
+    np.testing.assert_allclose(s.stamps, 5 + 0.1 * np.arange(10), atol=1e-9)

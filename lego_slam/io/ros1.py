@@ -350,8 +350,6 @@ def read_ros1(path: str | Path) -> Recording:
         "by reading the records one by one. 'rosbag reindex' repairs the file for other tools",
         *scan.warnings,
     ]
-    rec = read_bag(
-        path, "ros1", lambda: scan if scan._index is not None else Ros1ScanSource(path), warnings=notes
-    )
+    rec = read_bag(path, "ros1", lambda: scan, warnings=notes)  # the scanned index serves the images too
     rec.metadata["index"] = "rebuilt by scanning the records"
     return rec
