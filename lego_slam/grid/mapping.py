@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import MapError
-from ..geometry import compose, se2_from_transform, wrap_angle
+from ..geometry import compose, inverse, se2_from_transform, wrap_angle
 from ..io.types import ScanStream
 from .grid import FREE, OCCUPIED, UNKNOWN, GridSpec, LogOddsGrid, SensorModel
 
@@ -89,6 +89,40 @@ def laser_poses(
     return poses, ok
 
 
+def anchor_start(trajectory, reference, name: str | None = None):
+    """Express ``trajectory`` (e.g. odometry in ``odom``) in the frame of ``reference`` (e.g. ``map``).
+
+    The two are made to agree at the first time both cover: ``T_ref_traj =
+    ref(t0) ∘ traj(t0)⁻¹``.  This is what a robot knows when it starts from a
+    known pose; it is *not* a best-fit alignment, so drift stays visible.
+
+    Parameters
+    ----------
+    trajectory, reference : lego_slam.trajectory.Trajectory
+
+    Returns
+    -------
+    Trajectory
+        Same stamps, poses in ``reference.frame_id``.
+    """
+    from ..trajectory import Trajectory
+
+    t0 = max(float(trajectory.stamps[0]), float(reference.stamps[0]))
+    if t0 > min(float(trajectory.stamps[-1]), float(reference.stamps[-1])):
+        raise MapError("anchor_start: the trajectories do not overlap in time")
+    a = trajectory.interpolate(np.array([t0])).se2[0]
+    b = reference.interpolate(np.array([t0])).se2[0]
+    T = compose(b, inverse(a))
+    se = trajectory.se2
+    return Trajectory.from_se2(
+        trajectory.stamps,
+        compose(np.broadcast_to(T, se.shape), se),
+        frame_id=reference.frame_id,
+        child_frame_id=trajectory.child_frame_id,
+        name=name or trajectory.name,
+    )
+
+
 def beam_poses(start: np.ndarray, end: np.ndarray, n_beams: int) -> np.ndarray:
     """Per-beam laser poses (B, 3), moving at constant velocity from ``start`` (first beam) to ``end`` (last)."""
     start = np.asarray(start, dtype=float)
@@ -144,7 +178,8 @@ def build_map(
         NaN are skipped (counted under ``"no pose"``).
     poses_end : (N, 3) float, optional
         Laser pose at the *last* beam of each scan (see :func:`scan_poses`): the
-        beams in between are de-skewed at constant velocity.  A robot turning at
+        beams in between are de-skewed at constant velocity (rows with NaN fall
+        back to the start pose).  A robot turning at
         0.8 rad/s during the URG's 67 ms sweep would otherwise smear a wall 3 m
         away by 15 cm.
     spec : GridSpec, optional
@@ -183,7 +218,7 @@ def build_map(
         iterator = tqdm(order, desc="mapping", unit="scan")
     for i in iterator:
         pose = poses[i]
-        if poses_end is not None:
+        if poses_end is not None and np.isfinite(poses_end[i]).all():
             pose = beam_poses(poses[i], poses_end[i], scans.n_beams)
         if not np.isfinite(pose).all():
             skipped["no pose"] = skipped.get("no pose", 0) + 1

@@ -1,0 +1,163 @@
+"""``lego-slam map``: poses + lidar scans of a recording → a map Nav2 can load (PGM + YAML).
+
+Poses, in order of preference:
+
+- ``--poses traj.tum``: any TUM trajectory of ``base_link`` (ICP, pose graph,
+  ground truth), interpolated to the scan times; ``--poses ground-truth``
+  uses the recording's ``/ground_truth``;
+- default: the recording's wheel odometry (``rec.odom()``), or the pose fields
+  of CARMEN ``FLASER`` lines (already laser poses).
+
+The base_link → laser mount comes from the recording's TF (identity when it
+has none).  The grid is the report's 20 × 20 m at 5 cm centred on the frame's
+origin unless the trajectory leaves it; then a grid covering the whole
+trajectory is chosen (``--size`` forces a centred grid, ``--grow`` grows on
+demand instead).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+COMMAND = "map"
+HELP = "build an occupancy-grid map (map_saver PGM + YAML) from a recording's scans and poses"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "source", metavar="SOURCE", help="recording: ROS 2 bag folder, ROS 1 .bag, CARMEN log"
+    )
+    parser.add_argument(
+        "--out", required=True, metavar="MAP.yaml", help="map YAML to write (the .pgm goes beside it)"
+    )
+    parser.add_argument(
+        "--poses",
+        metavar="TUM|ground-truth",
+        help="base_link trajectory (TUM file) or 'ground-truth' (default: wheel odometry / FLASER poses)",
+    )
+    parser.add_argument("--topic", help="scan topic (default: the recording's only/primary scan stream)")
+    parser.add_argument("--resolution", type=float, default=0.05, help="metres per cell (default 0.05)")
+    parser.add_argument(
+        "--size", type=float, nargs=2, metavar=("SX", "SY"), help="grid size in metres, centred"
+    )
+    parser.add_argument(
+        "--grow", action="store_true", help="grow the grid on demand instead of sizing it first"
+    )
+    parser.add_argument("--model", choices=["auto", "urg", "sick"], default="auto",
+                        help="sensor model preset (auto: sick for CARMEN logs, urg otherwise)")  # fmt: skip
+    parser.add_argument("--max-range", type=float, help="returns beyond this only clear free space (metres)")
+    parser.add_argument("--clear-range", type=float, help="how far beams without a return clear (metres)")
+    parser.add_argument("--no-deskew", action="store_true", help="one pose per scan instead of one per beam")
+    parser.add_argument(
+        "--flavor", choices=["nav2", "ros1"], default="nav2", help="which map_saver to imitate"
+    )
+    parser.add_argument(
+        "--bag", metavar="DIR", help="also write the map as /map (nav_msgs/OccupancyGrid) into this bag"
+    )
+    parser.add_argument("--world", metavar="WORLD.yaml", help="score the map against this world's true map")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _poses(args, rec, scans):
+    """Laser poses (start, end-or-None), the grid frame, and a description."""
+    import numpy as np
+
+    from ..errors import MapError, RecordingError
+    from ..grid import scan_poses
+    from ..trajectory import Trajectory, read_tum
+
+    mount = None
+    try:
+        if scans.frame_id and "base_link" in rec.tf.frames() and scans.frame_id != "base_link":
+            mount = rec.tf.lookup("base_link", scans.frame_id)
+    except RecordingError:
+        mount = None
+    if args.poses is None and scans.poses is not None:
+        return np.asarray(scans.poses, dtype=float), None, "odom", f"{scans.topic} pose fields"
+    if args.poses is None:
+        odom = rec.odom()
+        traj = Trajectory.from_se2(odom.stamps, odom.poses, frame_id=odom.frame_id)
+        what = f"wheel odometry {odom.topic}"
+    elif args.poses in ("ground-truth", "ground_truth", "gt"):
+        traj = rec.ground_truth
+        if traj is None:
+            raise MapError(f"{rec.path}: --poses ground-truth, but the recording has no /ground_truth")
+        what = "ground truth"
+    else:
+        traj = read_tum(args.poses)
+        what = f"trajectory {args.poses}"
+    start, end = scan_poses(traj, scans, mount)
+    if args.no_deskew:
+        end = None
+    if not np.isfinite(start).all(axis=1).any():
+        raise MapError(f"{what} does not overlap the scans of {rec.path} in time")
+    return start, end, traj.frame_id or "map", what
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ..errors import MapError
+    from ..grid import GridSpec, SensorModel, build_map, save_map, score_map, visible_truth, world_map
+    from ..io import open_recording
+
+    rec = open_recording(args.source)
+    scans = rec.scan(args.topic)
+    start, end, frame, what = _poses(args, rec, scans)
+    sick = args.model == "sick" or (args.model == "auto" and rec.format == "carmen")
+    model = SensorModel.sick_lms() if sick else SensorModel()
+    over = {}
+    if args.max_range is not None:
+        over["max_range"] = args.max_range
+    if args.clear_range is not None:
+        over["clear_range"] = args.clear_range
+    if over:
+        from dataclasses import replace
+
+        model = replace(model, **over)
+    if not args.resolution > 0:
+        raise MapError(f"--resolution must be positive, got {args.resolution}")
+    if args.size:
+        spec = GridSpec.centred(tuple(args.size), args.resolution, frame_id=frame)
+    else:
+        spec = GridSpec.centred((20.0, 20.0), args.resolution, frame_id=frame)
+        xy = start[np.isfinite(start).all(axis=1), :2]
+        reach = min(model.max_range or scans.range_max, scans.range_max, 10.0)
+        x0, x1, y0, y1 = spec.extent
+        if not args.grow and (
+            xy[:, 0].min() - reach < x0 or xy[:, 0].max() + reach > x1 or xy[:, 1].min() - reach < y0
+            or xy[:, 1].max() + reach > y1
+        ):  # fmt: skip
+            spec = GridSpec.covering(xy, args.resolution, margin=reach, frame_id=frame)
+    result = build_map(
+        scans, start, poses_end=end, spec=spec, model=model, auto_grow=args.grow, progress=not args.quiet
+    )
+    n_ok = int(result.integrated.sum())
+    if n_ok == 0:
+        raise MapError(f"{rec.path}: no scan could be integrated ({result.skipped})")
+    grid = result.grid
+    occ = grid.to_occupancy()
+    yaml_path, pgm_path = save_map(args.out, occ, grid.spec, flavor=args.flavor)
+    skipped = ", ".join(f"{v} {k}" for k, v in result.skipped.items())
+    print(
+        f"map: {n_ok} of {len(scans)} scans ({what}{'; skipped ' + skipped if skipped else ''}), "
+        f"{grid.spec.width} x {grid.spec.height} cells at {grid.spec.resolution:g} m in frame "
+        f"{grid.spec.frame_id} -> {yaml_path}, {pgm_path}"
+    )
+    if args.bag:
+        from ..grid import write_map_bag
+
+        stamp = float(scans.stamps[np.flatnonzero(result.integrated)[-1]])
+        write_map_bag(args.bag, occ, grid.spec, stamp=stamp)
+        print(f"map: /map written to {args.bag}")
+    if args.world:
+        from ..sim.world import load_world
+
+        if frame != "map":
+            print(f"map: not scored: the map is in frame {frame!r}, the world in 'map'", file=sys.stderr)
+        else:
+            truth = world_map(load_world(args.world), grid.spec)
+            truth = visible_truth(truth, grid.spec, start[::5], model.max_range or scans.range_max)
+            print(f"map: {score_map(occ, truth)}")
+    return 0
