@@ -127,3 +127,23 @@ def plot_uncertainty(
     ax.grid(True, alpha=0.3)
     ax.set_title(f"{label}: {n_sigma:g}-sigma position ellipses")
     return fig
+
+
+def plot_heading_errors(estimates: Sequence[Trajectory], reference: Trajectory, *, ax=None):
+    """Heading error (degrees, estimate − reference, wrapped) over time after aligning the first poses."""
+    from .. import geometry as geo
+    from ..evaluation.alignment import fit_alignment
+    from ..evaluation.association import associate
+
+    fig, ax = _axes(ax, (7.0, 3.5))
+    for k, est in enumerate(estimates):
+        a = associate(est, reference)
+        e = fit_alignment(a.est, a.ref, "first").apply(a.est)
+        err = np.degrees(geo.wrap_angle(e.se2[:, 2] - a.ref.se2[:, 2]))
+        ax.plot(a.est.stamps - a.est.stamps[0], err, label=est.name or f"estimate {k + 1}")
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("heading error [deg]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    return fig
