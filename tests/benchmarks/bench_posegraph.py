@@ -1,0 +1,144 @@
+"""Pose-graph optimiser speed: intel.g2o and a 1,000-node Manhattan graph, against GTSAM.
+
+Run with ``./kit bench -k posegraph`` (or ``pytest -p no:nbval -o addopts="" -o
+python_files="bench_*.py" tests/benchmarks/bench_posegraph.py -s``).  Every
+figure is measured in this run: the kit's sparse solver, GTSAM 4.3 (``pip
+install gtsam``) on the same graph from the same initial guess, and a naive
+per-edge Python loop with a dense solve (the textbook implementation) for one
+Gauss–Newton iteration.  Figures are recorded in docs/benchmarks/posegraph.md.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from lego_slam.posegraph import optimize, read_g2o, write_g2o
+from lego_slam.posegraph.optimize import linearize
+from lego_slam.posegraph.synthetic import manhattan_graph
+
+
+def has_gtsam() -> bool:
+    try:
+        import gtsam  # noqa: F401
+    except ImportError:
+        print("  GTSAM not installed (pip install gtsam==4.3.0): peer comparison skipped")
+        return False
+    return True
+
+
+def best_of(fn, repeat=3):
+    best, out = np.inf, None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def naive_gn_iteration(graph, poses):
+    """One Gauss–Newton step the textbook way: a Python loop over edges and a dense solve."""
+    n = graph.n_nodes
+    H, b = np.zeros((3 * n, 3 * n)), np.zeros(3 * n)
+    for e in graph.edges:
+        err, A, B = linearize(poses, np.array([e.i]), np.array([e.j]), e.z[None])
+        err, A, B, om = err[0], A[0], B[0], e.information
+        si, sj = slice(3 * e.i, 3 * e.i + 3), slice(3 * e.j, 3 * e.j + 3)
+        H[si, si] += A.T @ om @ A
+        H[si, sj] += A.T @ om @ B
+        H[sj, si] += B.T @ om @ A
+        H[sj, sj] += B.T @ om @ B
+        b[si] += A.T @ om @ err
+        b[sj] += B.T @ om @ err
+    H[:3, :3] += np.eye(3) * 1e12  # hold node 0
+    return np.linalg.solve(H, -b)
+
+
+def gtsam_problem(gtsam, path):
+    factors, initial = gtsam.readG2o(str(path), False)
+    factors.add(
+        gtsam.PriorFactorPose2(0, initial.atPose2(0), gtsam.noiseModel.Diagonal.Sigmas(np.full(3, 1e-6)))
+    )
+    return factors, initial
+
+
+def gtsam_solve(gtsam, factors, initial, method, solver):
+    """GTSAM's optimiser from the same initial guess; returns (χ², iterations) or None if it fails."""
+    params = gtsam.DoglegParams() if method == "dogleg" else gtsam.GaussNewtonParams()
+    params.setRelativeErrorTol(1e-12)
+    params.setAbsoluteErrorTol(1e-15)
+    params.setMaxIterations(200)
+    params.setLinearSolverType(solver)
+    opt = (gtsam.DoglegOptimizer if method == "dogleg" else gtsam.GaussNewtonOptimizer)(
+        factors, initial, params
+    )
+    try:
+        out = opt.optimize()
+    except RuntimeError:  # IndeterminateLinearSystemException
+        return None
+    return 2.0 * factors.error(out), opt.iterations()
+
+
+def compare(name, graph, path, gtsam_methods=("dogleg",)):
+    rows = {}
+    for method in ("dogleg", "gn"):
+        t, res = best_of(lambda m=method: optimize(graph, method=m, error="log"))
+        assert res.converged, res.message
+        rows[f"kit {method}"] = (t, res.final_chi2, res.iterations)
+    t_naive, _ = best_of(lambda: naive_gn_iteration(graph, graph.poses), repeat=1)
+    t_iter, _ = best_of(lambda: optimize(graph, method="gn", error="log", max_iterations=1))
+    try:
+        import gtsam
+    except ImportError:
+        gtsam = None
+    if gtsam is not None:
+        factors, initial = gtsam_problem(gtsam, path)
+        for method in gtsam_methods:
+            for solver, short in (("MULTIFRONTAL_CHOLESKY", "Chol"), ("MULTIFRONTAL_QR", "QR")):
+                t, out = best_of(lambda m=method, s=solver: gtsam_solve(gtsam, factors, initial, m, s))
+                if out is None:
+                    print(f"  GTSAM {method} ({short}): fails (indeterminate linear system)")
+                else:
+                    rows[f"GTSAM {method} ({short})"] = (t, *out)
+    print(f"\n{name}: {graph.n_nodes} nodes, {graph.n_edges} edges")
+    print(f"  {'solver':<24} {'time s':>8} {'final chi2':>20} {'iterations':>10}")
+    for k, (t, c, it) in rows.items():
+        print(f"  {k:<24} {t:8.3f} {c:20.10f} {it:10d}")
+    print(
+        f"  one GN iteration: kit {t_iter * 1e3:.1f} ms, naive loop + dense solve {t_naive * 1e3:.0f} ms "
+        f"({t_naive / t_iter:.0f}x)"
+    )
+    return rows, t_naive / t_iter
+
+
+def test_bench_intel(shared_data, tmp_path):
+    path = shared_data("posegraph/intel.g2o")
+    graph = read_g2o(path)
+    rows, naive_ratio = compare("intel.g2o", graph, path, gtsam_methods=("dogleg", "gn"))
+    kit_t, kit_cost, _ = rows["kit dogleg"]
+    assert kit_t < 1.0
+    assert naive_ratio > 10
+    # GTSAM's Gauss-Newton with QR stops after one step that raises the cost (it has no
+    # safeguard); its dogleg is the reference: same final cost
+    assert "GTSAM dogleg (QR)" in rows or "GTSAM dogleg (Chol)" in rows or not has_gtsam()
+    for key, (g_t, g_cost, _) in rows.items():
+        if key.startswith("GTSAM dogleg"):
+            assert kit_cost == pytest.approx(g_cost, rel=1e-6)
+            print(f"  kit dogleg / {key} time: {kit_t / g_t:.2f}")
+
+
+def test_bench_manhattan_1000(tmp_path):
+    graph, truth = manhattan_graph(1000, np.random.default_rng(0))
+    path = write_g2o(tmp_path / "manhattan1000.g2o", graph)
+    rows, naive_ratio = compare("Manhattan 1000", graph, path, gtsam_methods=("dogleg", "gn"))
+    kit_t, kit_cost, _ = rows["kit gn"]
+    assert rows["kit dogleg"][0] < 1.0 and kit_t < 1.0
+    assert naive_ratio > 10
+    for key, (g_t, g_cost, _) in rows.items():
+        if key.startswith("GTSAM"):
+            assert kit_cost == pytest.approx(g_cost, rel=1e-6)
+            print(f"  kit gn / {key} time: {kit_t / g_t:.2f}")
+    t_dcs, res = best_of(lambda: optimize(graph, kernel="dcs"))
+    print(f"  kit dogleg + DCS kernel: {t_dcs:.3f} s, {res.iterations} iterations")
