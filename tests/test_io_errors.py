@@ -59,21 +59,63 @@ def test_folder_that_is_not_a_bag(tmp_path):
         open_recording(tmp_path / "notes")
 
 
-@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 @pytest.mark.parametrize("fraction", [0.3, 0.97])
-def test_truncated_bag_copy(tmp_path, storage, fraction):
-    bag = _scan_bag(tmp_path / "good", storage)
+def test_truncated_sqlite3_bag_copy(tmp_path, fraction):
+    bag = _scan_bag(tmp_path / "good", "sqlite3")
     cut = tmp_path / "cut"
     shutil.copytree(bag, cut)
-    (f,) = [p for p in cut.iterdir() if p.suffix in (".mcap", ".db3")]
-    data = f.read_bytes()
-    f.write_bytes(data[: int(len(data) * fraction)])
+    (f,) = cut.glob("*.db3")
+    f.write_bytes(f.read_bytes()[: int(f.stat().st_size * fraction)])
     with pytest.raises(RecordingError, match=r"^cut: cannot (open|read) the bag; it is truncated") as info:
         open_recording(cut)
-    assert "Traceback" not in str(info.value)
-    assert ("mcap recover" in str(info.value)) == (storage == "mcap")
+    assert "Traceback" not in str(info.value) and "sqlite3" in str(info.value)
     # the original is untouched and still reads
     assert len(open_recording(bag).scan()) == 50
+
+
+def test_truncated_mcap_reads_up_to_the_cut(tmp_path):
+    """An interrupted recording: an MCAP file without its end is read record by record, with a note."""
+    bag = tmp_path / "good"
+    with BagWriter(bag) as w:
+        for i in range(1500):
+            w.scan(
+                "/scan",
+                100.0 + 0.1 * i,
+                np.full(681, float(i)),
+                angle_min=-2.0,
+                angle_increment=0.006,
+                range_min=0.0,
+                range_max=1e4,
+            )
+    (f,) = bag.glob("*.mcap")
+    size = f.stat().st_size
+    for fraction, min_scans in ((0.5, 500), (0.999, 1400)):
+        cut = tmp_path / f"cut{fraction}"
+        shutil.copytree(bag, cut)
+        (g,) = cut.glob("*.mcap")
+        g.write_bytes(f.read_bytes()[: int(size * fraction)])
+        rec = open_recording(cut)
+        s = rec.scan()
+        # every scan read is a complete, correct one: scan i holds the value i
+        assert min_scans <= len(s) < 1500 or fraction > 0.99
+        np.testing.assert_array_equal(s.ranges[:, 0], np.arange(len(s)))
+        np.testing.assert_array_equal(s.ranges[:, -1], np.arange(len(s)))
+        assert any("one by one" in w and "mcap recover" in w for w in rec.warnings)
+        assert rec.metadata["index"].startswith("rebuilt")
+    # garbage instead of a file: still an error naming it
+    junk = tmp_path / "junk"
+    shutil.copytree(bag, junk)
+    (g,) = junk.glob("*.mcap")
+    g.write_bytes(b"\x89MCAP0\r\n" + b"\x00" * 200)
+    with pytest.raises(RecordingError, match=r"^junk: cannot open the bag"):
+        open_recording(junk)
+
+
+def test_bag_folder_without_metadata(tmp_path):
+    bag = _scan_bag(tmp_path / "b")
+    (bag / "metadata.yaml").unlink()
+    rec = open_recording(bag)
+    assert len(rec.scan()) == 50 and any("metadata.yaml is missing" in w for w in rec.warnings)
 
 
 def test_corrupt_metadata_and_missing_storage_file(tmp_path):
@@ -81,8 +123,9 @@ def test_corrupt_metadata_and_missing_storage_file(tmp_path):
     broken = tmp_path / "broken_meta"
     shutil.copytree(bag, broken)
     (broken / "metadata.yaml").write_text("rosbag2_bagfile_information: [unclosed\n")
-    with pytest.raises(RecordingError, match=r"broken_meta: cannot open the bag.*metadata"):
-        open_recording(broken)
+    rec = open_recording(broken)  # the storage file alone is intact: read it, and say so
+    assert len(rec.scan()) == 50
+    assert any("metadata.yaml cannot be used" in w and "reindex" in w for w in rec.warnings)
     missing = tmp_path / "missing_file"
     shutil.copytree(bag, missing)
     for p in missing.glob("*.mcap"):

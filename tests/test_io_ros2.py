@@ -277,3 +277,33 @@ def test_zstd_compressed_bags(tmp_path, storage, mode):
     s = open_recording(path).scan()
     np.testing.assert_array_equal(s.ranges, ranges)
     np.testing.assert_allclose(s.stamps, 5 + 0.1 * np.arange(10), atol=1e-9)
+
+
+def test_mcap_record_scan_reads_what_rosbags_reads(tmp_path):
+    """With its footer damaged, a bag of every type read record by record equals the intact read."""
+    import shutil
+
+    path = tmp_path / "full"
+    _write_all(path, "mcap", np.random.default_rng(6))
+    good = open_recording(path)
+    broken = tmp_path / "broken"
+    shutil.copytree(path, broken)
+    (f,) = broken.glob("*.mcap")
+    f.write_bytes(f.read_bytes()[:-3])  # the footer's magic is gone: rosbags refuses the file
+    rec = open_recording(broken)
+    assert any("one by one" in w for w in rec.warnings)
+    np.testing.assert_array_equal(rec.scan().ranges, good.scan().ranges)
+    np.testing.assert_array_equal(rec.scan().stamps, good.scan().stamps)
+    np.testing.assert_array_equal(rec.odom().poses, good.odom().poses)
+    np.testing.assert_array_equal(rec.joints().positions, good.joints().positions)
+    np.testing.assert_array_equal(rec.ground_truth.positions, good.ground_truth.positions)
+    np.testing.assert_array_equal(
+        rec.tf.lookup("odom", "laser", good.scan().stamps[4]),
+        good.tf.lookup("odom", "laser", good.scan().stamps[4]),
+    )
+    for topic in good.images:
+        assert len(rec.image(topic)) == len(good.image(topic))
+        np.testing.assert_array_equal(rec.image(topic).frame(-1), good.image(topic).frame(-1))
+    assert [(t.name, t.msgtype, t.count) for t in rec.topics] == [
+        (t.name, t.msgtype, t.count) for t in good.topics
+    ]
