@@ -330,3 +330,21 @@ def test_plots_return_figures_with_aligned_lines():
     assert len(fig2.axes[0].get_lines()) == 1
     e = covariance_ellipse([1.0, 2.0], np.diag([4.0, 1.0]), n_sigma=1.0)
     np.testing.assert_allclose(np.abs(e - [1.0, 2.0]).max(0), [2.0, 1.0], atol=1e-2)
+
+
+def test_all_pairs_selection_matches_brute_force_with_standstills():
+    # a path with stops (repeated positions) and uneven steps: the vectorised search
+    # must pick exactly what a brute-force argmin picks
+    rng = np.random.default_rng(4)
+    steps = rng.uniform(0, 0.2, 400) * (rng.uniform(size=400) > 0.3)
+    x = np.concatenate([[0.0], np.cumsum(steps)])
+    t = Trajectory.from_se2(np.arange(401.0), np.column_stack([x, 0 * x, 0 * x]))
+    for delta in (0.5, 1.0, 3.0):
+        got = pair_indices(t, delta, "m", all_pairs=True)
+        want = []
+        for i in range(400):
+            d = x[i + 1 :] - x[i]
+            c = int(np.argmin(np.abs(d - delta)))
+            if abs(d[c] - delta) <= 0.1 * delta:
+                want.append((i, i + 1 + c))
+        assert got.tolist() == [list(w) for w in want]

@@ -216,15 +216,20 @@ def pair_indices(
     else:
         steps = np.diff(traj.stamps)
     if all_pairs:
+        # acc is non-decreasing: the separation nearest to delta from pose i sits at the first
+        # index reaching acc[i] + delta or just before it (the first of a run of equal values,
+        # as evo's argmin picks)
         acc = np.concatenate([[0.0], np.cumsum(steps)])
-        pairs = []
-        tol = rel_tol * delta
-        for i in range(n - 1):
-            d = acc[i + 1 :] - acc[i]
-            c = int(np.argmin(np.abs(d - delta)))
-            if abs(d[c] - delta) <= tol:
-                pairs.append((i, c + i + 1))
-        return np.array(pairs, dtype=int).reshape(-1, 2)
+        i = np.arange(n - 1)
+        target = acc[i] + delta
+        hi = np.clip(np.searchsorted(acc, target, side="left"), i + 1, n - 1)
+        lo = np.maximum(hi - 1, i + 1)
+        lo = np.maximum(np.searchsorted(acc, acc[lo], side="left"), i + 1)
+        d_hi = np.abs(acc[hi] - target)
+        d_lo = np.abs(acc[lo] - target)
+        j = np.where(d_lo <= d_hi, lo, hi)
+        keep = np.abs(acc[j] - target) <= rel_tol * delta
+        return np.column_stack([i[keep], j[keep]]).astype(int).reshape(-1, 2)
     ids = [0]
     run = 0.0
     for i, s in enumerate(steps, start=1):
