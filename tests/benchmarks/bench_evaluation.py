@@ -1,0 +1,92 @@
+"""Benchmarks of lego_slam.evaluation against evo (run with ``./kit bench`` or
+``pytest -s tests/benchmarks/bench_evaluation.py``).
+
+The same 20,000-pose TUM pair (a 3D trajectory and a noisy, rigidly moved,
+jittered estimate) is scored by the kit and by evo: association + SE(3)
+ATE, and RPE over 1 m of travel with all pairs.  The results must agree to
+1e-6 and the kit must not be slower than evo.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from lego_slam import geometry as geo
+from lego_slam.evaluation import Trajectory, ate, read_tum, rpe, write_tum
+
+
+def _best(fn, repeat=3):
+    best, out = float("inf"), None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+@pytest.fixture(scope="module")
+def pair(tmp_path_factory):
+    n = 20000
+    rng = np.random.default_rng(0)
+    s = np.linspace(0, 40 * np.pi, n)
+    pos = np.column_stack([5 * np.cos(s) + 0.05 * s, 3 * np.sin(1.3 * s), 0.3 * np.sin(0.7 * s)])
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, :3, :3] = geo.rpy_to_matrix(0.1 * np.sin(s), 0.05 * np.cos(2 * s), s)
+    T[:, :3, 3] = pos
+    stamps = 0.02 * np.arange(n)
+    ref = Trajectory.from_matrices(stamps, T, name="ref")
+    off = geo.make_transform(geo.rpy_to_matrix(0.1, -0.2, 1.0), [1.0, -2.0, 0.5])
+    Te = off @ T
+    Te[:, :3, 3] += 0.03 * rng.standard_normal((n, 3))
+    est = Trajectory.from_matrices(stamps + rng.uniform(-0.004, 0.004, n), Te, name="est")
+    d = tmp_path_factory.mktemp("bench_eval")
+    write_tum(d / "ref.tum", ref)
+    write_tum(d / "est.tum", est)
+    return d / "ref.tum", d / "est.tum"
+
+
+def _evo(pr, pe):
+    from evo.core import metrics, sync
+    from evo.tools import file_interface
+
+    r = file_interface.read_tum_trajectory_file(str(pr))
+    e = file_interface.read_tum_trajectory_file(str(pe))
+    r, e = sync.associate_trajectories(r, e, max_diff=0.01)
+    e.align(r)
+    a = metrics.APE(metrics.PoseRelation.translation_part)
+    a.process_data((r, e))
+    p = metrics.RPE(
+        metrics.PoseRelation.translation_part,
+        1.0,
+        metrics.Unit.meters,
+        all_pairs=True,
+        pairs_from_reference=True,
+    )
+    p.process_data((r, e))
+    return a.get_statistic(metrics.StatisticsType.rmse), p.error
+
+
+def _kit(pr, pe):
+    r, e = read_tum(pr), read_tum(pe)
+    a = ate(e, r, align="se3", method="nearest", max_dt=0.01)
+    p = rpe(e, r, delta=1.0, unit="m", all_pairs=True, method="nearest", max_dt=0.01)
+    return a.rmse, p.errors
+
+
+def test_bench_ate_rpe_vs_evo(pair):
+    pytest.importorskip("evo")
+    pr, pe = pair
+    t_kit, (ate_kit, rpe_kit) = _best(lambda: _kit(pr, pe))
+    t_evo, (ate_evo, rpe_evo) = _best(lambda: _evo(pr, pe))
+    assert ate_kit == pytest.approx(ate_evo, abs=1e-6)
+    np.testing.assert_allclose(rpe_kit, rpe_evo, atol=1e-6)
+    print(
+        f"\n20,000 poses, read TUM + associate + SE(3) ATE + RPE(1 m, all {len(rpe_kit)} pairs):"
+        f"\n  kit   {t_kit:.3f} s   ATE RMSE {ate_kit:.6f} m"
+        f"\n  evo   {t_evo:.3f} s   ATE RMSE {ate_evo:.6f} m"
+        f"\n  kit speed-up vs evo: {t_evo / t_kit:.1f}x"
+    )
+    assert t_kit < t_evo
