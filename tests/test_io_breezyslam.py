@@ -32,6 +32,8 @@ def test_exp1_scans_and_encoders(shared_data):
     assert j.units == "ticks" and j.names == ["left_wheel_joint", "right_wheel_joint"]
     np.testing.assert_array_equal(j.positions, raw[:, 2:4])
     assert rec.metadata["robot"]["ticks_per_cycle"] == 2000
+    # the laser sits 145 mm ahead of the axle
+    np.testing.assert_allclose(rec.tf.lookup("base_link", "laser")[:3, 3], [0.145, 0.0, 0.0])
 
 
 def test_exp1_readme_claims(shared_data):

@@ -28,6 +28,8 @@ def test_intel_log_counts_layout(shared_data):
     assert 0.9 < v.mean() < 1.0
     assert scans.poses.shape == (13631, 3) and scans.odom_poses.shape == (13631, 3)
     assert {t.name: t.count for t in rec.topics} == {"FLASER": 13631, "ODOM": 26915, "PARAM": 2}
+    # PARAM robot_frontlaser_offset 0.0: the laser frame coincides with base_link
+    np.testing.assert_allclose(rec.tf.lookup("base_link", "laser"), np.eye(4))
 
 
 def test_aces_stamps_match_relations(shared_data):

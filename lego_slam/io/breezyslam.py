@@ -46,6 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RecordingError
+from ..geometry import transform_from_se2
 from .recording import Recording
 from .types import JointStateStream, ScanStream, TopicInfo
 
@@ -128,6 +129,8 @@ def read_breezyslam(path: str | Path) -> Recording:
     rec = Recording(path=path, format="breezyslam", storage=None)
     rec.scans["/scan"] = scans
     rec.joint_states["/joint_states"] = joints
+    rec.tf.source = path.name
+    rec.tf.add_static("base_link", "laser", transform_from_se2([ROVER["laser_offset_x_m"], 0.0, 0.0]))
     rec.metadata.update(
         {
             "robot": dict(ROVER),

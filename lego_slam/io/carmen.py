@@ -21,6 +21,10 @@ second (raw odometry).  Other record types (``PARAM``, ``NEFF``, ``TRUEPOS``,
 ...) are listed in ``Recording.topics``; ``PARAM`` values go to
 ``Recording.metadata["params"]``.
 
+Frames: ``rec.tf`` holds the static ``base_link -> laser`` mount from
+``PARAM robot_frontlaser_offset`` (``rear_laser``, turned by 180°, from
+``robot_rearlaser_offset``; 0 m in the bundled logs).
+
 Range limits: the logs state none.  Where the largest range of a stream is
 a repeated no-return value (81.83 m in the Intel log, 50.00 m in ACES), the
 kit sets ``range_max`` just below it so that :meth:`ScanStream.valid`
@@ -38,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RecordingError
+from ..geometry import transform_from_se2
 from .recording import Recording
 from .types import OdometryStream, ScanStream, TopicInfo
 
@@ -267,6 +272,20 @@ def read_carmen(path: str | Path) -> Recording:
         o = _parse_odom(groups["ODOM"], rec.warnings)
         if o is not None:
             rec.odometry["ODOM"] = o
+
+    # the laser mounts of the PARAM lines (metres ahead of the robot centre) as static tf
+    for name, param in (("FLASER", "robot_frontlaser_offset"), ("RLASER", "robot_rearlaser_offset")):
+        if name in rec.scans:
+            try:
+                offset = float(params.get(param, 0.0))
+            except ValueError:
+                offset = 0.0
+            yaw = 0.0 if name == "FLASER" else np.pi
+            frame = "laser" if name == "FLASER" else "rear_laser"
+            rec.scans[name].frame_id = frame
+            rec.tf.add_static(
+                "base_link", frame, transform_from_se2([offset if name == "FLASER" else -offset, 0.0, yaw])
+            )
 
     msgtypes = {"FLASER": "carmen/FLASER", "RLASER": "carmen/RLASER", "ROBOTLASER1": "carmen/ROBOTLASER1"}
     for name, s in rec.scans.items():
