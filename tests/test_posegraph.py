@@ -18,6 +18,7 @@ from lego_slam.posegraph import (
     write_g2o,
 )
 from lego_slam.posegraph.kernels import kernel_cost, kernel_weight
+from lego_slam.posegraph.keyframes import chain_graph, select_keyframes
 from lego_slam.posegraph.optimize import errors, log_chart
 
 
@@ -257,3 +258,32 @@ def test_params_validation():
         optimize(g, OptimizerParams(method="sgd"))
     with pytest.raises(PoseGraphError, match="robust kernel"):
         optimize(g, kernel="tukey")
+
+
+# ----------------------------------------------------------------------------- keyframes
+def test_keyframes_by_distance_rotation_and_time():
+    # straight 2 m at 0.05 m per pose, then a turn on the spot by 90 degrees in 5-degree steps
+    line = np.c_[np.arange(41) * 0.05, np.zeros(41), np.zeros(41)]
+    turn = np.c_[np.full(18, 2.0), np.zeros(18), np.deg2rad(np.arange(1, 19) * 5.0)]
+    poses = np.r_[line, turn]
+    keys = select_keyframes(poses, min_distance=0.5, min_rotation=np.deg2rad(30))
+    assert keys.tolist() == [0, 10, 20, 30, 40, 46, 52, 58]
+    stamps = np.arange(len(poses)) * 0.1
+    keys_t = select_keyframes(poses, min_distance=10.0, min_rotation=10.0, stamps=stamps, max_interval=2.0)
+    np.testing.assert_array_equal(keys_t, [0, 20, 40, 58])
+    with pytest.raises(PoseGraphError, match="shape"):
+        select_keyframes(np.zeros((0, 3)))
+
+
+def test_chain_graph_reproduces_its_poses():
+    rng = np.random.default_rng(8)
+    poses = np.cumsum(rng.normal(0, 0.3, (30, 3)), axis=0)
+    poses[:, 2] = wrap_angle(poses[:, 2])
+    covs = [np.diag([0.01, 0.02, 0.001])] * 29
+    g = chain_graph(poses, covariances=covs, stamps=np.arange(30.0), scan_indices=np.arange(30) * 4)
+    assert g.fixed == {0} and g.n_edges == 29 and g.chi2() < 1e-20
+    np.testing.assert_allclose(g.odometry_chain(), poses, atol=1e-12)
+    np.testing.assert_allclose(g.edges[3].information, np.diag([100.0, 50.0, 1000.0]))
+    assert g.scan_indices[5] == 20 and g.stamps[5] == 5.0
+    with pytest.raises(PoseGraphError, match="29 covariances"):
+        chain_graph(poses, covariances=covs[:3])

@@ -5,6 +5,7 @@
 * :mod:`lego_slam.posegraph.g2o` — ``VERTEX_SE2`` / ``EDGE_SE2`` / ``FIX`` import and export.
 * :mod:`lego_slam.posegraph.kernels` — Huber, Cauchy and DCS robust kernels.
 * :mod:`lego_slam.posegraph.optimize` — sparse dogleg / Gauss–Newton / Levenberg–Marquardt.
+* :mod:`lego_slam.posegraph.keyframes` — keyframe selection, odometry-chain graphs.
 * :mod:`lego_slam.posegraph.loop_closure` — proximity candidates and matcher verification.
 * :mod:`lego_slam.posegraph.synthetic` — Manhattan-world graphs with truth, false loop closures.
 
@@ -24,6 +25,7 @@ Examples
 from .g2o import format_g2o, read_g2o, write_g2o
 from .graph import Edge, PoseGraph, PoseGraphError, information_from_covariance
 from .kernels import KERNELS, kernel_cost, kernel_weight
+from .keyframes import chain_graph, select_keyframes
 from .loop_closure import LoopClosure, add_loop_closures, icp_matcher, proximity_candidates, verify_candidates
 from .optimize import OptimizationResult, OptimizerParams, linearize, optimize
 
@@ -36,6 +38,7 @@ __all__ = [
     "PoseGraph",
     "PoseGraphError",
     "add_loop_closures",
+    "chain_graph",
     "format_g2o",
     "icp_matcher",
     "information_from_covariance",
@@ -45,6 +48,7 @@ __all__ = [
     "optimize",
     "proximity_candidates",
     "read_g2o",
+    "select_keyframes",
     "verify_candidates",
     "write_g2o",
 ]
