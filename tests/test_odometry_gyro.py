@@ -61,3 +61,30 @@ def test_gyro_errors():
         fuse_heading(t, wheels, P, tg + 1e4, gyro_angle=angle)
     with pytest.raises(RecordingError, match="neither an angle nor a rate"):
         gyro_angle_track(tg)
+
+
+def test_room_spin_gyro_beats_wheels_and_calibration_refuses():
+    """Bundled ``room_spin``: turning in place, the wheels' heading suffers the full track-width error."""
+    from lego_slam import data
+    from lego_slam.errors import CalibrationError, LegoSlamError
+    from lego_slam.evaluation import drift
+    from lego_slam.io import open_recording
+    from lego_slam.odometry import odometry_from_joints, wheel_positions
+    from lego_slam.odometry.calibration import calibrate
+    from lego_slam.odometry.gyro import imu_yaw
+
+    try:
+        bag = data.path("bags/room_spin")
+    except LegoSlamError as exc:
+        pytest.skip(f"bundled bag missing: {exc}")
+    rec = open_recording(bag)
+    j, gt = rec.joints(), rec.ground_truth
+    nominal = DiffDriveParams.from_yaml(bag / "truth.yaml")
+    stamps, angle, _ = imu_yaw(rec.imu_stream())
+    fused = fuse_heading(j.stamps, wheel_positions(j), nominal, stamps, gyro_angle=angle)
+    e_wheels = abs(drift(odometry_from_joints(j, nominal), gt).final_heading_error_deg)
+    e_fused = abs(drift(fused.trajectory, gt).final_heading_error_deg)
+    assert e_wheels > 5.0 and e_fused * 3 <= e_wheels
+    # a spin in place holds no straight driving: the wheel radii cannot be calibrated from it
+    with pytest.raises(CalibrationError, match="unobservable"):
+        calibrate(j.stamps, wheel_positions(j), gt, nominal)
