@@ -188,3 +188,68 @@ def test_copy_of_demo_bag_truncated(shared_data, tmp_path):
     rec = open_recording(cut)
     assert 100 < len(rec.scan()) < 360
     assert any("cut short" in w for w in rec.warnings)
+
+
+def test_ros1_camera_topics(tmp_path):
+    """ROS 1 field names (CameraInfo K/D/R/P) and ROS 1 headers (seq first) of raw and compressed images."""
+    import cv2
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    T = ts.types
+    rng = np.random.default_rng(8)
+    frames = [rng.integers(0, 255, (4, 6, 3), dtype=np.uint8) for _ in range(4)]
+    K = np.array([[300.0, 0, 3], [0, 301.0, 2], [0, 0, 1]])
+    path = tmp_path / "cam.bag"
+    with Writer(path) as w:
+        c_info = w.add_connection("/cam/camera_info", "sensor_msgs/msg/CameraInfo", typestore=ts)
+        c_raw = w.add_connection("/cam/image_raw", "sensor_msgs/msg/Image", typestore=ts)
+        c_jpg = w.add_connection("/cam/image_raw/compressed", "sensor_msgs/msg/CompressedImage", typestore=ts)
+        for i, img in enumerate(frames):
+            stamp = T["builtin_interfaces/msg/Time"](sec=1000 + i, nanosec=250_000_000)
+            hdr = T["std_msgs/msg/Header"](seq=i, stamp=stamp, frame_id="/camera_optical")
+            ns = (1000 + i) * 10**9 + 250_000_000 + 1000  # log time slightly after the header stamp
+            info = T["sensor_msgs/msg/CameraInfo"](
+                header=hdr,
+                height=4,
+                width=6,
+                distortion_model="plumb_bob",
+                D=np.array([0.1, 0, 0, 0, 0.0]),
+                K=K.ravel(),
+                R=np.eye(3).ravel(),
+                P=np.hstack([K, np.zeros((3, 1))]).ravel(),
+                binning_x=0,
+                binning_y=0,
+                roi=T["sensor_msgs/msg/RegionOfInterest"](
+                    x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+                ),
+            )
+            w.write(c_info, ns, ts.serialize_ros1(info, "sensor_msgs/msg/CameraInfo"))
+            raw = T["sensor_msgs/msg/Image"](
+                header=hdr,
+                height=4,
+                width=6,
+                encoding="rgb8",
+                is_bigendian=0,
+                step=18,
+                data=img[:, :, ::-1].ravel().copy(),
+            )
+            w.write(c_raw, ns, ts.serialize_ros1(raw, "sensor_msgs/msg/Image"))
+            ok, png = cv2.imencode(".png", img)
+            comp = T["sensor_msgs/msg/CompressedImage"](header=hdr, format="png", data=png.ravel())
+            w.write(c_jpg, ns, ts.serialize_ros1(comp, "sensor_msgs/msg/CompressedImage"))
+    for rec in (open_recording(path), read_bag(path, "ros1", lambda: Ros1ScanSource(path))):
+        cam = rec.camera()
+        np.testing.assert_array_equal(cam.K, K)
+        assert (
+            cam.D[0] == pytest.approx(0.1)
+            and cam.frame_id == "camera_optical"
+            and (cam.width, cam.height) == (6, 4)
+        )
+        for topic in ("/cam/image_raw", "/cam/image_raw/compressed"):
+            im = rec.image(topic)
+            # header stamps (not log times), read from the raw ROS 1 header whose seq comes first
+            np.testing.assert_allclose(im.stamps, 1000.25 + np.arange(4), atol=1e-6)
+            for k, (_, img) in enumerate(im):
+                np.testing.assert_array_equal(img, frames[k])
