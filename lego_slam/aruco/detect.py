@@ -96,8 +96,8 @@ class MarkerDetector:
     >>> img = np.full((200, 200), 255, np.uint8)
     >>> img[50:150, 50:150] = cv2.aruco.generateImageMarker(get_dictionary("DICT_4X4_50"), 7, 100)
     >>> found = det.detect(img)
-    >>> found.ids.tolist(), found.corners[0, 0].round().tolist()
-    ([7], [50.0, 50.0])
+    >>> found.ids.tolist(), found.corners[0].round(1).tolist()  # pixel 49 white, 50 black: edge at 49.5
+    ([7], [[49.5, 49.5], [149.5, 49.5], [149.5, 149.5], [49.5, 149.5]])
     """
 
     def __init__(

@@ -7,7 +7,7 @@ the planar ambiguity.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -47,7 +47,7 @@ class MarkerPose:
         The other IPPE solution.
     error_alt : float
         Its RMS reprojection error, pixels.
-    covariance : (6, 6) float64
+    covariance : (6, 6) float64, property
         First-order covariance of ``[rvec, tvec]`` (rad, metres, optical frame)
         for independent corner noise of ``corner_sigma`` px:
         ``σ² (JᵀJ)⁻¹`` with ``J`` the projection Jacobian.  Face-on markers
@@ -63,7 +63,14 @@ class MarkerPose:
     ratio: float
     T_alt: np.ndarray
     error_alt: float
-    covariance: np.ndarray
+    corner_sigma: float = 0.1
+    camera: CameraModel | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def covariance(self) -> np.ndarray:
+        if self.camera is None:
+            raise MarkerError(f"marker {self.id}: pose has no camera to compute its covariance")
+        return _covariance(marker_object_points(self.size), self.T_cam_m, self.camera, self.corner_sigma)
 
     @property
     def rotation_sigma(self) -> float:
@@ -137,15 +144,17 @@ def estimate_pose(
     n, rvecs, tvecs, errs = cv2.solvePnPGeneric(obj, img, camera.K, camera.D, flags=cv2.SOLVEPNP_IPPE_SQUARE)
     if n < 1:
         raise MarkerError(f"marker {marker_id}: IPPE found no pose for corners {img.tolist()}")
-    errs = np.asarray(errs, dtype=np.float64).ravel()
+    rvecs, tvecs = list(rvecs[:n]), list(tvecs[:n])
+    errs = np.array([_rms(obj, img, r, t, camera) for r, t in zip(rvecs, tvecs)])
     if refine:
-        rvecs, tvecs = zip(
-            *[
-                cv2.solvePnPRefineLM(obj, img, camera.K, camera.D, r.copy(), t.copy())
-                for r, t in zip(rvecs, tvecs)
-            ]
-        )
-        errs = np.array([_rms(obj, img, r, t, camera) for r, t in zip(rvecs, tvecs)])
+        # polish the better solution, and the other one when it could compete
+        first = int(np.argmin(errs))
+        for i in range(n):
+            if i == first or errs[first] > 0.3 * errs[i]:
+                rvecs[i], tvecs[i] = cv2.solvePnPRefineLM(
+                    obj, img, camera.K, camera.D, rvecs[i].copy(), tvecs[i].copy()
+                )
+                errs[i] = _rms(obj, img, rvecs[i], tvecs[i], camera)
     Ts = [_rt_to_T(r, t) for r, t in zip(rvecs, tvecs)]
     order = np.argsort(errs[:n])
     best, alt = int(order[0]), int(order[-1])
@@ -172,7 +181,8 @@ def estimate_pose(
         ratio,
         Ts[alt],
         e_alt,
-        _covariance(obj, Ts[best], camera, corner_sigma),
+        float(corner_sigma),
+        camera,
     )
 
 
