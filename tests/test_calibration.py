@@ -297,3 +297,22 @@ def test_cli_errors(tmp_path, capsys, shared_data):
     err = capsys.readouterr().err
     assert rc == 2 and "img_00.jpg: no 9x6 chessboard found" in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("folder", "spec"),
+    [("chessboard", "chessboard:9x6:0.025"), ("charuco", "charuco:5x7:0.04:0.02:DICT_6X6_250")],
+)
+def test_bundled_simulated_boards_recover_truth(folder, spec):
+    """data/calibration: the simulator's D435 (its truth.yaml is itself a ROS calibration file)."""
+    from lego_slam import data
+
+    truth = CameraModel.load(data.path("calibration/truth.yaml"))
+    r = calibrate(data.path(f"calibration/{folder}"), spec)
+    assert not r.rejected and r.rms < 0.2
+    c = r.camera
+    for got, want in [(c.fx, truth.fx), (c.fy, truth.fy), (c.cx, truth.cx), (c.cy, truth.cy)]:
+        assert abs(got / want - 1) < 0.005, (got, want)
+    u, v = np.meshgrid(np.linspace(20, 619, 9), np.linspace(20, 459, 7))
+    px = np.stack([u.ravel(), v.ravel()], 1)
+    assert np.abs(c.project(truth.rays(px)) - px).max() < 0.5  # the lens model agrees across the image
