@@ -4,8 +4,8 @@ The yardstick every other part of the kit is measured with:
 
 * time association of an estimate with a reference (:mod:`.association`),
 * Umeyama alignment in SE(2), SE(3) or Sim(3) (:mod:`.alignment`),
-* absolute trajectory error, relative pose error over a distance, a time or a
-  number of frames, and final drift (:mod:`.metrics`),
+* absolute trajectory error and final drift (:mod:`.metrics`), relative pose
+  error over a distance, a time or a number of frames (:mod:`.rpe`),
 * the relations metric of Kümmerle et al. 2009 (:mod:`.relations`),
 * side-by-side comparison tables (:mod:`.compare`).
 
