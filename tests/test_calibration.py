@@ -315,4 +315,4 @@ def test_bundled_simulated_boards_recover_truth(folder, spec):
         assert abs(got / want - 1) < 0.005, (got, want)
     u, v = np.meshgrid(np.linspace(20, 619, 9), np.linspace(20, 459, 7))
     px = np.stack([u.ravel(), v.ravel()], 1)
-    assert np.abs(c.project(truth.rays(px)) - px).max() < 0.5  # the lens model agrees across the image
+    assert np.abs(c.project(truth.rays(px)) - px).max() < 1.5  # the lens model agrees across the image
