@@ -154,6 +154,14 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert main(["simulate", "--scenario", "dance", "--out", str(tmp_path / "x")]) == 2
     assert "unknown scenario 'dance'" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+    # never replace a folder that is not an earlier output
+    precious = tmp_path / "thesis"
+    precious.mkdir()
+    (precious / "chapter1.tex").write_text("...")
+    for scenario in ("short", "calibration"):
+        assert main(["simulate", "--scenario", scenario, "--no-camera", "--out", str(precious)]) == 2
+        assert "not an earlier output" in capsys.readouterr().err
+    assert (precious / "chapter1.tex").read_text() == "..."
     # a recording without /ground_truth
     from lego_slam.io.writer import BagWriter
 

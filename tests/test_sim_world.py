@@ -123,3 +123,37 @@ def test_bad_yaml(tmp_path, text, needle):
 def test_missing_file(tmp_path):
     with pytest.raises(WorldError, match="nothing.yaml"):
         load_world(tmp_path / "nothing.yaml")
+
+
+def test_a_second_world_without_code_changes():
+    from lego_slam.sim.geometry2d import point_segment_distance
+    from lego_slam.sim.record import simulate
+
+    w = load_world(data.path("worlds/corridor.yaml"))
+    assert {m.dictionary for m in w.markers} == {"DICT_6X6_250"} and len(w.markers) == 35
+    assert w.robot.max_speed == 0.2 and w.robot.wheel_radius == 0.028  # override + robot file
+    sim = simulate(w, "loop", 0, camera=False)
+    assert np.linalg.norm(sim.drive.poses[-1, :2] - w.start[:2]) < 0.15
+    assert point_segment_distance(sim.drive.poses[::20, :2], w.segments()).min() > 0.2
+    # the 12 scans placed with the true pose lie on the corridor's walls
+    seg = w.segments(min_height=0.2)
+    k = len(sim.scan_stamps) // 2
+    r = sim.scans[k].astype(float)
+    ok = np.isfinite(r)
+    pose = sim.drive.pose_at(sim.scan_stamps[k : k + 1] - sim.t0)[0]
+    a = pose[2] + w.lidar.angles[ok]
+    x = pose[0] + w.lidar.mount[0] * np.cos(pose[2]) + r[ok] * np.cos(a)
+    y = pose[1] + w.lidar.mount[0] * np.sin(pose[2]) + r[ok] * np.sin(a)
+    d = point_segment_distance(np.column_stack([x, y]), seg).min(axis=1)
+    assert np.median(d) < 0.03
+
+
+def test_robot_file_alone(tmp_path):
+    from lego_slam.sim.params import load_robot_file
+
+    robot, lidar, camera = load_robot_file(data.path("worlds/robots/ev3.yaml"))
+    assert robot.true_track_width > robot.track_width and lidar.no_return == "inf"
+    bad = tmp_path / "robot.yaml"
+    bad.write_text("robot: {ticks_per_rev: 0}\n")
+    with pytest.raises(WorldError, match=r"robot.yaml: 'robot.ticks_per_rev' must be positive"):
+        load_robot_file(bad)

@@ -41,7 +41,9 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.scenario == "calibration":
         from ..sim.boards import write_calibration_set
+        from ..sim.record import check_replaceable
 
+        check_replaceable(args.out, ("truth.yaml",))
         out = write_calibration_set(args.out, world.camera, rng=args.seed)
         if not args.quiet:
             print(f"wrote calibration images to {out}")

@@ -3,10 +3,14 @@
 Submodules (import them directly; this package imports nothing heavy):
 
 - :mod:`lego_slam.sim.world` — world YAML files: walls, obstacles, ArUco markers.
-- :mod:`lego_slam.sim.params` — robot, gyro and lidar parameter dataclasses.
+- :mod:`lego_slam.sim.params` — robot, gyro and lidar parameter dataclasses, robot YAML files.
 - :mod:`lego_slam.sim.robot` — differential drive, wheel encoders, EV3 gyro, driver odometry.
-- :mod:`lego_slam.sim.teleop` — teleop-style driving commands for the scenarios.
+- :mod:`lego_slam.sim.teleop` — a person driving with ``teleop_twist_keyboard``.
+- :mod:`lego_slam.sim.scenarios` — the named scenarios (``loop``, ``spin``, ``short``).
 - :mod:`lego_slam.sim.lidar` — Hokuyo URG ray casting with datasheet noise.
 - :mod:`lego_slam.sim.camera` — RealSense D435 colour camera rendering markers.
-- :mod:`lego_slam.sim.record` — the whole simulation written as a ROS 2 bag.
+- :mod:`lego_slam.sim.boards` — calibration-board images (``data/calibration``).
+- :mod:`lego_slam.sim.visibility` — which markers the camera could see (detection ground truth).
+- :mod:`lego_slam.sim.record` — a whole scenario written as a ROS 2 bag with ``truth.yaml``.
+- :mod:`lego_slam.sim.geometry2d` — rays, segments and polygons.
 """

@@ -299,3 +299,37 @@ def read_yaml_mapping(path: str | os.PathLike[str]) -> dict:
 def to_mapping(params: Any) -> dict:
     """Plain-dict form of a parameter dataclass (for ``truth.yaml``)."""
     return dataclasses.asdict(params)
+
+
+def load_robot_file(path: str | os.PathLike[str]) -> tuple[RobotParams, LidarParams, dict]:
+    """Read a robot YAML file (``robot:``, ``lidar:``, ``camera:`` sections, see ``data/worlds/robots/ev3.yaml``).
+
+    Returns
+    -------
+    robot : RobotParams
+    lidar : LidarParams
+    camera : dict
+        The raw ``camera:`` mapping (``lego_slam.sim.camera.CameraParams.from_dict`` builds it).
+
+    Examples
+    --------
+    >>> from lego_slam import data
+    >>> robot, lidar, camera = load_robot_file(data.path("worlds/robots/ev3.yaml"))
+    >>> robot.ticks_per_rev, lidar.n_beams, camera["mount_xyz"]
+    (360, 681, [0.07, 0.0, 0.16])
+    """
+    src = str(path)
+    d = read_yaml_mapping(path)
+    unknown = sorted(set(d) - {"robot", "lidar", "camera", "name", "description"})
+    if unknown:
+        raise WorldError(
+            f"{src}: unknown top-level field(s) {unknown} (allowed: robot, lidar, camera, name, description)"
+        )
+    camera = d.get("camera") or {}
+    if not isinstance(camera, dict):
+        raise WorldError(f"{src}: 'camera' must be a mapping")
+    return (
+        robot_from_mapping(d.get("robot"), source=src),
+        lidar_from_mapping(d.get("lidar"), source=src),
+        dict(camera),
+    )

@@ -318,6 +318,24 @@ def write_bag(sim: Simulation, out: str | os.PathLike[str], *, storage: str = "m
     return out
 
 
+def check_replaceable(out: str | os.PathLike[str], signature: tuple[str, ...]) -> None:
+    """Refuse to replace an existing, non-empty folder that does not look like an earlier output.
+
+    Outputs are folders written atomically, i.e. an existing ``out`` is
+    replaced as a whole; this guards against ``--out .`` or ``--out ~``.
+    """
+    from ..errors import LegoSlamError
+
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        raise LegoSlamError(f"{p}: exists and is not a folder; choose a new output folder")
+    if p.is_dir() and any(p.iterdir()) and not any((p / name).exists() for name in signature):
+        raise LegoSlamError(
+            f"{p}: folder exists and is not an earlier output (no {' or '.join(signature)}); "
+            "it would be replaced as a whole, choose a new output folder"
+        )
+
+
 def truth_dict(sim: Simulation, *, command: str = "") -> dict[str, Any]:
     """The ``truth.yaml`` content: true and nominal parameters, seed, command, frames, summary."""
     from .params import to_mapping
@@ -396,11 +414,18 @@ def record(
     command: str = "",
     progress: bool = False,
 ) -> Simulation:
-    """Simulate and write the bag folder ``out`` with ``truth.yaml`` inside it."""
+    """Simulate and write the bag folder ``out`` with ``truth.yaml`` inside it.
+
+    Raises
+    ------
+    LegoSlamError
+        ``out`` exists and is not a bag folder (it would be replaced as a whole).
+    """
     import yaml
 
     from ..atomic import write_text
 
+    check_replaceable(out, ("metadata.yaml",))
     sim = simulate(world, scenario, seed, camera=camera, camera_fps=camera_fps, progress=progress)
     out = Path(out)
     write_bag(sim, out, storage=storage)

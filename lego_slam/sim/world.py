@@ -60,7 +60,14 @@ from typing import Any
 import numpy as np
 
 from ..errors import WorldError
-from .params import LidarParams, RobotParams, lidar_from_mapping, read_yaml_mapping, robot_from_mapping
+from .params import (
+    LidarParams,
+    RobotParams,
+    lidar_from_mapping,
+    load_robot_file,
+    read_yaml_mapping,
+    robot_from_mapping,
+)
 
 #: number of ids of each cv2.aruco predefined dictionary
 DICTIONARY_SIZES = {f"DICT_{b}X{b}_{n}": n for b in (4, 5, 6, 7) for n in (50, 100, 250, 1000)} | {
@@ -411,9 +418,9 @@ def load_world(path: str | os.PathLike[str]) -> World:
         rpath = (p.parent / rf).resolve()
         try:
             rd = read_yaml_mapping(rpath)
+            load_robot_file(rpath)  # validates the file on its own
         except WorldError as exc:
             raise WorldError(f"{src}: 'robot_file': {exc}") from None
-        _check_keys(rd, {"robot", "lidar", "camera", "name", "description"}, f"{rpath}")
         robot_map = dict(rd.get("robot") or {})
         lidar_map = dict(rd.get("lidar") or {})
         camera_map = dict(rd.get("camera") or {})
