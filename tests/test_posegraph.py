@@ -19,7 +19,7 @@ from lego_slam.posegraph import (
 )
 from lego_slam.posegraph.kernels import kernel_cost, kernel_weight
 from lego_slam.posegraph.keyframes import chain_graph, select_keyframes
-from lego_slam.posegraph.optimize import errors, log_chart
+from lego_slam.posegraph.linearize import errors, log_chart
 
 
 def square_loop(n_side: int = 5, side: float = 2.0) -> np.ndarray:

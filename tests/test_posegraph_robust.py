@@ -125,3 +125,19 @@ def test_intel_matches_gtsam(shared_data):
     assert 2 * factors.error(values(res.poses)) == pytest.approx(res.final_chi2, rel=1e-9)
     ref_poses = np.array([[ref.atPose2(k).x(), ref.atPose2(k).y(), ref.atPose2(k).theta()] for k in range(n)])
     assert np.abs(ref_poses[:, :2] - res.poses[:, :2]).max() < 1e-3
+
+
+def test_intel_false_loop_closures_are_rejected(shared_data):
+    """Ten wrong loop closures, as confident as a typical good one, injected into the real graph."""
+    graph = read_g2o(shared_data(INTEL))
+    clean = optimize(graph)
+    bad = graph.copy()
+    false = add_false_loops(
+        bad, 10, np.random.default_rng(1), truth=clean.poses, information=np.diag([100.0, 100.0, 1000.0])
+    )
+    plain = optimize(bad)
+    robust = optimize(bad, kernel="dcs")
+    assert robust.converged
+    assert np.abs(plain.poses[:, :2] - clean.poses[:, :2]).max() > 5.0
+    assert np.abs(robust.poses[:, :2] - clean.poses[:, :2]).max() < 5e-3
+    assert robust.weights[false].max() < 1e-3

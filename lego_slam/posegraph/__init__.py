@@ -4,6 +4,8 @@
   edges with 3×3 information matrices, fixed nodes).
 * :mod:`lego_slam.posegraph.g2o` — ``VERTEX_SE2`` / ``EDGE_SE2`` / ``FIX`` import and export.
 * :mod:`lego_slam.posegraph.kernels` — Huber, Cauchy and DCS robust kernels.
+* :mod:`lego_slam.posegraph.linearize`, :mod:`lego_slam.posegraph.normal_equations` — edge errors,
+  analytic Jacobians, the sparse normal equations.
 * :mod:`lego_slam.posegraph.optimize` — sparse dogleg / Gauss–Newton / Levenberg–Marquardt.
 * :mod:`lego_slam.posegraph.keyframes` — keyframe selection, odometry-chain graphs.
 * :mod:`lego_slam.posegraph.loop_closure` — proximity candidates and matcher verification.
@@ -26,8 +28,9 @@ from .g2o import format_g2o, read_g2o, write_g2o
 from .graph import Edge, PoseGraph, PoseGraphError, information_from_covariance
 from .kernels import KERNELS, kernel_cost, kernel_weight
 from .keyframes import chain_graph, select_keyframes
+from .linearize import linearize
 from .loop_closure import LoopClosure, add_loop_closures, icp_matcher, proximity_candidates, verify_candidates
-from .optimize import OptimizationResult, OptimizerParams, linearize, optimize
+from .optimize import OptimizationResult, OptimizerParams, optimize
 
 __all__ = [
     "KERNELS",

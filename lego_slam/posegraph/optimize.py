@@ -1,19 +1,12 @@
-"""Sparse Gauss–Newton and Levenberg–Marquardt for SE(2) pose graphs.
+"""Sparse dogleg, Gauss–Newton and Levenberg–Marquardt for SE(2) pose graphs.
 
 The unknowns are the free node poses ``[x, y, yaw]`` (additive updates, the
-yaw wrapped after each step).  Each edge contributes the standard SE(2)
-error ``e_ij = t2v(Z_ij⁻¹ (X_i⁻¹ X_j))`` with analytic Jacobians
-``A = ∂e/∂x_i`` and ``B = ∂e/∂x_j`` (Grisetti, Kümmerle, Stachniss, Burgard,
-"A tutorial on graph-based SLAM", 2010)::
-
-    M = R(θ_z)ᵀ R(θ_i)ᵀ,   u = R(θ_i)ᵀ (t_j − t_i)
-    A = [[−M, R(θ_z)ᵀ [u_y, −u_x]ᵀ], [0, 0, −1]],   B = [[M, 0], [0, 0, 1]]
-
-The normal equations ``H Δ = −b`` with ``H = Σ Jᵀ w Ω J`` and ``b = Σ Jᵀ w Ω e``
-are assembled in one vectorised COO construction per linearisation and solved
-by a sparse LU (SuperLU, minimum-degree ordering on ``Hᵀ + H``).  Steps are
-chosen by Powell's dogleg (default), Levenberg–Marquardt or plain Gauss–Newton.  Robust kernels
-(:mod:`lego_slam.posegraph.kernels`) enter through the weights ``w``.
+yaw wrapped after each step); :mod:`lego_slam.posegraph.linearize` gives the
+edge errors and Jacobians, :mod:`lego_slam.posegraph.normal_equations` the
+sparse system.  Steps are chosen by Powell's dogleg trust region (default),
+Levenberg–Marquardt with Marquardt's diagonal scaling, or plain Gauss–Newton.
+Robust kernels (:mod:`lego_slam.posegraph.kernels`) enter through per-edge
+weights recomputed at every linearisation (iteratively reweighted least squares).
 """
 
 from __future__ import annotations
@@ -23,15 +16,16 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
 from lego_slam.geometry import wrap_angle
 
-from .graph import PoseGraph, PoseGraphError, edge_errors
+from .graph import PoseGraph, PoseGraphError
 from .kernels import DEFAULT_WIDTH, KERNELS, kernel_cost, kernel_weight
+from .linearize import errors, linearize
+from .normal_equations import NormalEquations, check_connected, solve_spd
 
-__all__ = ["OptimizationResult", "OptimizerParams", "errors", "linearize", "log_chart", "optimize"]
+__all__ = ["OptimizationResult", "OptimizerParams", "optimize"]
 
 FloatArray = NDArray[np.float64]
 
@@ -137,153 +131,6 @@ class OptimizationResult:
         return self.chi2[-1]
 
 
-def log_chart(e: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """SE(2) logarithm of relative poses given as ``t2v`` vectors, and its Jacobian.
-
-    ``Log([t, θ]) = [V(θ)⁻¹ t, θ]`` with ``V(θ)⁻¹ = α I − (θ/2) J``,
-    ``α = (θ/2) cot(θ/2)``, ``J`` the 90° rotation: GTSAM's ``Pose2.Logmap``,
-    the error its ``BetweenFactorPose2`` uses.
-
-    Parameters
-    ----------
-    e : (E, 3) float
-        ``[tx, ty, θ]`` with θ in ``[-π, π)``.
-
-    Returns
-    -------
-    log : (E, 3) float
-    F : (E, 3, 3) float
-        ``∂ log / ∂ e``.
-    """
-    tx, ty, th = e[:, 0], e[:, 1], e[:, 2]
-    h = 0.5 * th
-    small = np.abs(th) < 1e-4
-    hs = np.where(small, 1.0, h)
-    alpha = np.where(small, 1.0 - th * th / 12.0, hs / np.tan(hs))
-    dalpha = np.where(small, -th / 6.0, 0.5 / np.tan(hs) - 0.5 * hs / np.sin(hs) ** 2)
-    log = np.stack([alpha * tx + h * ty, alpha * ty - h * tx, th], -1)
-    F = np.zeros((len(e), 3, 3))
-    F[:, 0, 0], F[:, 0, 1], F[:, 1, 0], F[:, 1, 1], F[:, 2, 2] = alpha, h, -h, alpha, 1.0
-    F[:, 0, 2] = dalpha * tx + 0.5 * ty
-    F[:, 1, 2] = dalpha * ty - 0.5 * tx
-    return log, F
-
-
-def errors(poses: FloatArray, i: NDArray, j: NDArray, z: FloatArray, error: str = "t2v") -> FloatArray:
-    """``(E, 3)`` edge errors in the chosen chart (``"t2v"`` or ``"log"``, see :func:`linearize`)."""
-    e = edge_errors(poses, i, j, z)
-    return log_chart(e)[0] if error == "log" else e
-
-
-def linearize(
-    poses: FloatArray, i: NDArray, j: NDArray, z: FloatArray, error: str = "t2v"
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Errors and Jacobians of ``E`` edges.
-
-    Parameters
-    ----------
-    poses : (N, 3) float
-    i, j : (E,) int
-        Edge end nodes.
-    z : (E, 3) float
-        Measurements (pose of ``j`` in the frame of ``i``).
-    error : {"t2v", "log"}
-        ``"t2v"``: the standard error ``t2v(Z⁻¹ X_i⁻¹ X_j)`` of g2o and the
-        graph-SLAM tutorial; ``"log"``: ``Log(Z⁻¹ X_i⁻¹ X_j)`` as GTSAM does.
-        The two agree to first order and have slightly different minima.
-
-    Returns
-    -------
-    e : (E, 3) float
-        The errors, angle wrapped.
-    A, B : (E, 3, 3) float
-        ``∂e/∂x_i`` and ``∂e/∂x_j``.
-    """
-    xi, xj = poses[i], poses[j]
-    ci, si = np.cos(xi[:, 2]), np.sin(xi[:, 2])
-    cz, sz = np.cos(z[:, 2]), np.sin(z[:, 2])
-    dx, dy = xj[:, 0] - xi[:, 0], xj[:, 1] - xi[:, 1]
-    ux, uy = ci * dx + si * dy, -si * dx + ci * dy
-    wx, wy = ux - z[:, 0], uy - z[:, 1]
-    e = np.stack([cz * wx + sz * wy, -sz * wx + cz * wy, wrap_angle(xj[:, 2] - xi[:, 2] - z[:, 2])], -1)
-    c, s = np.cos(xi[:, 2] + z[:, 2]), np.sin(xi[:, 2] + z[:, 2])
-    n = len(i)
-    B = np.zeros((n, 3, 3))
-    B[:, 0, 0], B[:, 0, 1], B[:, 1, 0], B[:, 1, 1], B[:, 2, 2] = c, s, -s, c, 1.0
-    A = -B
-    A[:, 0, 2] = cz * uy - sz * ux
-    A[:, 1, 2] = -sz * uy - cz * ux
-    if error == "log":
-        e, F = log_chart(e)
-        A, B = F @ A, F @ B
-    return e, A, B
-
-
-class _System:
-    """Sparsity pattern of the normal equations, computed once per graph."""
-
-    def __init__(self, n_nodes: int, fixed: set[int], i: NDArray, j: NDArray):
-        var = np.full(n_nodes, -1, dtype=np.int64)
-        free = np.setdiff1d(np.arange(n_nodes), np.fromiter(fixed, dtype=np.int64, count=len(fixed)))
-        var[free] = np.arange(len(free))
-        self.free, self.n = free, 3 * len(free)
-        vi, vj = var[i], var[j]
-        r3 = np.arange(3)
-        # blocks (i,i), (i,j), (j,i), (j,j): rows/cols of every 3x3 entry, shape (4, E, 3, 3)
-        vr = np.stack([vi, vi, vj, vj])[:, :, None, None]
-        vc = np.stack([vi, vj, vi, vj])[:, :, None, None]
-        rows = np.broadcast_to(3 * vr + r3[:, None], (4, len(i), 3, 3))
-        cols = np.broadcast_to(3 * vc + r3[None, :], (4, len(i), 3, 3))
-        self.hmask = ((vr >= 0) & (vc >= 0)).repeat(3, 2).repeat(3, 3).ravel()
-        self.rows, self.cols = rows.ravel()[self.hmask], cols.ravel()[self.hmask]
-        bi = (3 * vi[:, None] + r3).ravel()
-        bj = (3 * vj[:, None] + r3).ravel()
-        bidx = np.concatenate([bi, bj])
-        self.bmask = bidx >= 0
-        self.bidx = bidx[self.bmask]
-
-    def assemble(self, e: FloatArray, A: FloatArray, B: FloatArray, om: FloatArray):
-        """``H`` (sparse CSC) and ``b`` of the weighted information matrices ``om`` ``(E, 3, 3)``."""
-        oA, oB = om @ A, om @ B
-        At, Bt = A.transpose(0, 2, 1), B.transpose(0, 2, 1)
-        blocks = np.stack([At @ oA, At @ oB, Bt @ oA, Bt @ oB])
-        H = sp.csc_matrix((blocks.ravel()[self.hmask], (self.rows, self.cols)), shape=(self.n, self.n))
-        oe = np.einsum("eab,eb->ea", om, e)
-        bvals = np.concatenate(
-            [np.einsum("eba,eb->ea", A, oe).ravel(), np.einsum("eba,eb->ea", B, oe).ravel()]
-        )
-        b = np.bincount(self.bidx, weights=bvals[self.bmask], minlength=self.n)
-        return H, b
-
-
-def _check_connected(n_nodes: int, fixed: set[int], i: NDArray, j: NDArray) -> None:
-    """Raise unless every node is linked through enabled edges to a fixed node."""
-    from scipy.sparse.csgraph import connected_components
-
-    adj = sp.coo_matrix((np.ones(len(i)), (i, j)), shape=(n_nodes, n_nodes))
-    _, label = connected_components(adj, directed=False)
-    anchored = np.isin(label, label[sorted(fixed)])
-    if not anchored.all():
-        bad = np.flatnonzero(~anchored)
-        listed = ", ".join(map(str, bad[:10])) + (" ..." if len(bad) > 10 else "")
-        raise PoseGraphError(
-            f"{len(bad)} node(s) not connected to a fixed node (gauge undetermined): "
-            f"node {listed}; add edges or fix a node of each part"
-        )
-
-
-def _solve(H: sp.csc_matrix, rhs: FloatArray) -> FloatArray:
-    """Solve the symmetric positive-definite system ``H x = rhs`` by sparse LU."""
-    try:
-        lu = spla.splu(H, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-        out = lu.solve(rhs)
-    except RuntimeError as exc:  # SuperLU: exactly singular
-        raise PoseGraphError(f"singular pose-graph system ({exc})") from None
-    if not np.all(np.isfinite(out)):
-        raise PoseGraphError("pose-graph solve produced NaN or inf: the system is singular or ill-posed")
-    return out
-
-
 def _dogleg(h_gn: FloatArray, h_sd: FloatArray, radius: float) -> FloatArray:
     """Powell's dogleg step inside a trust region of ``radius`` (Euclidean norm)."""
     n_gn = float(np.linalg.norm(h_gn))
@@ -344,8 +191,8 @@ def optimize(
         robust = np.zeros_like(robust)
     width = p.width()
     fixed = set(graph.fixed) or {0}
-    _check_connected(graph.n_nodes, fixed, ei, ej)
-    system = _System(graph.n_nodes, fixed, ei, ej)
+    check_connected(graph.n_nodes, fixed, ei, ej)
+    system = NormalEquations(graph.n_nodes, fixed, ei, ej)
     free = system.free
 
     def evaluate(poses):
@@ -369,7 +216,7 @@ def optimize(
             H, b = system.assemble(e, A, B, eom * w[:, None, None])
             lin = {"H": H, "b": b}
             if p.method != "lm":
-                lin["gn"] = _solve(H, -b)
+                lin["gn"] = solve_spd(H, -b)
             if p.method == "dogleg":
                 curv = float(b @ (H @ b))
                 lin["sd"] = -(float(b @ b) / curv) * b if curv > 0 else np.zeros_like(b)
@@ -378,7 +225,7 @@ def optimize(
             step = lin["gn"]
         elif p.method == "lm":
             damp = np.maximum(H.diagonal(), 1e-12 * float(H.diagonal().max()))
-            step = _solve((H + sp.diags(lam * damp, format="csc")).tocsc(), -b)
+            step = solve_spd((H + sp.diags(lam * damp, format="csc")).tocsc(), -b)
         else:
             step = _dogleg(lin["gn"], lin["sd"], radius)
         xn = x.copy()

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from lego_slam.posegraph import optimize, read_g2o, write_g2o
-from lego_slam.posegraph.optimize import linearize
+from lego_slam.posegraph.linearize import linearize
 from lego_slam.posegraph.synthetic import manhattan_graph
 
 
