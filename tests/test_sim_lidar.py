@@ -109,3 +109,26 @@ def test_the_robot_moves_during_the_sweep():
     late = cast_scan(np.array([0.0, 0.0, 0.2 + 680 * URG_TIME_INCREMENT]), p, square, None).astype(float)
     assert np.nanmedian(np.abs(moving[last] - late[last])) < 0.03
     assert np.nanmedian(np.abs(static[last] - late[last])) > 0.1
+
+
+def test_mixed_pixels_at_depth_edges():
+    # a pillar 1 m in front of a wall 3 m away: some beams at its edges return ranges in between
+    p = LidarParams(random_dropout=0.0)
+    segs = np.array(
+        [[3.0, -50, 3.0, 50], [1.0, -0.1, 1.0, 0.1], [1.0, 0.1, 1.2, 0.1], [1.0, -0.1, 1.2, -0.1]]
+    )
+    rng = np.random.default_rng(0)
+    exact = cast_scan(np.zeros(3), p, segs, None).astype(float)
+    scans = np.array([cast_scan(np.zeros(3), p, segs, rng) for _ in range(200)], dtype=float)
+    between = (scans > 1.1) & (scans < 2.9)
+    with np.errstate(invalid="ignore"):
+        edge = np.flatnonzero(np.isfinite(np.diff(exact)) & (np.abs(np.diff(exact)) > 1.0))
+    edge_beams = np.unique(np.concatenate([edge, edge + 1]))
+    assert len(edge_beams) == 4  # both sides of the pillar, a beam on the pillar and one on the wall
+    assert between[:, edge_beams].mean() == pytest.approx(0.3, abs=0.07)
+    others = np.setdiff1d(np.flatnonzero(np.abs(p.angles) < 0.5), edge_beams)
+    assert not between[:, others].any()  # only at the edges
+    clean = np.array(
+        [cast_scan(np.zeros(3), LidarParams(mixed_pixel_prob=0.0), segs, rng) for _ in range(50)]
+    )
+    assert not ((clean > 1.1) & (clean < 2.9)).any()

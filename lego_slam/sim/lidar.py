@@ -14,6 +14,9 @@ beyond):
 - no return beyond ``range_max`` (nothing there), with growing probability
   from 4 m to ``range_max`` (weak echo), at grazing incidence (beyond
   ``grazing_dropout_deg``), and rarely at random;
+- mixed pixels: at a depth edge the beam's footprint straddles two surfaces
+  and, with probability ``mixed_pixel_prob``, the URG reports a range
+  somewhere between them (the "veiling" points every URG user filters);
 - motion during the sweep: each beam is cast from the laser pose at its own
   time ``stamp + i × time_increment`` (the robot moves while the mirror turns);
 - only walls/obstacles taller than the scan plane are seen.
@@ -78,6 +81,7 @@ def cast_scan(
     incidence = np.degrees(np.arccos(np.clip(cos_inc, 0.0, 1.0)))
     sigma = np.where(dist < 1.0, lidar.noise_abs, lidar.noise_rel * np.where(hit, dist, 0.0))
     r = dist + rng.normal(0.0, 1.0, len(dist)) * sigma
+    r = _mixed_pixels(r, dist, lidar, rng)
     r = np.round(r * 1000.0) / 1000.0  # the URG reports whole millimetres
     p_drop = np.full(len(dist), lidar.random_dropout)
     g0 = lidar.grazing_dropout_deg
@@ -92,6 +96,23 @@ def cast_scan(
     r = np.maximum(r, lidar.range_min)
     fill = {"inf": np.inf, "nan": np.nan, "zero": 0.0}[lidar.no_return]
     return np.where(missing, fill, r).astype(np.float32)
+
+
+def _mixed_pixels(
+    r: np.ndarray, dist: np.ndarray, lidar: LidarParams, rng: np.random.Generator
+) -> np.ndarray:
+    """Replace some ranges at depth edges by a blend of the two surfaces' ranges."""
+    if lidar.mixed_pixel_prob <= 0 or len(dist) < 2:
+        return r
+    d = np.where(np.isfinite(dist), dist, lidar.range_max + 1.0)
+    other = np.concatenate([[d[0]], d[:-1]])  # left neighbour
+    right = np.concatenate([d[1:], [d[-1]]])
+    use_right = np.abs(right - d) > np.abs(other - d)
+    other = np.where(use_right, right, other)
+    edge = (np.abs(other - d) > lidar.mixed_pixel_jump) & np.isfinite(dist) & (other <= lidar.range_max)
+    mixed = edge & (rng.uniform(size=len(d)) < lidar.mixed_pixel_prob)
+    w = rng.uniform(0.1, 0.9, size=len(d))
+    return np.where(mixed, w * d + (1.0 - w) * other, r)
 
 
 def beam_times(stamp: float, lidar: LidarParams) -> np.ndarray:

@@ -163,6 +163,12 @@ class LidarParams:
         Probability of a dropout at ``range_max`` (linearly rising from 4 m).
     random_dropout : float
         Probability of a dropout on any beam.
+    mixed_pixel_prob : float
+        Probability that a beam at a depth edge (neighbour more than
+        ``mixed_pixel_jump`` metres away) returns a range between the two
+        surfaces: the URG's beam footprint straddles both ("veiling" points).
+    mixed_pixel_jump : float
+        Range jump between neighbouring beams that counts as an edge, metres.
     no_return : str
         How a missing return is written: ``"inf"`` (REP 117 for "nothing
         within range"), ``"nan"``, or ``"zero"``.
@@ -183,6 +189,8 @@ class LidarParams:
     grazing_dropout_deg: float = 75.0
     long_range_dropout: float = 0.3
     random_dropout: float = 0.002
+    mixed_pixel_prob: float = 0.3
+    mixed_pixel_jump: float = 0.15
     no_return: str = "inf"
     mount: list = field(default_factory=lambda: [0.04, 0.0, 0.20, 0.0, 0.0, 0.0])
     frame_id: str = "laser"

@@ -42,6 +42,8 @@ lidar:
   grazing_dropout_deg: 75.0
   long_range_dropout: 0.3
   random_dropout: 0.002
+  mixed_pixel_prob: 0.3      # veiling points between two surfaces at depth edges
+  mixed_pixel_jump: 0.15
   no_return: inf             # REP 117: no return within range -> +inf
   mount: [0.04, 0.0, 0.20, 0.0, 0.0, 0.0]   # scan plane 0.20 m above the floor
 camera:                      # lego_slam.sim.camera.CameraParams (D435 colour, 640x480)
