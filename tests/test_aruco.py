@@ -231,3 +231,32 @@ def test_simulated_frames_pose_error_by_distance_and_angle():
     assert np.all(r["angle_error"][face_on] <= 3 * r["rotation_sigma"][face_on])
     # farther is worse: the errors grow with distance
     assert r["position_error"][r["distance"] == 2.0].mean() > r["position_error"][r["distance"] == 1.0].mean()
+
+
+def test_room_spin_markers_in_base_link():
+    """Bundled bag: the static camera mount from /tf_static, marker poses in base_link vs ground truth."""
+    from lego_slam import data
+    from lego_slam.aruco import camera_mount
+    from lego_slam.geometry import rpy_to_matrix
+    from lego_slam.io import open_recording
+    from lego_slam.sim.world import load_world
+
+    rec = open_recording(data.path("bags/room_spin"))
+    T_base_opt = camera_mount(rec)
+    R_link_opt = np.array([[0.0, 0, 1], [-1, 0, 0], [0, -1, 0]])
+    np.testing.assert_allclose(T_base_opt[:3, 3], [0.07, 0.0, 0.16], atol=1e-6)  # truth.yaml camera_mount_xyz
+    np.testing.assert_allclose(T_base_opt[:3, :3], rpy_to_matrix(0.0, -0.035, 0.0) @ R_link_opt, atol=1e-6)
+    markers = {m.id: m for m in load_world(data.path("worlds/room.yaml")).markers}
+    cam = CameraModel.from_camera_info(rec.camera())
+    det = MarkerDetector("DICT_4X4_100")
+    near, seen = [], set()
+    for stamp, frame in rec.image().frames(range(0, 288, 24)):
+        T_map_base = rec.ground_truth.interpolate(np.array([stamp])).matrices[0]
+        for mid, T_base_m in poses_in_frame(estimate_poses(det.detect(frame), 0.12, cam), T_base_opt).items():
+            assert mid in markers  # no false ids
+            seen.add(mid)
+            truth = invert_transform(T_map_base) @ markers[mid].T_map_marker
+            if np.linalg.norm(truth[:3, 3]) < 2.5:
+                near.append(np.linalg.norm(T_base_m[:3, 3] - truth[:3, 3]))
+    assert len(seen) >= 30 and len(near) >= 10  # a 380 degree turn sees most of the room's 60 markers
+    assert np.median(near) < 0.01 and np.max(near) < 0.03, np.round(near, 4)

@@ -110,7 +110,7 @@ def estimate_pose(
     camera: CameraModel,
     *,
     marker_id: int = -1,
-    ambiguity_threshold: float = 0.6,
+    ambiguity_threshold: float = 0.5,
     prior: np.ndarray | None = None,
     corner_sigma: float = 0.1,
     refine: bool = True,
@@ -203,7 +203,7 @@ def estimate_poses(
     sizes: float | Mapping[int, float],
     camera: CameraModel,
     *,
-    ambiguity_threshold: float = 0.6,
+    ambiguity_threshold: float = 0.5,
     priors: Mapping[int, np.ndarray] | None = None,
     corner_sigma: float = 0.1,
 ) -> list[MarkerPose]:
