@@ -157,3 +157,11 @@ def test_robot_file_alone(tmp_path):
     bad.write_text("robot: {ticks_per_rev: 0}\n")
     with pytest.raises(WorldError, match=r"robot.yaml: 'robot.ticks_per_rev' must be positive"):
         load_robot_file(bad)
+
+
+def test_segment_heights_follow_segments():
+    w = load_world(ROOM)
+    for h in (0.0, 0.2, 1.0):
+        assert w.segment_heights(h).shape == (len(w.segments(h)),)
+        assert np.all(w.segment_heights(h) > h)
+    assert sorted(set(w.segment_heights().tolist())) == [0.12, 0.4, 0.72, 0.9, 1.2, 2.5]

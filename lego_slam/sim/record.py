@@ -117,19 +117,6 @@ class Simulation:
         return geo.transform_from_se2(self.scenario.start)
 
 
-def _camera_world(world: World, min_height: float):
-    """World-like view for the renderer: only walls/obstacles tall enough to hide a marker."""
-
-    class _View:
-        markers = world.markers
-
-        @staticmethod
-        def segments():
-            return world.segments(min_height=min_height)
-
-    return _View()
-
-
 def simulate(
     world: World,
     scenario: str,
@@ -220,7 +207,6 @@ def _render(
         e[k] = a * e[k - 1] + steps[k]
     exposures = np.clip(1.0 + e, 0.55, 1.5)
     T_base_opt = cam.T_base_optical()
-    view = _camera_world(sim.world, float(cam.mount_xyz[2]) + sim.world.robot.base_height)
     poses = sim.drive.pose_at(stamps - sim.t0)
     dt = 0.01
     ahead = sim.drive.pose_at(stamps - sim.t0 + dt)
@@ -236,7 +222,9 @@ def _render(
         wz = float(geo.wrap_angle(ahead[k, 2] - poses[k, 2])) / dt
         v = float(np.linalg.norm(ahead[k, :2] - poses[k, :2])) / dt
         blur = motion_blur(cam, R_opt_base @ np.array([0.0, 0.0, wz]), R_opt_base @ np.array([v, 0.0, 0.0]))
-        img = render_frame(view, T_map_base @ T_base_opt, cam, rng, exposure=float(exposures[k]), blur=blur)
+        img = render_frame(
+            sim.world, T_map_base @ T_base_opt, cam, rng, exposure=float(exposures[k]), blur=blur
+        )
         images.append(encode_jpeg(img, sim.scenario.jpeg_quality))
     sim.image_stamps, sim.images, sim.exposures = stamps, images, exposures
 

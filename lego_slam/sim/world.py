@@ -168,6 +168,19 @@ class World:
     name: str = ""
     path: Path | None = None
 
+    def _edges(self, min_height: float) -> list[tuple[np.ndarray, float]]:
+        out = []
+        heights = self.wall_heights or [np.inf] * len(self.walls)
+        for line, h in zip(self.walls, heights):
+            if h > min_height:
+                out.append((np.hstack([line[:-1], line[1:]]), h))
+        oheights = self.obstacle_heights or [np.inf] * len(self.obstacles)
+        for poly, h in zip(self.obstacles, oheights):
+            if h > min_height:
+                closed = np.vstack([poly, poly[:1]])
+                out.append((np.hstack([closed[:-1], closed[1:]]), h))
+        return out
+
     def segments(self, min_height: float = 0.0) -> np.ndarray:
         """Every wall and obstacle edge as ``(M, 4)`` rows ``[x0, y0, x1, y1]``, metres, ``map``.
 
@@ -177,17 +190,13 @@ class World:
             Leave out walls/obstacles not taller than this (e.g. the lidar's
             height: a low box is invisible to a lidar mounted above it).
         """
-        rows = []
-        heights = self.wall_heights or [np.inf] * len(self.walls)
-        for line, h in zip(self.walls, heights):
-            if h > min_height:
-                rows.append(np.hstack([line[:-1], line[1:]]))
-        oheights = self.obstacle_heights or [np.inf] * len(self.obstacles)
-        for poly, h in zip(self.obstacles, oheights):
-            if h > min_height:
-                closed = np.vstack([poly, poly[:1]])
-                rows.append(np.hstack([closed[:-1], closed[1:]]))
-        return np.vstack(rows) if rows else np.zeros((0, 4))
+        edges = self._edges(min_height)
+        return np.vstack([e for e, _ in edges]) if edges else np.zeros((0, 4))
+
+    def segment_heights(self, min_height: float = 0.0) -> np.ndarray:
+        """``(M,)`` height (metres) of each edge of :meth:`segments` (same order and filter)."""
+        edges = self._edges(min_height)
+        return np.concatenate([np.full(len(e), h) for e, h in edges]) if edges else np.zeros(0)
 
     def bounds(self) -> tuple[float, float, float, float]:
         """``(xmin, ymin, xmax, ymax)`` of all walls and obstacles, metres."""
