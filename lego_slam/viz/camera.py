@@ -145,3 +145,38 @@ def plot_pose_errors(table: dict, *, ax_pos=None, ax_ang=None):
     ax_ang.set(xlabel="distance (m)", ylabel="orientation error (deg)", title="marker orientation")
     ax_ang.legend(title="viewing angle", fontsize=8)
     return fig
+
+
+def draw_board_view(image: np.ndarray, view, radius: int = 3):
+    """A copy of ``image`` with the detected board corners of ``view`` (a ``BoardView``) marked in order."""
+    out = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR) if image.ndim == 2 else image.copy()
+    pts = view.image_points
+    n = len(pts)
+    for k, (u, v) in enumerate(pts):
+        hue = int(120 * k / max(1, n - 1))  # red (first) to blue (last): shows the corner order
+        colour = cv2.cvtColor(np.uint8([[[hue, 255, 255]]]), cv2.COLOR_HSV2BGR)[0, 0].tolist()
+        cv2.circle(out, (int(round(u)), int(round(v))), radius, colour, 1, cv2.LINE_AA)
+    return out
+
+
+def plot_distortion_field(camera, *, step: int = 40, ax=None):
+    """How far the lens moves each pixel: arrows from the ideal (pinhole) to the distorted position.
+
+    Parameters
+    ----------
+    camera : :class:`lego_slam.camera.CameraModel`
+    step : int
+        Grid spacing, pixels.
+    """
+    fig, ax = _axes(ax)
+    u, v = np.meshgrid(np.arange(step / 2, camera.width, step), np.arange(step / 2, camera.height, step))
+    ideal = np.stack([u.ravel(), v.ravel()], axis=1)
+    xy = (ideal - camera.K[:2, 2]) / np.diag(camera.K)[:2]
+    distorted = camera.project(np.hstack([xy, np.ones((len(xy), 1))]))
+    d = distorted - ideal
+    mag = np.hypot(d[:, 0], d[:, 1])
+    q = ax.quiver(ideal[:, 0], ideal[:, 1], d[:, 0], d[:, 1], mag, angles="xy", scale_units="xy", scale=0.2)
+    fig.colorbar(q, ax=ax, label="displacement (px)")
+    ax.set(xlim=(0, camera.width), ylim=(camera.height, 0), aspect="equal", xlabel="u (px)", ylabel="v (px)")
+    ax.set_title(f"lens distortion ({camera.distortion_model}), arrows x5; max {mag.max():.1f} px")
+    return fig
