@@ -286,7 +286,8 @@ def test_accumulate_keeps_free_space_rebuild_loses_it():
     scans, poses = _box_recording()
     spec = GridSpec(80, 60, 0.05, (-2.0, -1.5, 0.0))
     acc = build_map(scans, poses, spec=spec, history_every=10)
-    reb = build_map(scans, poses, spec=spec, strategy="rebuild")
+    reb = build_map(scans, poses, spec=spec, strategy="rebuild", history_every=10)
+    assert len(reb.history) == 4
     last = build_map(scans, poses, spec=spec, indices=[len(scans) - 1])
     assert acc.integrated.all() and len(acc.history) == 4
     # rebuilt map == a map of the last scan alone

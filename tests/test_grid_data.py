@@ -72,11 +72,17 @@ def test_room_loop_icp_beats_wheel_odometry(room):
 def test_room_loop_rebuild_loses_free_space(room):
     rec, scans, mount, truth = room
     start, end = scan_poses(rec.ground_truth, scans, mount)
-    keep = np.arange(0, len(scans), 10)
-    acc = score_map(build_map(scans, start, poses_end=end, indices=keep).occupancy, truth)
-    reb = score_map(build_map(scans, start, poses_end=end, indices=keep, strategy="rebuild").occupancy, truth)
-    assert reb.unknown_fraction > 0.5 and acc.unknown_fraction < 0.05
-    assert reb.free_iou < acc.free_iou - 0.4
+    keep = np.arange(0, len(scans), 4)
+    single = SensorModel(occupied_thresh=0.65, free_thresh=0.45)  # one scan is enough to mark a cell
+    acc = build_map(scans, start, poses_end=end, indices=keep, model=single, history_every=20)
+    reb = build_map(
+        scans, start, poses_end=end, indices=keep, model=single, history_every=20, strategy="rebuild"
+    )
+    assert len(acc.history) == len(reb.history) == len(keep) // 20
+    unknown_reb = [score_map(h, truth).unknown_fraction for _, h in reb.history]
+    unknown_acc = [score_map(h, truth).unknown_fraction for _, h in acc.history]
+    assert np.mean(unknown_reb) > 0.25 and max(unknown_reb) > 0.6
+    assert unknown_acc[-1] < 0.02 and np.diff(unknown_acc).max() < 0.005  # (a cell next to a wall may flip)
 
 
 def test_intel_lab_corrected_poses(shared_data, tmp_path):

@@ -211,6 +211,7 @@ def build_map(
     integrated = np.zeros(len(scans), dtype=bool)
     skipped: dict[str, int] = {}
     history: list[tuple[float, np.ndarray]] = []
+    n_done = 0
     iterator = order
     if progress:
         from tqdm.auto import tqdm
@@ -233,7 +234,8 @@ def build_map(
             grid.reset()
         grid.apply(rays)
         integrated[i] = True
-        if history_every and grid.n_scans % history_every == 0:
+        n_done += 1
+        if history_every and n_done % history_every == 0:
             history.append((float(scans.stamps[i]), grid.to_occupancy()))
     return MapResult(grid, integrated, skipped, history)
 
