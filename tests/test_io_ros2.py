@@ -80,6 +80,13 @@ def _write_all(path, storage, rng):
         w.marker_array(
             "/markers", t[-1], [{"type": "cube", "id": 7, "scale": (0.2, 0.2, 0.01), "text": "m7"}]
         )
+        w.raw(
+            "/battery",
+            "std_msgs/msg/Float32",
+            t[1],
+            w.ts.types["std_msgs/msg/Float32"](data=7.5),
+            log_time=t[2],
+        )
     return t, ranges, poses, bgr, info, T_base_laser
 
 
@@ -151,6 +158,8 @@ def test_round_trip_every_type(tmp_path, storage):
         np.testing.assert_array_equal(img, np.roll(bgr, i, axis=1))
     np.testing.assert_array_equal(raw.frame(-1), np.roll(bgr, 2, axis=1))
     np.testing.assert_array_equal(rec.image("/camera/rgb").frame(0), bgr)
+    rec.close()  # releases the bag kept open for images; a later read reopens it
+    np.testing.assert_array_equal(rec.image("/camera/raw").frame(1), np.roll(bgr, 1, axis=1))
     np.testing.assert_array_equal(
         rec.image("/camera/mono16").frame(0), np.arange(48, dtype=np.uint16).reshape(6, 8) * 1000
     )
@@ -159,6 +168,8 @@ def test_round_trip_every_type(tmp_path, storage):
     assert counts["/scan"] == N_SCANS and counts["/tf_static"] == 1 and counts["/map"] == 1
     types = {ti.name: ti.msgtype for ti in rec.topics}
     assert types["/markers"] == "visualization_msgs/msg/MarkerArray"
+    assert types["/battery"] == "std_msgs/msg/Float32" and counts["/battery"] == 1
+    assert rec.topic("/battery").first == pytest.approx(t[2])  # raw(): the log time given
     assert rec.start == pytest.approx(t[0]) and rec.end == pytest.approx(t[-1])
     assert any("/map" in w and "not read" in w for w in rec.warnings)
 
@@ -234,6 +245,8 @@ def test_images_stream_instead_of_loading(tmp_path):
     finally:
         tracemalloc.stop()
     assert len(rec.image()) == n
+    with open_recording(path) as rec2:
+        assert rec2.image().frame(3)[0, 0, 0] == 3
     np.testing.assert_allclose(rec.image().stamps, 10.0 + np.arange(n) / 30, atol=2e-9)
     assert img.shape == shape and (img == 41).all()
     assert peak_open < 0.2 * total, (peak_open, total)

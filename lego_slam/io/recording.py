@@ -10,6 +10,7 @@ naming the file and listing what the recording does hold.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -90,9 +91,27 @@ class Recording:
     ground_truth: Trajectory | None = None
     warnings: list[str] = field(default_factory=list)
     metadata: dict = field(default_factory=dict)
+    _closers: list = field(default_factory=list, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.path = Path(self.path)
+
+    # -------------------------------------------------------------- lifetime
+    def add_closer(self, fn) -> None:
+        """Register ``fn()`` to run on :meth:`close` (and when the recording is garbage-collected)."""
+        self._closers.append(fn)
+        weakref.finalize(self, fn)
+
+    def close(self) -> None:
+        """Release open files (a bag kept open for lazy images); images reopen it on demand."""
+        for fn in self._closers:
+            fn()
+
+    def __enter__(self) -> Recording:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     # ------------------------------------------------------------------ times
     def _all_stamps(self) -> list[float]:

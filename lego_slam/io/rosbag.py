@@ -121,9 +121,33 @@ def _wrap(path: Path, what: str, exc: BaseException) -> RecordingError:
     return RecordingError(f"{path.name}: {what} ({type(exc).__name__}: {detail}){hint}")
 
 
-def _image_loader(
-    open_source: Callable[[], BagSource], path: Path, topic: str, msgtype: str, log_ns: np.ndarray
-):
+class SharedSource:
+    """One open :class:`BagSource` kept for the lazy image reads of a recording.
+
+    Opening a bag costs rosbags a metadata parse (about 0.1-0.5 s), so the
+    source opened to read the recording stays open while it has images, and
+    is reopened on demand after :meth:`close` (``Recording.close()``).
+    """
+
+    def __init__(self, open_source: Callable[[], BagSource], src: BagSource | None = None) -> None:
+        self._open = open_source
+        self._src = src
+
+    def get(self) -> BagSource:
+        if self._src is None:
+            self._src = self._open()
+        return self._src
+
+    def close(self) -> None:
+        src, self._src = self._src, None
+        if src is not None:
+            try:
+                src.close()
+            except Exception:  # closing a broken bag can fail again; nothing to report
+                pass
+
+
+def _image_loader(shared: SharedSource, path: Path, topic: str, msgtype: str, log_ns: np.ndarray):
     def load(indices) -> Iterator[tuple[int, object]]:
         idx = sorted(set(int(i) for i in indices))
         if not idx:
@@ -137,29 +161,27 @@ def _image_loader(
                 cur = [i]
         runs.append(cur)
         try:
-            src = open_source()
+            src = shared.get()
         except RecordingError:
             raise
         except Exception as exc:
             raise _wrap(path, f"cannot reopen the bag to read images of {topic}", exc) from None
-        try:
-            conns = [c for c in src.connections if c.topic == topic]
-            for run in runs:
-                wanted = set(run)
-                t0, t1 = int(log_ns[run[0]]), int(log_ns[run[-1]])
-                k = int(np.searchsorted(log_ns, t0, side="left"))
+        conns = [c for c in src.connections if c.topic == topic]
+        for run in runs:
+            wanted = set(run)
+            t0, t1 = int(log_ns[run[0]]), int(log_ns[run[-1]])
+            k = int(np.searchsorted(log_ns, t0, side="left"))
+            try:
                 for _, _, raw in src.messages(conns, start=t0, stop=t1 + 1):
                     if k in wanted:
-                        try:
-                            msg = src.deserialize(raw, msgtype)
-                        except Exception as exc:
-                            raise _wrap(path, f"cannot deserialise image {k} of {topic}", exc) from None
-                        yield k, msg
+                        yield k, src.deserialize(raw, msgtype)
                     k += 1
                     if k > run[-1]:
                         break
-        finally:
-            src.close()
+            except RecordingError:
+                raise
+            except Exception as exc:
+                raise _wrap(path, f"cannot read image {k} of {topic}", exc) from None
 
     return load
 
@@ -185,8 +207,8 @@ def read_bag(
         The bag (for messages).
     fmt : {"ros2", "ros1"}
     open_source : callable
-        Opens the bag and returns a :class:`BagSource`; called once now and
-        again whenever images are decoded.
+        Opens the bag and returns a :class:`BagSource`; called once now, and
+        again for images after ``Recording.close()``.
     """
     try:
         src = open_source()
@@ -197,21 +219,23 @@ def read_bag(
     rec = Recording(path=path, format=fmt, storage=src.storage)
     rec.tf.source = path.name
     rec.warnings.extend(warnings or [])
+    shared = SharedSource(open_source, src)
     try:
-        _read_all(rec, src, open_source)
+        _read_all(rec, src, shared)
     except RecordingError:
+        shared.close()
         raise
     except Exception as exc:
+        shared.close()
         raise _wrap(path, "cannot read the bag; it is truncated or corrupt", exc) from None
-    finally:
-        try:
-            src.close()
-        except Exception:  # closing a broken bag can fail again; the first error is the one to report
-            pass
+    if rec.images:  # keep the bag open for the lazy image reads; Recording.close() or GC closes it
+        rec.add_closer(shared.close)
+    else:
+        shared.close()
     return rec
 
 
-def _read_all(rec: Recording, src: BagSource, open_source) -> None:
+def _read_all(rec: Recording, src: BagSource, shared: SharedSource) -> None:
     path = rec.path
     by_topic: dict[str, list] = {}
     for c in src.connections:
@@ -302,7 +326,7 @@ def _read_all(rec: Recording, src: BagSource, open_source) -> None:
             frame_id="",
             encoding="compressed" if mt == CIMAGE else "raw",
             compressed=mt == CIMAGE,
-            loader=_image_loader(open_source, path, topic, mt, log_ns),
+            loader=_image_loader(shared, path, topic, mt, log_ns),
             decoder=_decoder(topic, path),
         )
     for topic, (_t, err) in failed.items():
