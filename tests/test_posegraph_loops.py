@@ -132,3 +132,38 @@ def test_icp_matcher_adapts_an_icp_result():
     np.testing.assert_allclose(info, np.diag([1e4, 2.5e3, 1e6]), rtol=1e-9)
     assert not icp_matcher(scans, icp=fake_icp, max_rmse=0.01)(0, 2, np.zeros(3))[2]
     assert not icp_matcher(scans, icp=fake_icp, min_inlier_fraction=0.95)(0, 2, np.zeros(3))[2]
+
+
+def test_icp_matcher_with_the_kit_icp_closes_a_loop_in_the_room():
+    """End to end: simulated scans around a loop, drifting odometry, ICP-verified loop closures."""
+    from lego_slam.icp.synthetic import room_scan
+    from lego_slam.posegraph.keyframes import chain_graph
+
+    rng = np.random.default_rng(5)
+    a = np.linspace(0, 2 * np.pi, 48, endpoint=False)
+    truth = np.c_[np.cos(a), -0.5 + np.sin(a), a + np.pi / 2]
+    scans = [room_scan(p, n_beams=360, noise=0.005, rng=rng) for p in truth]
+    rel = relative(truth[:-1], truth[1:])
+    odo = [truth[0]]
+    for z in rel:  # odometry with a heading bias: the loop does not close (0.4 m, 0.45 rad off)
+        odo.append(compose(odo[-1], z + [0.0, 0.0, 0.01] + rng.normal(0, [0.01, 0.01, 0.002])))
+    odo = np.array(odo)
+    graph = chain_graph(odo, information=np.diag([1e4, 1e4, 2.5e5]))
+    cand = proximity_candidates(graph.poses, max_distance=0.6, min_index_gap=30, max_per_node=2)
+    closures = add_loop_closures(graph, cand, icp_matcher(scans, max_rmse=0.05), max_correction=(1.0, 0.6))
+    ok = [c for c in closures if c.accepted]
+    assert len(ok) >= 3
+    for c in ok:  # every accepted ICP loop closure is right to a few centimetres
+        d = relative(relative(truth[c.i], truth[c.j]), c.z)
+        assert np.hypot(d[0], d[1]) < 0.03 and abs(d[2]) < 0.01
+    res = optimize(graph, kernel="dcs")
+    before = np.abs(odo[:, :2] - truth[:, :2]).max()
+    after = np.abs(res.poses[:, :2] - truth[:, :2]).max()
+    assert before > 0.2 and after < before / 4
+    assert np.all(res.weights[[c.edge for c in ok]] > 0.5)
+    # ICP's covariance is tight (sub-millimetre) and the drift large, so at the odometry guess
+    # every good loop closure looks like an outlier: DCS at its final width from the start
+    # rejects them all, which is why the kernel is graduated by default
+    plain_dcs = optimize(graph, kernel="dcs", kernel_anneal=None)
+    assert np.all(plain_dcs.weights[[c.edge for c in ok]] < 1e-6)
+    assert np.abs(plain_dcs.poses[:, :2] - truth[:, :2]).max() > 0.9 * before

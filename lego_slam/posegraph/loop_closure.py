@@ -239,9 +239,11 @@ def icp_matcher(
         :func:`lego_slam.posegraph.information_from_covariance`).
     icp : callable, optional
         ``icp(source, target, init=..., config=...)`` returning a result with the
-        transform (``.T`` or ``.transform``, (3, 3) mapping source into target),
-        ``.covariance``, ``.converged``, ``.degenerate``, ``.rmse``,
-        ``.inlier_fraction``; default :func:`lego_slam.icp.icp`.
+        transform ``.T`` ((3, 3), mapping source into target), ``.covariance``,
+        ``.converged``, ``.degenerate``, ``.reason``, ``.rmse`` and
+        ``.inlier_fraction`` (:class:`lego_slam.icp.ICPResult`); default
+        :func:`lego_slam.icp.icp`.  The fitness test passes when it converged,
+        is not degenerate, gives no reason for distrust, and meets the two limits.
 
     Returns
     -------
@@ -254,9 +256,10 @@ def icp_matcher(
 
     def match(i: int, j: int, guess: FloatArray):
         res = icp(points[j], points[i], init=guess, config=config)
-        T = getattr(res, "transform", None)
-        T = res.T if T is None else T
+        T = getattr(res, "T", None)
+        T = res.transform if T is None else T
         ok = bool(getattr(res, "converged", True)) and not bool(getattr(res, "degenerate", False))
+        ok &= not getattr(res, "reason", "")
         if max_rmse is not None:
             ok &= float(res.rmse) <= max_rmse
         ok &= float(getattr(res, "inlier_fraction", 1.0)) >= min_inlier_fraction

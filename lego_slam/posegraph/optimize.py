@@ -65,6 +65,13 @@ class OptimizerParams:
         LM gives up (not converged) when the damping exceeds this.
     radius_init : float
         Initial dogleg trust-region radius (Euclidean norm of the step over all free poses).
+    kernel_anneal : float or None
+        Graduated kernel (in the spirit of graduated non-convexity, Yang et al. 2020):
+        start with the width at which every robust edge of the initial guess is an
+        inlier, and divide it by this factor (> 1) after every accepted step until it
+        reaches ``kernel_width``.  Needed when the initial guess is far off (strong
+        drift and confident loop closures, where plain DCS rejects the good ones too);
+        ``None``: the kernel has its final width from the start.  Default 4.
     """
 
     method: str = "dogleg"
@@ -79,6 +86,7 @@ class OptimizerParams:
     lambda_init: float = 1e-6
     lambda_max: float = 1e12
     radius_init: float = 1.0
+    kernel_anneal: float | None = 4.0
 
     def width(self) -> float:
         return DEFAULT_WIDTH[self.kernel] if self.kernel_width is None else float(self.kernel_width)
@@ -175,6 +183,8 @@ def optimize(
         raise PoseGraphError(f"unknown robust kernel {p.kernel!r}; choose one of {KERNELS}")
     if p.error not in ("t2v", "log"):
         raise PoseGraphError(f"error must be 't2v' or 'log', got {p.error!r}")
+    if p.kernel_anneal is not None and not p.kernel_anneal > 1.0:
+        raise PoseGraphError(f"kernel_anneal must be greater than 1, got {p.kernel_anneal}")
     if p.robust_edges not in ("flagged", "loop", "all"):
         raise PoseGraphError(f"robust_edges must be 'flagged', 'loop' or 'all', got {p.robust_edges!r}")
     t0 = time.perf_counter()
@@ -195,13 +205,21 @@ def optimize(
     system = NormalEquations(graph.n_nodes, fixed, ei, ej)
     free = system.free
 
-    def evaluate(poses):
+    def robust_cost(s, wd):
+        return float((np.where(robust, kernel_cost(p.kernel, s, wd), s) if robust.any() else s).sum())
+
+    def evaluate(poses, wd):
         e = errors(poses, ei, ej, ez, p.error)
         s = np.einsum("ea,eab,eb->e", e, eom, e)
-        cost = np.where(robust, kernel_cost(p.kernel, s, width), s) if p.kernel != "none" else s
-        return e, s, float(cost.sum())
+        return e, s, robust_cost(s, wd)
 
-    _, s, cost = evaluate(x)
+    _, s, _ = evaluate(x, width)
+    # graduated kernel: start wide enough that every robust edge is an inlier, then shrink
+    wcur = width
+    if p.kernel_anneal is not None and robust.any():
+        smax = float(s[robust].max())
+        wcur = max(width, smax if p.kernel == "dcs" else np.sqrt(smax))
+    cost = robust_cost(s, wcur)
     chi2s, costs = [float(s.sum())], [cost]
     lam, nu, radius = p.lambda_init, 2.0, p.radius_init
     converged, message, it = False, "maximum iterations reached", 0
@@ -212,7 +230,7 @@ def optimize(
         it += 1
         if lin is None:
             e, A, B = linearize(x, ei, ej, ez, p.error)
-            w = np.where(robust, kernel_weight(p.kernel, s, width), 1.0)
+            w = np.where(robust, kernel_weight(p.kernel, s, wcur), 1.0)
             H, b = system.assemble(e, A, B, eom * w[:, None, None])
             lin = {"H": H, "b": b}
             if p.method != "lm":
@@ -231,7 +249,7 @@ def optimize(
         xn = x.copy()
         xn[free] += step.reshape(-1, 3)
         xn[:, 2] = wrap_angle(xn[:, 2])
-        _, sn, cost_n = evaluate(xn)
+        _, sn, cost_n = evaluate(xn, wcur)
         pred = -float(2.0 * b @ step + step @ (H @ step))
         gain = (cost - cost_n) / pred if pred > 0 else -1.0
         small_step = float(np.abs(step).max()) < p.step_tol
@@ -248,14 +266,21 @@ def optimize(
                     radius = max(radius, 3.0 * float(np.linalg.norm(step)))
                 elif gain < 0.25:
                     radius *= 0.5
-            if abs(rel) < p.rel_tol:
+            if wcur > width:
+                wcur = max(width, wcur / p.kernel_anneal)
+                cost = robust_cost(s, wcur)
+                costs[-1] = cost
+            elif abs(rel) < p.rel_tol:
                 converged, message = True, "relative cost decrease below rel_tol"
             elif small_step:
                 converged, message = True, "step below step_tol"
             elif cost <= p.abs_tol:
                 converged, message = True, "cost below abs_tol"
         else:
-            if small_step or abs(cost - cost_n) <= p.rel_tol * max(cost, 1e-300):
+            if (small_step or abs(cost - cost_n) <= p.rel_tol * max(cost, 1e-300)) and wcur > width:
+                wcur = max(width, wcur / p.kernel_anneal)
+                cost, lin = robust_cost(s, wcur), None
+            elif small_step or abs(cost - cost_n) <= p.rel_tol * max(cost, 1e-300):
                 converged, message = True, "no further decrease possible (at a minimum)"
             elif p.method == "lm":
                 lam *= nu
@@ -273,7 +298,7 @@ def optimize(
     e_all = errors(x, ea_all.i, ea_all.j, ea_all.z, p.error)
     s_all = np.einsum("ea,eab,eb->e", e_all, ea_all.information, e_all)
     w_all = np.zeros(len(s_all))
-    w_on = np.where(robust, kernel_weight(p.kernel, s_all[on], width), 1.0)
+    w_on = np.where(robust, kernel_weight(p.kernel, s_all[on], wcur), 1.0)
     w_all[on] = w_on
     return OptimizationResult(
         poses=x,
