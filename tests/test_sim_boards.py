@@ -96,10 +96,10 @@ def test_write_calibration_set_is_deterministic(tmp_path):
     b = write_calibration_set(tmp_path / "b", CameraParams(), 7, n_chessboard=1, n_charuco=1)
     c = write_calibration_set(tmp_path / "c", CameraParams(), 8, n_chessboard=1, n_charuco=1)
     files = sorted(f.relative_to(a).as_posix() for f in a.rglob("*") if f.is_file())
-    assert files == ["charuco/charuco_00.jpg", "chessboard/chessboard_00.jpg", "truth.yaml"]
+    assert files == ["README.md", "charuco/charuco_00.jpg", "chessboard/chessboard_00.jpg", "truth.yaml"]
     for f in files:
         assert (a / f).read_bytes() == (b / f).read_bytes()
-    assert (a / files[1]).read_bytes() != (c / files[1]).read_bytes()
+    assert (a / files[2]).read_bytes() != (c / files[2]).read_bytes()
     model = CameraModel.load(a / "truth.yaml")
     np.testing.assert_allclose(model.K, CameraParams().K)
     np.testing.assert_allclose(model.D.ravel(), CameraParams().D)

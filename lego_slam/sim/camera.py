@@ -117,7 +117,7 @@ class CameraParams:
     mount_rpy: tuple[float, float, float] = (0.0, -0.035, 0.0)
     exposure_time: float = 0.012
     defocus_sigma: float = 0.5
-    read_noise: float = 0.006
+    read_noise: float = 0.002
     shot_noise: float = 0.0006
     vignetting: float = 0.25
     gamma: float = 2.2
@@ -307,36 +307,52 @@ def scene_edges(world, params: CameraParams) -> tuple[np.ndarray, np.ndarray]:
 
 
 def finish(
-    canvas: np.ndarray,
+    canvas: raster.Canvas,
     params: CameraParams,
     rng: np.random.Generator,
     *,
     exposure: float = 1.0,
     blur: Blur | float | None = None,
 ) -> np.ndarray:
-    """Pinhole canvas (linear radiance, BGR float32) → distorted, blurred, noisy uint8 frame."""
+    """Pinhole canvas (linear radiance) → distorted, blurred, noisy ``(H, W, 3)`` uint8 BGR frame.
+
+    Luminance is processed at full resolution; colour (Cr, Cb) at half resolution, as a
+    Bayer sensor's demosaicing and the JPEG 4:2:0 stream would leave it anyway.
+    """
     opt = optics(params)
-    img = cv2.remap(canvas, opt.map_x, opt.map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    H, W = params.height, params.width
+    lum = cv2.remap(canvas.luma, opt.map_x, opt.map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     if opt.s > 1:
-        img = cv2.resize(img, (params.width, params.height), interpolation=cv2.INTER_AREA)
+        lum = cv2.resize(lum, (W, H), interpolation=cv2.INTER_AREA)
     if blur is None:
         blur = Blur(params.defocus_sigma)
     elif not isinstance(blur, Blur):
         blur = Blur(float(blur))
-    img = raster.apply_blur(img, blur)
-    img = cv2.multiply(img, opt.vignette, scale=float(exposure))
-    np.maximum(img, 0.0, out=img)
-    # photon + read noise on the luminance; weaker, blotchy chroma noise (demosaicing) at 1/4 resolution
-    H, W = params.height, params.width
-    luma = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
-    sigma = cv2.sqrt(luma * np.float32(params.shot_noise) + np.float32(params.read_noise**2))
-    img += (rng.standard_normal((H, W), dtype=np.float32) * sigma)[..., None]
-    chroma = rng.standard_normal(((H + 3) // 4, (W + 3) // 4, 3), dtype=np.float32)
-    chroma = cv2.resize(chroma, (W, H), interpolation=cv2.INTER_LINEAR)
-    img += chroma * np.float32(0.5 * float(sigma.mean()))
-    np.clip(img, 0.0, 1.0, out=img)
-    # gamma: square-root encoding, then an 8-bit table to the camera's gamma
-    return cv2.LUT(cv2.convertScaleAbs(cv2.sqrt(img), alpha=255.0), opt.gamma_lut)
+    lum = raster.apply_blur(lum, blur)
+    lum = cv2.max(cv2.multiply(lum, opt.vignette, scale=float(exposure)), 0.0)
+    # photon + read noise
+    sigma = cv2.sqrt(cv2.addWeighted(lum, float(params.shot_noise), lum, 0.0, float(params.read_noise**2)))
+    lum = cv2.max(cv2.add(lum, cv2.multiply(rng.standard_normal((H, W), dtype=np.float32), sigma)), 0.0)
+    # gamma: square-root encoding (saturating at white), then an 8-bit table to the camera's gamma
+    y8 = cv2.LUT(cv2.convertScaleAbs(cv2.sqrt(lum), alpha=255.0), opt.gamma_lut)
+    # colour planes at half resolution, with blotchy chroma noise (demosaicing)
+    hc, wc = canvas.colour.shape[:2]
+    w, h = opt.size
+    m = opt.map_lo
+    cmap = np.dstack([(m[..., 0] + 0.5) * (wc / w) - 0.5, (m[..., 1] + 0.5) * (hc / h) - 0.5]).astype(
+        np.float32
+    )
+    col = cv2.remap(canvas.colour_planes(), cmap, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    col = cv2.convertScaleAbs(cv2.sqrt(cv2.max(col * np.float32(exposure), 0.0)), alpha=255.0)
+    crcb = cv2.cvtColor(cv2.LUT(col, opt.gamma_lut), cv2.COLOR_BGR2YCrCb)[..., 1:].astype(np.float32)
+    chroma_sigma = 0.5 * 255.0 * float(np.sqrt(params.read_noise**2 + params.shot_noise * 0.25))
+    noise = rng.standard_normal(((hc + 1) // 2, (wc + 1) // 2, 2), dtype=np.float32)
+    crcb += cv2.resize(noise, (crcb.shape[1], crcb.shape[0]), interpolation=cv2.INTER_LINEAR) * np.float32(
+        chroma_sigma
+    )
+    crcb = cv2.resize(crcb, (W, H), interpolation=cv2.INTER_LINEAR)
+    ycc = cv2.merge([y8, *cv2.split(cv2.convertScaleAbs(crcb))])
+    return cv2.cvtColor(ycc, cv2.COLOR_YCrCb2BGR)
 
 
 def encode_jpeg(img: np.ndarray, quality: int = 85) -> bytes:

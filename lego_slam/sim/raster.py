@@ -39,7 +39,9 @@ class Optics:
         Canvas ``(width, height)``, px.
     map_x, map_y : (s*H, s*W) float32
         Canvas coordinates sampled by each (supersampled) output pixel.
-    vignette : (H, W, 3) float32
+    vignette : (H, W) float32
+    map_lo : (H/2, W/2, 2) float32
+        Canvas coordinates of the half-resolution output grid (for the colour planes).
     gamma_lut : (256,) uint8
         Square-root-encoded 8-bit value → value encoded with the camera's gamma.
     """
@@ -51,11 +53,47 @@ class Optics:
     map_y: np.ndarray
     vignette: np.ndarray
     gamma_lut: np.ndarray
+    map_lo: np.ndarray
 
     def rays(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Camera-frame rays ``(..., 3)`` (z = 1) through canvas pixels ``u, v``."""
         K = self.K
         return np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], -1)
+
+
+@dataclass
+class Canvas:
+    """The ideal pinhole image before the lens: full-resolution luminance, low-resolution colour.
+
+    Attributes
+    ----------
+    luma : (h, w) float32
+        Linear luminance of the canvas (``Optics.size``).
+    colour : (hc, wc, 3) float32
+        Linear BGR at a lower resolution covering the same field (colour varies slowly; markers
+        and boards are grey, see ``grey``).
+    grey : (h, w) float32 or None
+        Coverage of achromatic quads (printed paper), which take the luminance's grey in colour.
+    """
+
+    luma: np.ndarray
+    colour: np.ndarray
+    grey: np.ndarray | None = None
+
+    @classmethod
+    def from_colour(cls, colour: np.ndarray, size: tuple[int, int]) -> Canvas:
+        """Canvas of ``size`` from a low-resolution linear BGR image (upsampled luminance)."""
+        luma = cv2.cvtColor(colour, cv2.COLOR_BGR2GRAY)
+        return cls(cv2.resize(luma, size, interpolation=cv2.INTER_LINEAR), colour)
+
+    def colour_planes(self) -> np.ndarray:
+        """Low-resolution linear BGR with the grey quads blended in."""
+        if self.grey is None:
+            return self.colour
+        hc, wc = self.colour.shape[:2]
+        a = cv2.resize(self.grey, (wc, hc), interpolation=cv2.INTER_AREA)[..., None]
+        y = cv2.resize(self.luma, (wc, hc), interpolation=cv2.INTER_AREA)[..., None]
+        return self.colour * (1.0 - a) + y * a
 
 
 def undistort_normalized(u: np.ndarray, v: np.ndarray, K: np.ndarray, D: np.ndarray) -> np.ndarray:
@@ -108,21 +146,26 @@ def build_optics(params) -> Optics:
     map_y = (fy * xy[..., 1] + cy).astype(np.float32)
     gu, gv = np.meshgrid(np.arange(W) - params.cx, np.arange(H) - params.cy)
     r2 = (gu**2 + gv**2) / float(params.cx**2 + params.cy**2)
-    vignette = np.repeat((1.0 - params.vignetting * r2).astype(np.float32)[..., None], 3, axis=2)
+    vignette = (1.0 - params.vignetting * r2).astype(np.float32)
     lut = np.round(255.0 * (np.arange(256) / 255.0) ** (2.0 / params.gamma)).astype(np.uint8)
-    return Optics(s, K, (w, h), map_x, map_y, vignette, lut)
+    lo = (max(W // 2, 1), max(H // 2, 1))
+    map_lo = np.dstack([cv2.resize(m, lo, interpolation=cv2.INTER_AREA) for m in (map_x, map_y)])
+    return Optics(s, K, (w, h), map_x, map_y, vignette, lut, map_lo)
 
 
 def apply_blur(img: np.ndarray, blur) -> np.ndarray:
     """Defocus (Gaussian) then linear motion streak, both in px."""
     if blur.motion_length > 0.5:
-        n = int(math.ceil(blur.motion_length)) | 1
+        c = int(math.ceil(blur.motion_length / 2))
+        n = 2 * c + 1
         kernel = np.zeros((n, n), np.float32)
-        c = n // 2
         dx, dy = math.cos(blur.motion_angle), math.sin(blur.motion_angle)
         for t in np.linspace(-blur.motion_length / 2, blur.motion_length / 2, 4 * n):
-            kernel[int(round(c + t * dy)), int(round(c + t * dx))] += 1.0
-        img = cv2.filter2D(img, -1, kernel / kernel.sum(), borderType=cv2.BORDER_REPLICATE)
+            kernel[int(math.floor(c + t * dy + 0.5)), int(math.floor(c + t * dx + 0.5))] += 1.0
+        rows, cols = np.nonzero(kernel.any(axis=1))[0], np.nonzero(kernel.any(axis=0))[0]
+        kernel = kernel[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]  # a thin line: cheap to apply
+        anchor = (c - int(cols[0]), c - int(rows[0]))
+        img = cv2.filter2D(img, -1, kernel / kernel.sum(), anchor=anchor, borderType=cv2.BORDER_REPLICATE)
     if blur.defocus_sigma > 0.05:
         img = cv2.GaussianBlur(img, (0, 0), blur.defocus_sigma, borderType=cv2.BORDER_REPLICATE)
     return img
@@ -175,7 +218,7 @@ class WallScene:
         self.bw, self.bh = -(-w // self.bg_factor), -(-h // self.bg_factor)
         u = (np.arange(self.bw) + 0.5) * (w / self.bw) - 0.5
         v = (np.arange(self.bh) + 0.5) * (h / self.bh) - 0.5
-        d = optics.rays(*np.meshgrid(u, v)) @ self.R.T
+        d = (optics.rays(*np.meshgrid(u, v)) @ self.R.T).astype(np.float32)
         az = self._azimuth(d)
         span = max(float(np.abs(az).max()), 0.05) + 0.05
         self.da = 0.5 / optics.K[0, 0]
@@ -270,8 +313,8 @@ class WallScene:
             block |= (self.table_r[i, layer] < limit) & (slope >= lo[i, layer]) & (slope <= hi[i, layer])
         return block
 
-    def background(self) -> np.ndarray:
-        """Canvas ``(h, w, 3)`` float32 BGR linear radiance of walls, obstacles, floor and ceiling."""
+    def background(self) -> Canvas:
+        """Canvas of walls, obstacles, floor and ceiling (colour at half the canvas resolution)."""
         d = self._bg_dirs
         t_wall, k, along, z = self.first_hit(d)
         rho = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-9)
@@ -301,9 +344,7 @@ class WallScene:
         intensity = np.where(wall, self._seg_light[k] * tex, np.where(floor, tone, 1.0)).astype(np.float32)
         k = np.minimum(k, max(m - 1, 0))
         cls = np.where(wall, np.where(zw < 0.07, m + 3, k), np.where(floor, m, np.where(ceil, m + 1, m + 2)))
-        img = self._colours[cls] * intensity[..., None]
-        w, h = self.opt.size
-        return cv2.resize(img, (w, h), interpolation=cv2.INTER_LINEAR)
+        return Canvas.from_colour(self._colours[cls] * intensity[..., None], self.opt.size)
 
 
 _FLOOR = np.array([0.18, 0.30, 0.42], np.float32)
@@ -407,7 +448,7 @@ def marker_quad(marker, T_optical_map: np.ndarray, scene: WallScene, quiet_cells
     return Quad(tex, tl, tr, bl, shade=float(light_shade(nxy, np.array(z), scene.height)))
 
 
-def draw_quads(canvas: np.ndarray, quads: list[Quad], optics: Optics, scene: WallScene | None) -> None:
+def draw_quads(canvas: Canvas, quads: list[Quad], optics: Optics, scene: WallScene | None) -> None:
     """Composite ``quads`` onto ``canvas`` in place, far to near, with the wall depth test."""
     K = optics.K
     w, h = optics.size
@@ -442,6 +483,9 @@ def draw_quads(canvas: np.ndarray, quads: list[Quad], optics: Optics, scene: Wal
             hidden = scene.occluded(rays @ scene.R.T, float(normal @ q.tl) / (rays @ normal))
             alpha[vv[hidden], uu[hidden]] = 0.0
             val[vv[hidden], uu[hidden]] = 0.0
-        region = canvas[y0:y1, x0:x1]
-        region *= (1.0 - alpha)[..., None]
-        region += (np.float32(q.shade) * val)[..., None]
+        region = canvas.luma[y0:y1, x0:x1]
+        region *= 1.0 - alpha
+        region += np.float32(q.shade) * val
+        if canvas.grey is None:
+            canvas.grey = np.zeros_like(canvas.luma)
+        np.maximum(canvas.grey[y0:y1, x0:x1], alpha, out=canvas.grey[y0:y1, x0:x1])
