@@ -1,7 +1,9 @@
 """Occupancy-grid mapping (day 6 of the report): poses + lidar scans → a map Nav2 can load.
 
 - :mod:`~lego_slam.grid.bresenham` — Bresenham ray tracing, scalar (to learn) and vectorised (to use)
-- :mod:`~lego_slam.grid.grid` — the grid (size, resolution, origin, frame) and the log-odds sensor model
+- :mod:`~lego_slam.grid.spec` — the grid's geometry (size, resolution, origin, frame)
+- :mod:`~lego_slam.grid.model` — the inverse sensor model (hit, miss, prior, clamping, ranges)
+- :mod:`~lego_slam.grid.grid` — the log-odds grid and its scan update
 - :mod:`~lego_slam.grid.mapping` — the mapper, and the report's first attempts for comparison
 - :mod:`~lego_slam.grid.mapfile` — ROS map_server / Nav2 map files (PGM + YAML), ``/map`` in a bag
 - :mod:`~lego_slam.grid.groundtruth` — the true map of a simulated world
