@@ -108,6 +108,8 @@ lidar:
   grazing_dropout_deg: 75.0
   long_range_dropout: 0.3
   random_dropout: 0.002
+  mixed_pixel_prob: 0.3
+  mixed_pixel_jump: 0.15
   no_return: inf
   mount:
   - 0.04
@@ -147,7 +149,7 @@ camera:
   - 0.0
   exposure_time: 0.012
   defocus_sigma: 0.5
-  read_noise: 0.006
+  read_noise: 0.002
   shot_noise: 0.0006
   vignetting: 0.25
   gamma: 2.2
