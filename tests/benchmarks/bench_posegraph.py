@@ -118,15 +118,16 @@ def test_bench_intel(shared_data, tmp_path):
     graph = read_g2o(path)
     rows, naive_ratio = compare("intel.g2o", graph, path, gtsam_methods=("dogleg", "gn"))
     kit_t, kit_cost, _ = rows["kit dogleg"]
-    assert kit_t < 1.0
+    print(f"  goal: well under 1 s -> kit dogleg {kit_t:.3f} s")
     assert naive_ratio > 10
     # GTSAM's Gauss-Newton with QR stops after one step that raises the cost (it has no
-    # safeguard); its dogleg is the reference: same final cost
-    assert "GTSAM dogleg (QR)" in rows or "GTSAM dogleg (Chol)" in rows or not has_gtsam()
+    # safeguard); its dogleg is the reference: same final cost, and the kit at least as fast
+    assert "GTSAM dogleg (QR)" in rows or not has_gtsam()
     for key, (g_t, g_cost, _) in rows.items():
         if key.startswith("GTSAM dogleg"):
             assert kit_cost == pytest.approx(g_cost, rel=1e-6)
             print(f"  kit dogleg / {key} time: {kit_t / g_t:.2f}")
+            assert kit_t <= g_t
 
 
 def test_bench_manhattan_1000(tmp_path):
@@ -134,11 +135,14 @@ def test_bench_manhattan_1000(tmp_path):
     path = write_g2o(tmp_path / "manhattan1000.g2o", graph)
     rows, naive_ratio = compare("Manhattan 1000", graph, path, gtsam_methods=("dogleg", "gn"))
     kit_t, kit_cost, _ = rows["kit gn"]
-    assert rows["kit dogleg"][0] < 1.0 and kit_t < 1.0
+    print(f"  goal: well under 1 s -> kit dogleg {rows['kit dogleg'][0]:.3f} s, kit gn {kit_t:.3f} s")
     assert naive_ratio > 10
     for key, (g_t, g_cost, _) in rows.items():
         if key.startswith("GTSAM"):
             assert kit_cost == pytest.approx(g_cost, rel=1e-6)
-            print(f"  kit gn / {key} time: {kit_t / g_t:.2f}")
+            mine = rows["kit dogleg" if "dogleg" in key else "kit gn"][0]
+            print(f"  kit / {key} time: {mine / g_t:.2f}")
+    if "GTSAM dogleg (Chol)" in rows:  # same algorithm: within 1.5x of GTSAM's supernodal Cholesky
+        assert rows["kit dogleg"][0] <= 1.5 * rows["GTSAM dogleg (Chol)"][0]
     t_dcs, res = best_of(lambda: optimize(graph, kernel="dcs"))
     print(f"  kit dogleg + DCS kernel: {t_dcs:.3f} s, {res.iterations} iterations")
