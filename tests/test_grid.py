@@ -110,6 +110,22 @@ def test_vectorised_equals_scalar_all_octants():
         np.testing.assert_array_equal(np.c_[x[line == j], y[line == j]], ref)
 
 
+def test_vectorised_integer_fallback_is_identical(monkeypatch):
+    import importlib
+
+    mod = importlib.import_module("lego_slam.grid.bresenham")
+    rng = np.random.default_rng(5)
+    ends = rng.integers(-900, 900, size=(100, 2))
+    fast = bresenham_many(7, -3, ends[:, 0], ends[:, 1])
+    monkeypatch.setattr(mod, "_FLOAT_EXACT_LIMIT", 0)
+    exact = bresenham_many(7, -3, ends[:, 0], ends[:, 1])
+    for a, b in zip(fast, exact):
+        np.testing.assert_array_equal(a, b)
+    x, y, line = exact
+    for j in range(0, 100, 7):
+        np.testing.assert_array_equal(np.c_[x[line == j], y[line == j]], bresenham(7, -3, *ends[j]))
+
+
 # ---------------------------------------------------------------- grid geometry
 
 

@@ -36,6 +36,9 @@ import numpy as np
 
 from ..errors import MapError
 
+#: above (cells in one call) x (longest line), ``bresenham_many`` switches to integer arithmetic
+_FLOAT_EXACT_LIMIT = 1e10
+
 
 def bresenham(x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
     """Cells on the line from cell ``(x0, y0)`` to cell ``(x1, y1)``, textbook version.
@@ -186,8 +189,19 @@ def _trace(x0, y0, x1, y1) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     yb = np.where(shallow, minor_sign, 0).astype(np.int32)
     # ---- per cell: every per-line quantity is expanded with np.repeat (cheaper than gathering)
     line = np.repeat(np.arange(n_lines, dtype=np.int32), counts)
-    jf = np.arange(line.size, dtype=np.float64)
-    off = np.floor(np.repeat(p, counts) + np.repeat(q, counts) * jf).astype(np.int32)
+    if line.size * (int(major.max(initial=0)) + 1) < _FLOAT_EXACT_LIMIT:
+        # float64 rounding error here is < 1e-16 * 4 * line.size, far below the 1 / (4 major) margin
+        jf = np.arange(line.size, dtype=np.float64)
+        off = np.floor(np.repeat(p, counts) + np.repeat(q, counts) * jf).astype(np.int32)
+    else:  # astronomically many cells: exact integer arithmetic instead
+        i64 = np.repeat(c0.astype(np.int64), counts) + np.repeat(
+            direction.astype(np.int64), counts
+        ) * np.arange(line.size, dtype=np.int64)
+        m64 = np.repeat(major.astype(np.int64), counts)
+        off = (i64 * 2 * np.repeat(minor.astype(np.int64), counts) + np.maximum(m64 - 1, 0)) // np.maximum(
+            2 * m64, 1
+        )
+        off = off.astype(np.int32)
     i = np.repeat(c0, counts) + np.repeat(direction, counts) * np.arange(line.size, dtype=np.int32)
     x = np.repeat(sx, counts) + np.repeat(xa, counts) * i + np.repeat(xb, counts) * off
     y = np.repeat(sy, counts) + np.repeat(ya, counts) * i + np.repeat(yb, counts) * off
