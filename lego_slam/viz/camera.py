@@ -180,3 +180,13 @@ def plot_distortion_field(camera, *, step: int = 40, ax=None):
     ax.set(xlim=(0, camera.width), ylim=(camera.height, 0), aspect="equal", xlabel="u (px)", ylabel="v (px)")
     ax.set_title(f"lens distortion ({camera.distortion_model}), arrows x5; max {mag.max():.1f} px")
     return fig
+
+
+def draw_axes(image: np.ndarray, camera, T_cam_m: np.ndarray, length: float, thickness: int = 2):
+    """A copy of ``image`` with the axes of one pose ``T_cam_m`` (4, 4) drawn (x red, y green, z blue)."""
+    out = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR) if image.ndim == 2 else image.copy()
+    rvec = cv2.Rodrigues(np.asarray(T_cam_m, dtype=np.float64)[:3, :3])[0]
+    cv2.drawFrameAxes(
+        out, camera.K, camera.D, rvec, np.asarray(T_cam_m, dtype=np.float64)[:3, 3], length, thickness
+    )
+    return out
