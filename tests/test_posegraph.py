@@ -289,5 +289,11 @@ def test_chain_graph_reproduces_its_poses():
     np.testing.assert_allclose(g.odometry_chain(), poses, atol=1e-12)
     np.testing.assert_allclose(g.edges[3].information, np.diag([100.0, 50.0, 1000.0]))
     assert g.scan_indices[5] == 20 and g.stamps[5] == 5.0
+    traj = g.trajectory(g.poses + [1.0, 0.0, 0.0], name="opt")
+    np.testing.assert_allclose(traj.se2[:, 0], poses[:, 0] + 1.0)
+    np.testing.assert_allclose(traj.stamps, np.arange(30.0))
+    assert traj.name == "opt" and traj.frame_id == "map"
+    with pytest.raises(PoseGraphError, match="stamp"):
+        chain_graph(poses).trajectory()
     with pytest.raises(PoseGraphError, match="29 covariances"):
         chain_graph(poses, covariances=covs[:3])

@@ -357,6 +357,27 @@ class PoseGraph:
         e = self.errors(poses)
         return float(np.einsum("ea,eab,eb->", e, ea.information, e))
 
+    def trajectory(self, poses: ArrayLike | None = None, *, name: str = "posegraph"):
+        """The keyframe poses as a :class:`lego_slam.trajectory.Trajectory` (frame ``map``).
+
+        Parameters
+        ----------
+        poses : (N, 3) float, optional
+            E.g. an optimiser's ``result.poses`` (default: the node poses).
+
+        Raises
+        ------
+        PoseGraphError
+            A node has no stamp.
+        """
+        from lego_slam.trajectory import Trajectory
+
+        t = self.stamps
+        if len(t) == 0 or not np.all(np.isfinite(t)):
+            raise PoseGraphError("every node needs a stamp to make a trajectory (add_node(..., stamp=t))")
+        p = self.poses if poses is None else np.asarray(poses, dtype=float)
+        return Trajectory.from_se2(t, p, name=name)
+
     def copy(self) -> PoseGraph:
         """A deep copy (edits to it leave this graph alone)."""
         return copy.deepcopy(self)
