@@ -75,6 +75,11 @@ def test_graph_builds_nodes_edges_and_flags():
     assert g.edges[k1].kind == "loop" and g.edges[k1].robust
     np.testing.assert_allclose(g.edges[k0].information, np.diag([100.0, 100.0, 1000.0]))
     assert g.stamps[0] == 1.5 and np.isnan(g.stamps[1]) and g.scan_indices.tolist() == [7, -1]
+    assert g.index_of(1) == 1
+    with pytest.raises(PoseGraphError, match="duplicate node id 1"):
+        g.add_node([0, 0, 0], node_id=1)
+    with pytest.raises(PoseGraphError, match="no node with id 9"):
+        g.index_of(9)
     g.edges[k1].enabled = False
     assert len(g.edge_arrays().i) == 1 and len(g.edge_arrays(include_disabled=True).i) == 2
     with pytest.raises(PoseGraphError, match="out of range"):

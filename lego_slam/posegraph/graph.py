@@ -167,6 +167,7 @@ class PoseGraph:
     stamps_list: list[float] = field(default_factory=list)
     scan_indices_list: list[int] = field(default_factory=list)
     node_ids: list[int] = field(default_factory=list)
+    _id_index: dict[int, int] = field(default_factory=dict, repr=False)
     edges: list[Edge] = field(default_factory=list)
     fixed: set[int] = field(default_factory=set)
 
@@ -227,12 +228,13 @@ class PoseGraph:
         p[2] = wrap_angle(p[2])
         idx = self.n_nodes
         nid = idx if node_id is None else int(node_id)
-        if node_id is not None and nid in self.node_ids:
+        if nid in self._id_index:
             raise PoseGraphError(f"duplicate node id {nid}")
         self.poses_list.append(p)
         self.stamps_list.append(np.nan if stamp is None else float(stamp))
         self.scan_indices_list.append(-1 if scan_index is None else int(scan_index))
         self.node_ids.append(nid)
+        self._id_index[nid] = idx
         if fixed:
             self.fixed.add(idx)
         return idx
@@ -257,8 +259,8 @@ class PoseGraph:
     def index_of(self, node_id: int) -> int:
         """Index of the node with external id ``node_id``."""
         try:
-            return self.node_ids.index(int(node_id))
-        except ValueError:
+            return self._id_index[int(node_id)]
+        except KeyError:
             raise PoseGraphError(f"no node with id {node_id}") from None
 
     def _check_node(self, i: int) -> None:
