@@ -76,7 +76,12 @@ def _poses(args, rec, scans):
     if args.poses is None and scans.poses is not None:
         return np.asarray(scans.poses, dtype=float), None, "odom", f"{scans.topic} pose fields"
     if args.poses is None:
-        odom = rec.odom()
+        try:
+            odom = rec.odom()
+        except RecordingError as exc:
+            raise RecordingError(
+                f"{exc}; give the poses with --poses TRAJ.tum (e.g. ICP's trajectory)"
+            ) from None
         traj = Trajectory.from_se2(odom.stamps, odom.poses, frame_id=odom.frame_id)
         what = f"wheel odometry {odom.topic}"
     elif args.poses in ("ground-truth", "ground_truth", "gt"):
@@ -102,6 +107,8 @@ def run(args: argparse.Namespace) -> int:
     from ..grid import GridSpec, SensorModel, build_map, save_map, score_map, visible_truth, world_map
     from ..io import open_recording
 
+    if not args.resolution > 0:
+        raise MapError(f"--resolution must be positive, got {args.resolution}")
     rec = open_recording(args.source)
     scans = rec.scan(args.topic)
     start, end, frame, what = _poses(args, rec, scans)
@@ -116,8 +123,6 @@ def run(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         model = replace(model, **over)
-    if not args.resolution > 0:
-        raise MapError(f"--resolution must be positive, got {args.resolution}")
     if args.size:
         spec = GridSpec.centred(tuple(args.size), args.resolution, frame_id=frame)
     else:
