@@ -57,3 +57,43 @@ def test_compressed_and_errors():
         decode_image(SimpleNamespace(format="jpeg", data=np.array([1, 2, 3], np.uint8)))
     with pytest.raises(ValueError, match="encoding 'bayer_rggb8' is not supported"):
         decode_image(_raw(np.zeros((2, 2), np.uint8), "bayer_rggb8"))
+
+
+@pytest.mark.parametrize(
+    ("store", "little"), [("ROS2_JAZZY", True), ("ROS2_JAZZY", False), ("ROS1_NOETIC", True)]
+)
+@pytest.mark.parametrize("frame", ["laser", "l", "base_laser_link", ""])
+def test_fast_laserscan_matches_rosbags(store, little, frame):
+    """The byte-level LaserScan parser agrees with rosbags' deserialiser (CDR LE/BE, ROS 1, any padding)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from lego_slam.io.convert import fast_laserscan
+
+    ts = get_typestore(getattr(Stores, store))
+    T = ts.types
+    rng = np.random.default_rng(len(frame))
+    hdr_kw = {"seq": 7} if store.startswith("ROS1") else {}
+    hdr = T["std_msgs/msg/Header"](
+        **hdr_kw, stamp=T["builtin_interfaces/msg/Time"](sec=1234, nanosec=5678), frame_id=frame
+    )
+    ranges = rng.uniform(0, 5, 37).astype(np.float32)
+    ranges[3] = np.nan
+    msg = T["sensor_msgs/msg/LaserScan"](
+        header=hdr, angle_min=-1.25, angle_max=1.25, angle_increment=2.5 / 36, time_increment=1e-4,
+        scan_time=0.1, range_min=0.02, range_max=5.6, ranges=ranges, intensities=rng.uniform(0, 1, 5).astype(np.float32),
+    )  # fmt: skip
+    if store.startswith("ROS1"):
+        raw = bytes(ts.serialize_ros1(msg, "sensor_msgs/msg/LaserScan"))
+        back = ts.deserialize_ros1(raw, "sensor_msgs/msg/LaserScan")
+    else:
+        raw = bytes(ts.serialize_cdr(msg, "sensor_msgs/msg/LaserScan", little_endian=little))
+        back = ts.deserialize_cdr(raw, "sensor_msgs/msg/LaserScan")
+    sec, nsec, fr, fields, r, inten = fast_laserscan(raw, cdr=not store.startswith("ROS1"))
+    assert (sec, nsec, fr) == (back.header.stamp.sec, back.header.stamp.nanosec, back.header.frame_id)
+    expect = [back.angle_min, back.angle_max, back.angle_increment, back.time_increment, back.scan_time,
+              back.range_min, back.range_max]  # fmt: skip
+    np.testing.assert_array_equal(fields, np.asarray(expect, np.float32))
+    np.testing.assert_array_equal(r, back.ranges)
+    np.testing.assert_array_equal(inten, back.intensities)
+    # anything else (a cut message, another type) is refused rather than misread
+    assert fast_laserscan(raw[:-6], cdr=not store.startswith("ROS1")) is None

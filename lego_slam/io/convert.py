@@ -7,6 +7,7 @@ are those of ROS 2 (rosbags maps ROS 1 ``time`` to ``sec``/``nanosec``).
 
 from __future__ import annotations
 
+import struct
 from collections import Counter
 
 import numpy as np
@@ -22,6 +23,57 @@ def stamp_of(header, log_time_ns: int) -> float:
     if s.sec == 0 and s.nanosec == 0:
         return log_time_ns * 1e-9
     return s.sec + s.nanosec * 1e-9
+
+
+def fast_laserscan(raw, *, cdr: bool = True):
+    """Parse a serialised ``sensor_msgs/LaserScan`` without building a message object.
+
+    Parameters
+    ----------
+    raw : bytes
+        CDR (ROS 2, little- or big-endian) or ROS 1 serialisation.
+    cdr : bool
+        True for ROS 2 CDR, False for ROS 1.
+
+    Returns
+    -------
+    tuple or None
+        ``(sec, nanosec, frame_id, fields (7,) float32, ranges (B,) float32,
+        intensities (I,) float32)`` with ``fields`` = angle_min, angle_max,
+        angle_increment, time_increment, scan_time, range_min, range_max; None
+        when the bytes do not have exactly this layout (the caller then uses
+        the generic deserialiser).
+    """
+    try:
+        if cdr:
+            if len(raw) < 4 or raw[0] != 0 or raw[1] not in (0, 1):
+                return None
+            end = "<" if raw[1] == 1 else ">"
+            base = 4
+        else:
+            end, base = "<", 0
+        # ROS 1: uint32 seq, then the stamp; CDR: 4-byte encapsulation, then the stamp
+        sec, nsec, flen = struct.unpack_from(end + "iII", raw, 4)
+        pos = 16 + flen
+        if pos > len(raw):
+            return None
+        frame = bytes(raw[16:pos]).rstrip(b"\0").decode("utf-8", "replace")
+        if cdr:
+            pos += (-(pos - base)) % 4
+        f32 = np.dtype(end + "f4")
+        fields = np.frombuffer(raw, f32, 7, pos)
+        pos += 28
+        (n,) = struct.unpack_from(end + "I", raw, pos)
+        ranges = np.frombuffer(raw, f32, n, pos + 4)
+        pos += 4 + 4 * n
+        (m,) = struct.unpack_from(end + "I", raw, pos)
+        intens = np.frombuffer(raw, f32, m, pos + 4)
+        pos += 4 + 4 * m
+    except (struct.error, ValueError, IndexError):
+        return None
+    if not 0 <= len(raw) - pos <= 3:
+        return None
+    return sec, nsec, frame, fields.astype(np.float32), ranges.astype(np.float32), intens.astype(np.float32)
 
 
 class ScanAccumulator:

@@ -64,7 +64,7 @@ class AnyReaderSource:
         self.reader = AnyReader([path], default_typestore=get_typestore(store))
         self.reader.open()
         self.connections = list(self.reader.connections)
-        self.storage = _storage_of(path)
+        self.storage = _storage_of(self.reader, path)
         self.cdr = self.reader.is2
 
     def messages(self, connections, start=None, stop=None):
@@ -77,20 +77,17 @@ class AnyReaderSource:
         self.reader.close()
 
 
-def _storage_of(path: Path) -> str | None:
+def _storage_of(reader, path: Path) -> str | None:
+    """``"mcap"``/``"sqlite3"`` from the storage plugin rosbags opened (None for ROS 1)."""
     if path.suffix == ".bag":
         return None
-    if path.is_dir():
-        meta = path / "metadata.yaml"
-        if meta.is_file():
-            import yaml
-
-            try:
-                info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-                return str(info.get("storage_identifier")) or None
-            except Exception:  # the reader reports a broken metadata file itself
-                return None
-        return "mcap" if any(path.glob("*.mcap")) else "sqlite3"
+    names = {"McapReader": "mcap", "Sqlite3Reader": "sqlite3"}
+    for r in getattr(reader, "readers", []):
+        storage = getattr(r, "storage", None)
+        inner = getattr(storage, "storages", None) or [storage]
+        for x in inner:
+            if type(x).__name__ in names:
+                return names[type(x).__name__]
     return {".mcap": "mcap", ".db3": "sqlite3"}.get(path.suffix)
 
 
@@ -268,6 +265,7 @@ def _read_all(rec: Recording, src: BagSource, shared: SharedSource) -> None:
             images[topic] = []
 
     wanted_conns = [c for c in src.connections if c.msgtype == types[c.topic]]
+    cdr = getattr(src, "cdr", True)
     for conn, t_ns, raw in src.messages(wanted_conns):
         topic, mt = conn.topic, conn.msgtype
         times[topic].append(t_ns)
@@ -280,6 +278,16 @@ def _read_all(rec: Recording, src: BagSource, shared: SharedSource) -> None:
         handled = topic in acc or mt == TF or mt == CAMINFO
         if not handled or topic in failed:
             continue
+        if mt == SCAN:  # fast path: straight from the bytes (about 3x faster than deserialising)
+            parsed = cv.fast_laserscan(raw, cdr=cdr)
+            if parsed is not None:
+                sec, nsec, frame, f, ranges, intens = parsed
+                stamp = t_ns * 1e-9 if sec == 0 and nsec == 0 else sec + nsec * 1e-9
+                layout = (len(ranges), float(f[0]), float(f[2]))
+                acc[topic].add_arrays(
+                    stamp, layout, ranges, intens, (float(f[3]), float(f[4]), float(f[5]), float(f[6]), frame)
+                )
+                continue
         try:
             msg = src.deserialize(raw, mt)
         except Exception as exc:

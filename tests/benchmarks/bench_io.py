@@ -107,3 +107,61 @@ def test_bench_bag_reader_vs_anyreader(tmp_path):
         f"\n  kit / plain time ratio: {t_kit / t_plain:.2f}"
     )
     assert t_kit < 1.5 * t_plain, "the kit's reader must not cost much more than a bare rosbags loop"
+
+
+def _camera_bag(path, n=300):
+    import cv2
+
+    rng = np.random.default_rng(1)
+    base = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    with BagWriter(path) as w:
+        for i in range(n):
+            ok, jpg = cv2.imencode(".jpg", np.roll(base, 3 * i, axis=1))
+            w.compressed_image("/camera/camera/color/image_raw/compressed", 10.0 + i / 30, jpg.tobytes())
+            w.scan(
+                "/scan",
+                10.0 + i / 30,
+                np.ones(681),
+                angle_min=-2.0862,
+                angle_increment=0.0061359,
+                range_min=0.02,
+                range_max=5.6,
+            )
+
+
+def _plain_images(path):
+    import cv2
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    n = 0
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        conns = [c for c in reader.connections if c.msgtype == "sensor_msgs/msg/CompressedImage"]
+        for conn, _, raw in reader.messages(connections=conns):
+            img = cv2.imdecode(reader.deserialize(raw, conn.msgtype).data, cv2.IMREAD_COLOR)
+            n += img.shape[0] > 0
+    return n
+
+
+def test_bench_lazy_images(tmp_path):
+    path = tmp_path / "camera"
+    _camera_bag(path)
+    t_open, rec = _best(lambda: open_recording(path))
+    stream = rec.image()
+    t_iter, n = _best(lambda: sum(1 for _ in stream))
+    t_plain, n_plain = _best(lambda: _plain_images(path))
+    picks = np.random.default_rng(2).integers(0, len(stream), 20)
+    t_random, _ = _best(lambda: [stream.frame(int(i)) for i in picks])
+    print(
+        f"\nROS 2 mcap camera bag, {len(stream)} JPEG frames 640x480 (+ scans):"
+        f"\n  kit open_recording (indexes images)  {t_open:.3f} s"
+        f"\n  kit iterate + decode every frame     {t_iter:.3f} s  ({n / t_iter:.0f} frames/s)"
+        f"\n  plain AnyReader loop + cv2.imdecode  {t_plain:.3f} s  ({n_plain / t_plain:.0f} frames/s)"
+        f"\n  kit random frame access              {1000 * t_random / len(picks):.1f} ms/frame"
+        f"\n  kit / plain iteration time ratio: {t_iter / t_plain:.2f}"
+    )
+    assert n == n_plain == 300
+    assert t_iter < 1.5 * t_plain, "streaming frames through the kit must cost about what a plain loop costs"
+    assert t_random / len(picks) < 5 * t_iter / n + 0.05, (
+        "random access must not read the whole bag per frame"
+    )
