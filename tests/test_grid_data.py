@@ -139,11 +139,20 @@ def test_cli_map_ground_truth_with_score_and_bag(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "1131 of 1131 scans (ground truth)" in text and "400 x 400 cells" in text
     precision = float(text.split("occupied precision ")[1].split(",")[0])
+    precision_line = precision
     assert precision >= 0.95
     occ, spec, meta = load_map(out)
     assert spec == GridSpec() and meta.image == out.with_suffix(".pgm")
     assert (occ == 100).sum() > 300 and (occ == 0).sum() > 6000
     assert (tmp_path / "mapbag" / "metadata.yaml").exists()
+    import yaml
+
+    params = yaml.safe_load((out.parent / "room.params.yaml").read_text())
+    assert params["scans"]["integrated"] == 1131 and params["deskewed"] is True
+    assert params["sensor_model"]["max_range"] == 4.0 and params["score"][
+        "occupied_precision"
+    ] == pytest.approx(precision_line, abs=5e-4)
+    assert sorted(p.name for p in out.parent.iterdir()) == ["room.params.yaml", "room.pgm", "room.yaml"]
 
 
 def test_cli_map_tum_poses_and_errors(tmp_path, capsys):

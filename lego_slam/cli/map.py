@@ -9,7 +9,10 @@ Poses, in order of preference:
   of CARMEN ``FLASER`` lines (already laser poses).
 
 The base_link → laser mount comes from the recording's TF (identity when it
-has none).  The grid is the report's 20 × 20 m at 5 cm centred on the frame's
+has none).  Besides ``MAP.yaml`` + ``MAP.pgm`` (exactly as ``map_saver``
+writes them) ``MAP.params.yaml`` records how the map was made: source,
+poses, grid, sensor model, skipped scans, and the score with ``--world``.
+The grid is the report's 20 × 20 m at 5 cm centred on the frame's
 origin unless the trajectory leaves it; then a grid covering the whole
 trajectory is chosen (``--size`` forces a centred grid, ``--grow`` grows on
 demand instead).
@@ -101,8 +104,12 @@ def _poses(args, rec, scans):
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
+    from dataclasses import asdict
 
+    import numpy as np
+    import yaml
+
+    from ..atomic import write_text
     from ..errors import MapError
     from ..grid import GridSpec, SensorModel, build_map, save_map, score_map, visible_truth, world_map
     from ..io import open_recording
@@ -150,6 +157,23 @@ def run(args: argparse.Namespace) -> int:
         f"{grid.spec.width} x {grid.spec.height} cells at {grid.spec.resolution:g} m in frame "
         f"{grid.spec.frame_id} -> {yaml_path}, {pgm_path}"
     )
+    params = {
+        "source": str(rec.path),
+        "scan_topic": scans.topic,
+        "poses": what,
+        "deskewed": end is not None,
+        "scans": {"total": len(scans), "integrated": n_ok, "skipped": dict(result.skipped)},
+        "grid": {
+            "width": grid.spec.width,
+            "height": grid.spec.height,
+            "resolution": grid.spec.resolution,
+            "origin": list(grid.spec.origin),
+            "frame_id": grid.spec.frame_id,
+            "auto_grow": bool(args.grow),
+        },
+        "sensor_model": asdict(model),
+        "map_file_flavor": args.flavor,
+    }
     if args.bag:
         from ..grid import write_map_bag
 
@@ -164,5 +188,9 @@ def run(args: argparse.Namespace) -> int:
         else:
             truth = world_map(load_world(args.world), grid.spec)
             truth = visible_truth(truth, grid.spec, start[::5], model.max_range or scans.range_max)
-            print(f"map: {score_map(occ, truth)}")
+            score = score_map(occ, truth)
+            params["score"] = {"world": str(args.world), **score.as_dict()}
+            print(f"map: {score}")
+    params_path = yaml_path.with_name(yaml_path.stem + ".params.yaml")
+    write_text(params_path, yaml.safe_dump(params, sort_keys=False))
     return 0
