@@ -289,8 +289,8 @@ def render_frame(
     scene = raster.WallScene(segments, heights, T_map_optical, opt)
     canvas = scene.background()
     T_optical_map = invert_transform(T_map_optical)
-    quads = [raster.marker_quad(m, T_optical_map, scene) for m in world.markers]
-    raster.draw_quads(canvas, [q for q in quads if q is not None], opt, scene)
+    quads = raster.marker_quads(list(world.markers), T_optical_map, opt, scene.height)
+    raster.draw_quads(canvas, quads, opt, scene)
     return finish(canvas, params, rng, exposure=exposure, blur=blur)
 
 

@@ -22,6 +22,7 @@ import numpy as np
 from lego_slam.errors import MarkerError
 
 INK, PAPER = 0.04, 0.88  # albedo of printed black and of white paper
+BG_FACTOR = 3  # walls, floor and ceiling are ray-cast every 3 output pixels (they vary slowly)
 _LIGHT = np.array([math.cos(0.7), math.sin(0.7)])  # dominant horizontal light direction in map
 
 
@@ -42,6 +43,9 @@ class Optics:
     vignette : (H, W) float32
     map_lo : (H/2, W/2, 2) float32
         Canvas coordinates of the half-resolution output grid (for the colour planes).
+    bg_rays : (hb, wb, 3) float32
+        Camera-frame rays (z = 1) of the coarse grid on which walls and floor are ray-cast
+        (every ``BG_FACTOR`` output pixels).
     gamma_lut : (256,) uint8
         Square-root-encoded 8-bit value → value encoded with the camera's gamma.
     """
@@ -54,6 +58,7 @@ class Optics:
     vignette: np.ndarray
     gamma_lut: np.ndarray
     map_lo: np.ndarray
+    bg_rays: np.ndarray
 
     def rays(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Camera-frame rays ``(..., 3)`` (z = 1) through canvas pixels ``u, v``."""
@@ -150,7 +155,13 @@ def build_optics(params) -> Optics:
     lut = np.round(255.0 * (np.arange(256) / 255.0) ** (2.0 / params.gamma)).astype(np.uint8)
     lo = (max(W // 2, 1), max(H // 2, 1))
     map_lo = np.dstack([cv2.resize(m, lo, interpolation=cv2.INTER_AREA) for m in (map_x, map_y)])
-    return Optics(s, K, (w, h), map_x, map_y, vignette, lut, map_lo)
+    f = BG_FACTOR * s
+    bw, bh = -(-w // f), -(-h // f)
+    u = (np.arange(bw) + 0.5) * (w / bw) - 0.5
+    v = (np.arange(bh) + 0.5) * (h / bh) - 0.5
+    uu, vv = np.meshgrid(u, v)
+    bg_rays = np.stack([(uu - cx) / fx, (vv - cy) / fy, np.ones_like(uu)], -1).astype(np.float32)
+    return Optics(s, K, (w, h), map_x, map_y, vignette, lut, map_lo, bg_rays)
 
 
 def apply_blur(img: np.ndarray, blur) -> np.ndarray:
@@ -213,12 +224,7 @@ class WallScene:
         self.opt = optics
         fwd = self.R[:2, 2]
         self.yaw = math.atan2(fwd[1], fwd[0]) if np.hypot(*fwd) > 1e-6 else 0.0
-        w, h = optics.size
-        self.bg_factor = 2 * optics.s
-        self.bw, self.bh = -(-w // self.bg_factor), -(-h // self.bg_factor)
-        u = (np.arange(self.bw) + 0.5) * (w / self.bw) - 0.5
-        v = (np.arange(self.bh) + 0.5) * (h / self.bh) - 0.5
-        d = (optics.rays(*np.meshgrid(u, v)) @ self.R.T).astype(np.float32)
+        d = optics.bg_rays @ self.R.T.astype(np.float32)
         az = self._azimuth(d)
         span = max(float(np.abs(az).max()), 0.05) + 0.05
         self.da = 0.5 / optics.K[0, 0]
@@ -333,8 +339,12 @@ class WallScene:
         fxp = px / 0.9 + 0.37 * row
         col = np.floor(fxp)
         fy, fx = py / 0.14 - row, fxp - col
-        seam = (np.minimum(fy, 1 - fy) < 0.03) | (np.minimum(fx, 1 - fx) < 0.006)
-        tone = (0.75 + 0.35 * _hash01(row, col)) * np.where(seam, 0.45, 1.0) / (1.0 + 0.04 * (tf * rho) ** 2)
+        # seams 5 mm wide, box-filtered over the pixel's footprint on the floor (no aliasing far away)
+        dist = tf * rho
+        foot = np.maximum(dist * dist * (BG_FACTOR / self.opt.K[0, 0]) / max(cz, 0.05), 0.005)
+        gap = np.minimum(np.minimum(fy, 1 - fy) * 0.14, np.minimum(fx, 1 - fx) * 0.9)
+        seam = (0.005 / foot) * np.clip(1.0 - gap / foot, 0.0, 1.0)
+        tone = (0.75 + 0.35 * _hash01(row, col)) * (1.0 - 0.6 * seam) / (1.0 + 0.04 * dist**2)
         # walls and obstacles: painted, per-segment tint and light, skirting board, faint texture
         m = len(self.seg)
         zw = np.where(wall, z, 0.0)
@@ -414,7 +424,9 @@ class Quad:
 
     ``tl, tr, bl`` : (3,) corners of the texture's top-left, top-right and
     bottom-left *outer* pixel corners, metres, optical frame.
-    ``shade`` : irradiance multiplying the albedo; ``occlude`` : test against walls.
+    ``shade`` : irradiance multiplying the albedo; ``occlude`` : test against walls;
+    ``grey`` : neutral in colour (else it keeps the colour of what lies under it, as paper
+    taped to a painted wall roughly does in the room's light - and it is cheaper).
     """
 
     texture: Texture
@@ -423,6 +435,7 @@ class Quad:
     bl: np.ndarray
     shade: float = 1.0
     occlude: bool = True
+    grey: bool = True
 
     @property
     def corners(self) -> np.ndarray:
@@ -430,22 +443,40 @@ class Quad:
         return np.array([self.tl, self.tr, self.tr + self.bl - self.tl, self.bl])
 
 
-def marker_quad(marker, T_optical_map: np.ndarray, scene: WallScene, quiet_cells: int = 1) -> Quad | None:
-    """Quad of a world marker (with its quiet zone), or None if it faces away or is behind the camera."""
-    tex = marker_texture(marker.dictionary, int(marker.id), quiet_cells)
-    cells = tex.levels[0].shape[1] - 2 * quiet_cells
-    half = 0.5 * float(marker.size) * (cells + 2 * quiet_cells) / cells
-    T = T_optical_map @ np.asarray(marker.T_map_marker, dtype=float)
-    R, t = T[:3, :3], T[:3, 3]
-    tl = t + R @ (-half, half, 0.0)
-    tr = t + R @ (half, half, 0.0)
-    bl = t + R @ (-half, -half, 0.0)
-    if float(R[:, 2] @ t) >= 0.0:  # marker normal points away from the camera
-        return None
-    n_map = np.asarray(marker.T_map_marker, dtype=float)[:3, 2]
-    nxy = n_map[:2] / max(np.hypot(*n_map[:2]), 1e-9)
-    z = float(np.asarray(marker.T_map_marker)[2, 3])
-    return Quad(tex, tl, tr, bl, shade=float(light_shade(nxy, np.array(z), scene.height)))
+def marker_quads(
+    markers, T_optical_map: np.ndarray, optics: Optics, height: float, quiet_cells: int = 1
+) -> list[Quad]:
+    """Quads of the world markers (with quiet zones) that face the camera and may be in view.
+
+    Markers behind the camera, facing away or whose centre is far outside the
+    canvas are culled here in one vectorised pass; ``draw_quads`` clips the rest.
+    """
+    if not len(markers):
+        return []
+    T_map = np.stack([np.asarray(m.T_map_marker, dtype=float) for m in markers])
+    T = T_optical_map @ T_map
+    R, t = T[:, :3, :3], T[:, :3, 3]
+    size = np.array([float(m.size) for m in markers])
+    facing = np.einsum("ni,ni->n", R[:, :, 2], t) < 0.0
+    front = t[:, 2] > 0.05
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = (t @ optics.K.T)[:, :2] / t[:, 2:3]
+    w, h = optics.size
+    reach = 2.0 * size[:, None] * optics.K[0, 0] / np.maximum(t[:, 2:3], 1e-6)  # generous radius, px
+    near = np.all((uv > -reach) & (uv < np.array([w, h]) + reach), axis=1)
+    out = []
+    for i in np.nonzero(facing & front & near)[0]:
+        m = markers[i]
+        tex = marker_texture(m.dictionary, int(m.id), quiet_cells)
+        cells = tex.levels[0].shape[1] - 2 * quiet_cells
+        half = 0.5 * size[i] * (cells + 2 * quiet_cells) / cells
+        Ri, ti = R[i], t[i]
+        n_map = T_map[i, :3, 2]
+        nxy = n_map[:2] / max(np.hypot(*n_map[:2]), 1e-9)
+        shade = float(light_shade(nxy, np.array(T_map[i, 2, 3]), height))
+        tl, tr, bl = ti + Ri @ (-half, half, 0.0), ti + Ri @ (half, half, 0.0), ti + Ri @ (-half, -half, 0.0)
+        out.append(Quad(tex, tl, tr, bl, shade=shade, grey=False))
+    return out
 
 
 def draw_quads(canvas: Canvas, quads: list[Quad], optics: Optics, scene: WallScene | None) -> None:
@@ -486,6 +517,7 @@ def draw_quads(canvas: Canvas, quads: list[Quad], optics: Optics, scene: WallSce
         region = canvas.luma[y0:y1, x0:x1]
         region *= 1.0 - alpha
         region += np.float32(q.shade) * val
-        if canvas.grey is None:
-            canvas.grey = np.zeros_like(canvas.luma)
-        np.maximum(canvas.grey[y0:y1, x0:x1], alpha, out=canvas.grey[y0:y1, x0:x1])
+        if q.grey:
+            if canvas.grey is None:
+                canvas.grey = np.zeros_like(canvas.luma)
+            np.maximum(canvas.grey[y0:y1, x0:x1], alpha, out=canvas.grey[y0:y1, x0:x1])
