@@ -9,6 +9,7 @@
 * :mod:`lego_slam.posegraph.optimize` — sparse dogleg / Gauss–Newton / Levenberg–Marquardt.
 * :mod:`lego_slam.posegraph.keyframes` — keyframe selection, odometry-chain graphs.
 * :mod:`lego_slam.posegraph.loop_closure` — proximity candidates and matcher verification.
+* :mod:`lego_slam.posegraph.slam` — keyframe SLAM: ICP edges, incremental loop closing.
 * :mod:`lego_slam.posegraph.synthetic` — Manhattan-world graphs with truth, false loop closures.
 
 Examples

@@ -1,0 +1,224 @@
+"""Lidar pose-graph SLAM back end: keyframes, scan-matched edges, incremental loop closing.
+
+Given the scans of a recording and a first trajectory estimate (wheel or lidar
+odometry), :func:`posegraph_slam`
+
+1. selects keyframes (:func:`lego_slam.posegraph.keyframes.select_keyframes`);
+2. links consecutive keyframes by registering their scans with ICP from the
+   odometry guess (falling back to the odometry increment when ICP fails);
+   each edge's information is the inverse of the ICP covariance plus a floor
+   (ICP covariances from the residuals are optimistic);
+3. every ``optimize_every`` keyframes, looks for loop closures of the new
+   keyframes near their current estimate, verifies them by ICP with a fitness
+   test, and re-optimises the graph (robust kernel on loop edges) when any
+   were accepted, so later searches start from a corrected map;
+4. optimises once more at the end.
+
+This is what slam_toolbox and Cartographer do in 2D, in a few dozen lines over
+the kit's pieces.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from lego_slam.errors import LegoSlamError
+from lego_slam.geometry import compose, matrix_to_se2, relative
+
+from .graph import PoseGraph, PoseGraphError
+from .keyframes import select_keyframes
+from .loop_closure import LoopClosure, Matcher, add_loop_closures, icp_matcher, proximity_candidates
+from .optimize import OptimizationResult, OptimizerParams, optimize
+
+if TYPE_CHECKING:
+    from lego_slam.icp import ICPConfig
+
+__all__ = ["SlamConfig", "SlamResult", "posegraph_slam"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SlamConfig:
+    """Parameters of :func:`posegraph_slam` (metres, radians).
+
+    Attributes
+    ----------
+    keyframe_distance, keyframe_rotation : float
+        A new keyframe after this much motion or rotation.
+    sigma_floor : (3,) float
+        Standard deviations ``[x, y, yaw]`` added (in quadrature) to every ICP covariance.
+    odometry_sigma : (3,) float
+        Standard deviations of an odometry increment used when ICP fails.
+    loop_max_distance : float
+        Search radius for loop-closure candidates around a keyframe's estimate.
+    loop_min_gap : int
+        Smallest keyframe-index gap of a loop closure.
+    loop_max_per_node : int
+        Nearest candidates tried per new keyframe.
+    loop_max_rmse, loop_min_inlier_fraction : float
+        Fitness test of a loop-closure registration.
+    loop_max_correction : (metres, radians) or None
+        Reject loop matches that moved farther than this from the guess.
+    optimize_every : int
+        Keyframes between loop searches (and optimisations, when loops were found).
+    icp : ICPConfig or None
+        Registration parameters for odometry and loop edges.
+    optimizer : OptimizerParams
+        Final and intermediate optimisation (DCS on loop edges by default).
+    """
+
+    keyframe_distance: float = 0.3
+    keyframe_rotation: float = float(np.deg2rad(15.0))
+    sigma_floor: tuple[float, float, float] = (0.01, 0.01, float(np.deg2rad(0.5)))
+    odometry_sigma: tuple[float, float, float] = (0.05, 0.05, float(np.deg2rad(2.0)))
+    loop_max_distance: float = 2.0
+    loop_min_gap: int = 20
+    loop_max_per_node: int = 2
+    loop_max_rmse: float = 0.05
+    loop_min_inlier_fraction: float = 0.5
+    loop_max_correction: tuple[float, float] | None = (1.5, 0.6)
+    optimize_every: int = 10
+    icp: ICPConfig | None = None
+    optimizer: OptimizerParams = field(default_factory=lambda: OptimizerParams(kernel="dcs"))
+
+
+@dataclass
+class SlamResult:
+    """What :func:`posegraph_slam` returns.
+
+    Attributes
+    ----------
+    graph : PoseGraph
+        Keyframe nodes (stamps, scan indices) at their optimised poses.
+    keyframes : (K,) int
+        Index of each keyframe's scan in the input.
+    initial : (K, 3) float
+        Keyframe poses before any optimisation (composed scan-matched edges).
+    result : OptimizationResult
+        The final optimisation.
+    closures : list of LoopClosure
+        Every verified candidate, accepted or not.
+    icp_failures : int
+        Odometry edges that fell back to the odometry increment.
+    config : SlamConfig
+    """
+
+    graph: PoseGraph
+    keyframes: NDArray[np.int64]
+    initial: FloatArray
+    result: OptimizationResult
+    closures: list[LoopClosure]
+    icp_failures: int
+    config: SlamConfig
+
+    @property
+    def poses(self) -> FloatArray:
+        return self.result.poses
+
+    @property
+    def n_loops(self) -> int:
+        return sum(c.accepted for c in self.closures)
+
+
+def posegraph_slam(
+    points: Sequence[ArrayLike],
+    poses: ArrayLike,
+    stamps: ArrayLike,
+    *,
+    config: SlamConfig | None = None,
+    match: Matcher | None = None,
+    progress: bool = False,
+) -> SlamResult:
+    """Build and optimise a keyframe pose graph from scans and an odometry estimate.
+
+    Parameters
+    ----------
+    points : sequence of N (M_k, 2) float
+        Each scan's points in the robot (``base_link``) frame, metres.
+    poses : (N, 3) float
+        Odometry estimate of ``base_link`` at each scan (wheel or lidar odometry).
+    stamps : (N,) float
+        Scan times, seconds.
+    config : SlamConfig, optional
+    match : Matcher, optional
+        Loop-closure matcher on *keyframe* indices; default ICP on the keyframe scans.
+    progress : bool
+        Show a tqdm progress bar over the keyframes.
+
+    Returns
+    -------
+    SlamResult
+    """
+    from lego_slam.icp import icp
+
+    cfg = config or SlamConfig()
+    p = np.asarray(poses, dtype=float)
+    t = np.asarray(stamps, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or len(p) != len(points) or t.shape != (len(p),):
+        raise PoseGraphError(
+            f"need N scans, (N, 3) poses and (N,) stamps; got {len(points)}, {p.shape}, {t.shape}"
+        )
+    keys = select_keyframes(p, min_distance=cfg.keyframe_distance, min_rotation=cfg.keyframe_rotation)
+    kf_points = [np.asarray(points[k], dtype=float) for k in keys]
+    floor = np.diag(np.square(cfg.sigma_floor))
+    odo_cov = np.diag(np.square(cfg.odometry_sigma))
+    matcher = match or icp_matcher(
+        kf_points,
+        config=cfg.icp,
+        max_rmse=cfg.loop_max_rmse,
+        min_inlier_fraction=cfg.loop_min_inlier_fraction,
+    )
+    graph = PoseGraph()
+    graph.add_node(p[keys[0]], stamp=t[keys[0]], scan_index=int(keys[0]), fixed=True)
+    initial = [p[keys[0]].copy()]
+    closures: list[LoopClosure] = []
+    linked: set[tuple[int, int]] = set()
+    failures, last_search = 0, 0
+    opt_params = replace(cfg.optimizer, max_iterations=max(cfg.optimizer.max_iterations, 50))
+    result = None
+    steps = range(1, len(keys))
+    if progress:
+        from tqdm.auto import tqdm
+
+        steps = tqdm(steps, desc="pose graph", unit="keyframe")
+    for k in steps:
+        guess = relative(p[keys[k - 1]], p[keys[k]])
+        try:
+            reg = icp(kf_points[k], kf_points[k - 1], init=guess, config=cfg.icp)
+            ok = reg.converged and not reg.degenerate and not reg.reason
+        except LegoSlamError:
+            ok = False
+        if ok:
+            z, cov = matrix_to_se2(reg.T), reg.covariance + floor
+        else:
+            z, cov, failures = guess, odo_cov, failures + 1
+        graph.add_node(compose(graph.poses_list[-1], z), stamp=t[keys[k]], scan_index=int(keys[k]))
+        initial.append(compose(initial[-1], z))
+        graph.add_odometry_edge(k - 1, k, z, covariance=cov)
+        if k - last_search >= cfg.optimize_every or k == len(keys) - 1:
+            new = np.arange(last_search + 1, k + 1)
+            last_search = k
+            cand = proximity_candidates(
+                graph.poses,
+                max_distance=cfg.loop_max_distance,
+                min_index_gap=cfg.loop_min_gap,
+                max_per_node=cfg.loop_max_per_node,
+                nodes=new,
+                exclude=linked,
+            )
+            if len(cand):
+                linked |= set(map(tuple, cand.tolist()))
+                found = add_loop_closures(graph, cand, matcher, max_correction=cfg.loop_max_correction)
+                closures += found
+                if any(c.accepted for c in found):
+                    result = optimize(graph, opt_params)
+                    graph.set_poses(result.poses)
+    result = optimize(graph, opt_params)
+    graph.set_poses(result.poses)
+    return SlamResult(graph, keys, np.array(initial), result, closures, failures, cfg)
