@@ -259,6 +259,18 @@ def test_beams_leaving_the_grid_are_cut_at_its_edge():
     assert g.logodds.max() == pytest.approx(logit(0.5))  # the end lies outside: no hit
 
 
+def test_absurd_ranges_without_limits_stay_cheap_and_safe():
+    g = LogOddsGrid(SPEC, SensorModel(max_range=None, clear_range=0.0))
+    pose = np.array([0.05, 0.05, 0.0])
+    rays = g.integrate(np.array([1e9, 1.0]), np.array([0.0, np.pi / 2]), pose, 0.0, np.inf)
+    assert rays.hit.size == 1 and rays.free.size == 20 + 10  # +x to the edge, +y up to the hit
+    np.testing.assert_allclose(g.logodds[20, 20:40], logit(0.4), rtol=1e-6)
+    grow = LogOddsGrid(SPEC, SensorModel(max_range=None), auto_grow=True)
+    with pytest.raises(MapError, match="finite range limit"):
+        grow.integrate(np.array([1e9]), np.array([0.0]), pose, 0.0, np.inf)
+    assert grow.spec == SPEC
+
+
 def test_auto_grow_keeps_old_cells_in_place():
     g = LogOddsGrid(SPEC, SensorModel(), auto_grow=True, grow_step=1.0)
     pose = np.array([0.05, 0.05, 0.0])

@@ -187,6 +187,8 @@ class LogOddsGrid:
             ends = pose[:2] + length[:, None] * np.c_[np.cos(theta), np.sin(theta)]
         start = self.spec.world_to_cell(pose[:2])
         if self.auto_grow:
+            if not math.isfinite(far) and is_hit.any():
+                raise MapError("auto_grow needs a finite range limit: set SensorModel.max_range or range_max")
             self._grow_to_hold(np.vstack([pose[None, :2], ends]))
             start = self.spec.world_to_cell(pose[:2])
         elif not self.spec.inside(start):
@@ -197,6 +199,18 @@ class LogOddsGrid:
                 "use a bigger grid or auto_grow=True"
             )
         end_cells = self.spec.world_to_cell(ends)
+        # a beam reaching far beyond the grid only matters up to the grid's edge: shorten absurd
+        # lengths (e.g. 1e9 m with no range limit) to twice the grid's diagonal; their ends lie
+        # outside the grid either way, so no hit is lost
+        reach = 2 * math.hypot(self.spec.width, self.spec.height)
+        d = np.abs(end_cells - start).max(axis=1)
+        too_far = d > reach
+        if too_far.any():
+            scale = reach / d[too_far]
+            end_cells[too_far] = start + np.rint((end_cells[too_far] - start) * scale[:, None]).astype(
+                np.int64
+            )
+            is_hit = is_hit & ~too_far
         cx, cy, _, last = _trace(start[0], start[1], end_cells[:, 0], end_cells[:, 1])
         w, h = self.spec.width, self.spec.height
         ok = (cx.view(np.uint32) < w) & (cy.view(np.uint32) < h)
