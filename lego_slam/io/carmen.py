@@ -232,7 +232,12 @@ def read_carmen(path: str | Path) -> Recording:
         ``odometry["ODOM"]``; stamps are ``ipc_timestamp`` seconds.
     """
     path = Path(path)
-    text = read_text(path)
+    return parse_carmen(read_text(path), path)
+
+
+def parse_carmen(text: str, path: str | Path = "log") -> Recording:
+    """Parse the (decompressed) text of a CARMEN log; ``path`` names it in messages."""
+    path = Path(path)
     groups: dict[str, list[tuple[int, str]]] = defaultdict(list)
     other = Counter()
     params: dict[str, str] = {}

@@ -1,8 +1,8 @@
 """Benchmarks of lego_slam.io (run with ``./kit bench`` or ``pytest -s tests/benchmarks/bench_io.py``).
 
 1. The Intel CARMEN log (13,631 scans): the kit's vectorised parser against
-   a plain Python line-by-line parser of the same records, and against the
-   bare bzip2 decompression that both must pay.
+   a plain Python line-by-line parser of the same (already decompressed)
+   text, and the total time to open the log.
 2. A ROS 2 bag of 3,000 scans of 681 beams written in tmp: the kit's
    reader (``open_recording(...).scan()``) against a plain rosbags
    ``AnyReader`` loop that deserialises the same scans into a numpy array.
@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import bz2
 import time
 
 import numpy as np
@@ -28,37 +27,40 @@ def _best(fn, repeat=3):
     return best, out
 
 
-def _naive_carmen(path):
+def _naive_carmen(text):
     stamps, ranges = [], []
-    with bz2.open(path, "rt") as f:
-        for line in f:
-            tok = line.split()
-            if tok and tok[0] == "FLASER":
-                n = int(tok[1])
-                ranges.append([float(x) for x in tok[2 : 2 + n]])
-                stamps.append(float(tok[2 + n + 6]))
+    for line in text.splitlines():
+        tok = line.split()
+        if tok and tok[0] == "FLASER":
+            n = int(tok[1])
+            ranges.append([float(x) for x in tok[2 : 2 + n]])
+            stamps.append(float(tok[2 + n + 6]))
     return np.asarray(stamps), np.asarray(ranges, dtype=np.float32)
 
 
 def test_bench_intel_parse(shared_data):
+    from lego_slam.io.carmen import parse_carmen, read_text
+
     path = shared_data("carmen/intel.clf.bz2")
-    t_kit, rec = _best(lambda: open_recording(path))
-    t_naive, (stamps, ranges) = _best(lambda: _naive_carmen(path))
-    t_bz2, _ = _best(lambda: bz2.open(path, "rb").read())
+    t_read, text = _best(lambda: read_text(path))
+    t_kit, rec = _best(lambda: parse_carmen(text, path))
+    t_naive, (stamps, ranges) = _best(lambda: _naive_carmen(text))
+    t_open, _ = _best(lambda: open_recording(path))
     s = rec.scan()
     np.testing.assert_array_equal(s.ranges, ranges)
     np.testing.assert_array_equal(s.stamps, stamps)
     n = len(s)
     print(
-        f"\nIntel CARMEN log, {n} scans + {len(rec.odom())} odometry lines:"
-        f"\n  kit open_recording      {t_kit:.3f} s  ({n / t_kit:,.0f} scans/s)"
-        f"\n  plain Python parser     {t_naive:.3f} s  ({n / t_naive:,.0f} scans/s, FLASER only)"
-        f"\n  bzip2 decompression     {t_bz2:.3f} s  (floor for both)"
-        f"\n  kit speed-up vs plain:  {t_naive / t_kit:.2f}x; kit time / decompression: {t_kit / t_bz2:.2f}"
+        f"\nIntel CARMEN log, {n} scans + {len(rec.odom())} odometry lines ({len(text) / 1e6:.1f} MB of text):"
+        f"\n  bzip2 decompression + decode    {t_read:.3f} s"
+        f"\n  kit parse (FLASER, ODOM, PARAM) {t_kit:.3f} s  ({n / t_kit:,.0f} scans/s)"
+        f"\n  plain Python parse (FLASER)     {t_naive:.3f} s  ({n / t_naive:,.0f} scans/s)"
+        f"\n  kit open_recording, total       {t_open:.3f} s  ({n / t_open:,.0f} scans/s)"
+        f"\n  kit parse speed-up vs plain: {t_naive / t_kit:.2f}x"
     )
     assert n == 13631
-    assert t_kit < t_naive, "the vectorised parser must beat a plain Python loop"
-    assert t_kit < 4 * t_bz2, "parsing should cost at most a few times the decompression"
+    assert t_kit < 0.8 * t_naive, "the vectorised parser must beat a plain Python loop that reads less"
+    assert t_open < 5.0, "the Intel log must open in a few seconds"
 
 
 def _write_bag(path, n=3000, beams=681):
