@@ -40,6 +40,9 @@ def test_posegraph_slam_closes_the_loops(two_laps):
     assert all(res.graph.edges[c.edge].kind == "loop" for c in res.closures if c.accepted)
     traj = res.graph.trajectory()
     assert len(traj) == len(k)
+    dense = res.dense_poses(odo)
+    np.testing.assert_allclose(dense[k], res.poses, atol=1e-12)
+    assert dense.shape == odo.shape and np.abs(dense[:, :2] - truth[:, :2]).max() < 0.03
 
 
 def test_posegraph_slam_checks_its_input(two_laps):

@@ -125,6 +125,22 @@ class SlamResult:
     def n_loops(self) -> int:
         return sum(c.accepted for c in self.closures)
 
+    def dense_poses(self, poses: ArrayLike) -> FloatArray:
+        """Optimised poses of *every* scan, ``(N, 3)``.
+
+        Scan ``n`` takes the optimised pose of the last keyframe at or before it,
+        composed with the odometry motion from that keyframe to ``n``.
+
+        Parameters
+        ----------
+        poses : (N, 3) float
+            The odometry estimate given to :func:`posegraph_slam`.
+        """
+        p = np.asarray(poses, dtype=float)
+        owner = np.searchsorted(self.keyframes, np.arange(len(p)), side="right") - 1
+        kp = self.keyframes[owner]
+        return compose(self.result.poses[owner], relative(p[kp], p))
+
 
 def posegraph_slam(
     points: Sequence[ArrayLike],
