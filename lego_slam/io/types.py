@@ -219,10 +219,12 @@ class ImageStream:
         encoding (``"bgr8"``, ``"rgb8"``, ``"mono8"``, ...).
     compressed : bool
     loader : callable
-        ``loader(indices) -> iterator of (index, raw message bytes)``; set by
-        the reader.  Use :meth:`frame`, :meth:`frames` or iteration instead.
+        ``loader(indices) -> iterator of (index, message)`` in increasing index
+        order, reading only the time range of the requested frames; set by the
+        reader.  Use :meth:`frame`, :meth:`frames` or iteration instead.
     decoder : callable
-        ``decoder(raw) -> (H, W, 3) uint8 BGR`` or ``(H, W)`` for mono.
+        ``decoder(message) -> (H, W, 3) uint8 BGR`` or ``(H, W)`` for mono
+        (uint16/float32 for depth encodings).
     """
 
     stamps: np.ndarray
