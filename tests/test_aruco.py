@@ -177,7 +177,7 @@ def test_poses_in_base_frame():
     T_cam_m = make_transform(FACING, [0.1, 0.0, 1.5])
     corners = CAM.project(marker_object_points(0.12) @ T_cam_m[:3, :3].T + T_cam_m[:3, 3])
     p = estimate_pose(corners, 0.12, CAM, marker_id=4, prior=T_cam_m)
-    worse = estimate_pose(corners + 0.8, 0.12, CAM, marker_id=4)
+    worse = estimate_pose(corners + [[0.8, 0], [-0.8, 0.5], [0, 0], [0.3, -0.6]], 0.12, CAM, marker_id=4)
     out = poses_in_frame([worse, p], T_base_optical)
     assert list(out) == [4]
     T_base_m = out[4]

@@ -32,7 +32,8 @@ def refine_corners_lines(
     until it settles; edges of inner white bits have the opposite sign and
     are ignored); a line is fitted (total least squares, once more without
     outlying points); each corner becomes the intersection of its two sides.
-    A second pass samples around the first pass's lines.  A marker whose
+    A second pass samples around the first pass's lines where they moved by
+    more than 0.4 of the profiles' reach.  A marker whose
     corners would move by more than 0.4 cell keeps its previous corners.
 
     Parameters
@@ -67,8 +68,10 @@ def refine_corners_lines(
         new, ok = _intersect(*_fit_lines(img, current[active], reach[active]))
         idx = np.flatnonzero(active)
         ok &= np.linalg.norm(new - quads[idx], axis=2).max(axis=1) <= limit[idx]
+        moved = np.linalg.norm(new - current[idx], axis=2).max(axis=1)
         current[idx[ok]] = new[ok]
-        active[idx[~ok]] = False
+        # sample again around the new lines only where they moved far into the profiles' reach
+        active[idx] = ok & (moved > 0.4 * reach[idx].min(axis=1))
     return current.astype(np.float32)
 
 

@@ -6,13 +6,17 @@ Detection + pose of every marker in 640x480 frames rendered by the simulator
 per frame), timed for:
 
 * the kit: ``MarkerDetector`` (edge-line corner refinement in linear light)
-  + ``estimate_poses`` (IPPE_SQUARE, both solutions polished by LM, ambiguity
+  + ``estimate_poses`` (IPPE_SQUARE, solutions polished by Gauss-Newton, ambiguity
   test, covariance);
 * the plain OpenCV recipe a tutorial gives: ``ArucoDetector`` with
   ``CORNER_REFINE_SUBPIX`` + one ``cv2.solvePnP(..., SOLVEPNP_IPPE_SQUARE)``
   per marker.
 
-Goal: the kit at >= 60 frames/s on this machine (2 shared cores).
+Goal: the kit at >= 60 frames/s on this machine.  The machine's 2 cores are
+shared by several people, so wall-clock rates swing by 3-4x with their load;
+the goal is asserted on the CPU time of one core (``cv2.setNumThreads(1)``,
+``time.process_time``), which other processes do not inflate.  Wall-clock
+figures are printed too.
 """
 
 from __future__ import annotations
@@ -44,13 +48,13 @@ def _frames(n=12):
     return frames, CameraModel.from_camera_info(params.to_camera_info()), world.markers[0].size
 
 
-def _time(fn, frames, repeat=7):
+def _time(fn, frames, repeat=7, clock=time.process_time):
     best = float("inf")
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = clock()
         for f in frames:
             fn(f)
-        best = min(best, (time.perf_counter() - t) / len(frames))
+        best = min(best, (clock() - t) / len(frames))
     return best
 
 
@@ -74,13 +78,24 @@ def test_bench_detection_and_pose():
 
     n_markers = [len(kit(f)) for f in frames]
     assert min(n_markers) >= 2 and sum(n_markers) == sum(len(plain(f)) for f in frames)
-    t_kit = _time(kit, frames)
-    t_plain = _time(plain, frames)
-    t_detect = _time(lambda f: det.detect(f), frames)
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        t_kit = _time(kit, frames)
+        t_plain = _time(plain, frames)
+        t_detect = _time(lambda f: det.detect(f), frames)
+        detections = [det.detect(f) for f in frames]
+        t_pose = _time(lambda d: estimate_poses(d, size, cam), detections)
+    finally:
+        cv2.setNumThreads(threads)
+    wall_kit = _time(kit, frames, clock=time.perf_counter)
+    wall_plain = _time(plain, frames, clock=time.perf_counter)
     print(
-        f"\naruco 640x480, {np.mean(n_markers):.1f} markers/frame: kit {1 / t_kit:.0f} frames/s "
-        f"({1e3 * t_kit:.2f} ms: detection {1e3 * t_detect:.2f} ms, poses {1e3 * (t_kit - t_detect):.2f} ms); "
-        f"plain OpenCV subpix+solvePnP {1 / t_plain:.0f} frames/s ({1e3 * t_plain:.2f} ms); "
-        f"kit/plain time ratio {t_kit / t_plain:.2f}"
+        f"\naruco 640x480, {np.mean(n_markers):.1f} markers/frame, CPU time of one core: "
+        f"kit {1 / t_kit:.0f} frames/s ({1e3 * t_kit:.2f} ms; detection {1e3 * t_detect:.2f} ms, "
+        f"poses {1e3 * t_pose:.2f} ms), plain OpenCV subpix + solvePnP {1 / t_plain:.0f} frames/s "
+        f"({1e3 * t_plain:.2f} ms), kit/plain {t_kit / t_plain:.2f}; wall clock ({cv2.getNumThreads()} threads, "
+        f"shared machine): kit {1 / wall_kit:.0f} frames/s, plain {1 / wall_plain:.0f} frames/s"
     )
     assert 1 / t_kit >= 60.0
+    assert t_kit / t_plain < 3.0  # the edge-line refinement and the pose polish cost at most 3x plain OpenCV
