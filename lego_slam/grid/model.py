@@ -42,7 +42,9 @@ class SensorModel:
         How far beams *without* a return (``+inf``, ``>= range_max``) clear
         free space (None: up to ``max_range``; 0: not at all).  A dropout on a
         dark or grazing wall also reads "no return", so clearing far erases
-        real walls: the default is 1 m.
+        real walls: the default is 0.5 m (in the simulated room, clearing 2 m drops
+        the free-space IoU from 0.99 to 0.85, clearing up to ``max_range`` to 0.49;
+        see notebook 06).
     """
 
     p_hit: float = 0.7
