@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import math
 import os
 from dataclasses import dataclass
@@ -32,6 +33,7 @@ import numpy as np
 import yaml
 
 from lego_slam.atomic import atomic_path
+from lego_slam.errors import CalibrationError
 from lego_slam.geometry import make_transform, rpy_to_matrix
 from lego_slam.sim import raster
 from lego_slam.sim.camera import Blur, CameraParams, finish, optics
@@ -142,13 +144,9 @@ def board_quad(board, T_cam_board: np.ndarray, shade: float) -> raster.Quad:
     return raster.Quad(_texture(board), tl, tr, bl, shade=shade, occlude=False)
 
 
-_TEXTURES: dict = {}
-
-
+@functools.lru_cache(maxsize=8)
 def _texture(board) -> raster.Texture:
-    if board not in _TEXTURES:
-        _TEXTURES[board] = board.texture()
-    return _TEXTURES[board]
+    return board.texture()
 
 
 def sample_pose(board, params: CameraParams, rng: np.random.Generator, target_uv, *,
@@ -214,7 +212,7 @@ def sample_pose(board, params: CameraParams, rng: np.random.Generator, target_uv
             ok = bool(inside(uv.reshape(-1, 2), 3).all())
         if ok:
             return make_transform(R, t)
-    raise RuntimeError(f"no board pose near {target_uv} fits the image")  # pragma: no cover
+    raise CalibrationError(f"{board.spec}: no hand-held pose near pixel {tuple(target_uv)} fits the image")
 
 
 def _background(opt: raster.Optics, rng: np.random.Generator) -> raster.Canvas:
