@@ -143,3 +143,25 @@ def test_corrupt_compressed_log(tmp_path):
     path.write_bytes(bz2.compress(_log_text().encode())[:60])
     with pytest.raises(RecordingError, match=r"broken\.clf\.bz2.*decompress"):
         open_recording(path)
+
+
+def test_beam_layout_agrees_with_corrected_poses(shared_data):
+    """With the GMapping-corrected poses, consecutive scans overlap best with beam 0 at -90 degrees."""
+    from scipy.spatial import cKDTree
+
+    s = open_recording(shared_data("carmen/intel-corrected.log.gz")).scan()
+    valid = s.valid() & (s.ranges < 20)
+
+    def world(i, offset_deg):
+        a = s.angles[valid[i]] + np.radians(offset_deg) + s.poses[i, 2]
+        r = s.ranges[i, valid[i]]
+        return np.column_stack([s.poses[i, 0] + r * np.cos(a), s.poses[i, 1] + r * np.sin(a)])
+
+    def misfit(offset_deg):
+        pairs = range(0, len(s) - 1, 4)
+        return np.mean(
+            [np.median(cKDTree(world(i, offset_deg)).query(world(i + 1, offset_deg))[0]) for i in pairs]
+        )
+
+    m0, centred, other = misfit(0.0), misfit(0.5), misfit(-0.5)
+    assert m0 < centred and m0 < other
