@@ -165,3 +165,18 @@ def test_beam_layout_agrees_with_corrected_poses(shared_data):
 
     m0, centred, other = misfit(0.0), misfit(0.5), misfit(-0.5)
     assert m0 < centred and m0 < other
+
+
+def test_format_found_from_content(tmp_path):
+    """A log without the usual suffix (or xz-compressed) is still recognised as CARMEN."""
+    import lzma
+
+    from lego_slam.io import detect_format
+
+    plain = tmp_path / "intel_run3"
+    plain.write_text(_log_text())
+    xz = tmp_path / "run.clf.xz"
+    xz.write_bytes(lzma.compress(_log_text().encode()))
+    for p in (plain, xz):
+        assert detect_format(p) == "carmen"
+        assert open_recording(p).scan().ranges.shape == (5, 8)
