@@ -260,3 +260,21 @@ def test_room_spin_markers_in_base_link():
                 near.append(np.linalg.norm(T_base_m[:3, 3] - truth[:3, 3]))
     assert len(seen) >= 30 and len(near) >= 10  # a 380 degree turn sees most of the room's 60 markers
     assert np.median(near) < 0.01 and np.max(near) < 0.03, np.round(near, 4)
+
+
+def test_drawing_outlines_and_axes():
+    from lego_slam.viz.camera import draw_axes, draw_markers
+
+    T = make_transform(FACING @ cv2.Rodrigues(np.radians([0.0, 20.0, 0.0]))[0], [0.0, 0.0, 1.0])
+    img = render_marker(CAM, T, 3, 0.12)
+    found = MarkerDetector("DICT_4X4_100").detect(img)
+    poses = estimate_poses(found, 0.12, CAM, priors={3: T})
+    out = draw_markers(img, found, poses, CAM)
+    assert out.shape == (480, 640, 3) and img.ndim == 2  # input untouched, colour output
+    # the outline is drawn in green on the detected edge; the x axis ends in red at its projection
+    tl, tr = found.corners_of(3)[:2]
+    mid = ((tl + tr) / 2).round().astype(int)
+    assert out[mid[1], mid[0], 1] > 200 and out[mid[1], mid[0], 2] < 100
+    x_end = CAM.project((T[:3, :3] @ [0.05, 0.0, 0.0] + T[:3, 3])[None])[0].round().astype(int)
+    patch = draw_axes(img, CAM, T, 0.06)[x_end[1] - 2 : x_end[1] + 3, x_end[0] - 2 : x_end[0] + 3]
+    assert (patch[..., 2] > 200).any() and (patch[..., 0] < 60).any()

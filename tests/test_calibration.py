@@ -100,6 +100,12 @@ def test_opencv_left_images_match_published(shared_data):
     assert same.camera.fx == same.camera.fy
     np.testing.assert_allclose(same.K, published.K, rtol=5e-4)
     np.testing.assert_allclose(same.D[:2], published.D[:2], atol=0.01)
+    # and so do the published per-view errors (same order: sorted file names)
+    fs = cv2.FileStorage(str(folder / "left_intrinsics.yml"), cv2.FILE_STORAGE_READ)
+    pub = fs.getNode("per_view_reprojection_errors").mat().ravel()
+    fs.release()
+    ratio = np.array(list(same.per_view_errors.values())) / pub
+    assert abs(np.median(ratio) - 1) < 0.02 and np.all(np.abs(ratio - 1) < 0.25), ratio
 
 
 def test_outlier_view_rejected(shared_data):

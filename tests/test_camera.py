@@ -185,3 +185,31 @@ def test_bad_input(tmp_path):
     cam = CameraModel(np.diag([100.0, 100.0, 1.0]), np.zeros(5), 64, 48)
     with pytest.raises(CalibrationError, match="32x24"):
         cam.undistort(np.zeros((24, 32), np.uint8))
+
+
+def test_rational_polynomial_model(tmp_path):
+    D = [0.1, -0.2, 0.001, -0.0005, 0.01, 0.05, -0.1, 0.02]
+    cam = CameraModel(
+        np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]]), D, 640, 480, "rational_polynomial"
+    )
+    u, v = np.meshgrid(np.linspace(0, 639, 7), np.linspace(0, 479, 5))
+    px = np.stack([u.ravel(), v.ravel()], 1)
+    np.testing.assert_allclose(cam.project(cam.rays(px)), px, atol=1e-6)
+    back = CameraModel.load(cam.save(tmp_path / "r.yaml"))
+    assert back.distortion_model == "rational_polynomial" and back.D.tolist() == D
+
+
+def test_distortion_field_plot(shared_data):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from lego_slam.viz.camera import plot_distortion_field
+
+    cam = _left_camera(shared_data)
+    fig = plot_distortion_field(cam, step=80)
+    q = fig.axes[0].collections[0]
+    d = np.hypot(q.U, q.V)
+    assert (
+        len(d) == 8 * 6 and d.max() > 10 * d.min()
+    )  # barrel distortion: small at the centre, large at the corners
+    assert f"max {d.max():.1f} px" in fig.axes[0].get_title()
