@@ -217,18 +217,27 @@ class CameraModel:
     # --- CameraInfo ---------------------------------------------------------
     @classmethod
     def from_camera_info(cls, info: CameraInfo, name: str = "camera") -> CameraModel:
-        """Build from a :class:`lego_slam.io.types.CameraInfo` (e.g. ``rec.camera()``)."""
+        """Build from a :class:`lego_slam.io.types.CameraInfo` (e.g. ``rec.camera()``).
+
+        An all-zero ``P`` or ``R`` (an uncalibrated driver) is replaced by the
+        default; a model name the kit does not know is accepted when all its
+        coefficients are zero (the RealSense driver's ``inverse_brown_conrady``
+        with ``D = 0``), since that means no distortion in any model.
+        """
         P = None if info.P is None or not np.any(info.P) else info.P
+        model, D = info.distortion_model or "plumb_bob", np.asarray(info.D, dtype=np.float64)
+        if model not in MODELS and not np.any(D):
+            model, D = "plumb_bob", np.zeros(5)
         return cls(
-            info.K,
-            info.D,
-            info.width,
-            info.height,
-            info.distortion_model or "plumb_bob",
-            info.frame_id,
-            name,
-            info.R if np.any(info.R) else np.eye(3),
-            P,
+            K=info.K,
+            D=D,
+            width=info.width,
+            height=info.height,
+            distortion_model=model,
+            frame_id=info.frame_id,
+            name=name,
+            R=info.R if np.any(info.R) else np.eye(3),
+            P=P,
         )
 
     def to_camera_info(
@@ -236,16 +245,16 @@ class CameraModel:
     ) -> CameraInfo:
         """The equivalent :class:`lego_slam.io.types.CameraInfo` (for the bag writer)."""
         return CameraInfo(
-            self.width,
-            self.height,
-            self.K.copy(),
-            self.D.copy(),
-            self.distortion_model,
-            self.R.copy(),
-            self.projection.copy(),
-            self.frame_id,
-            topic,
-            stamp,
+            width=self.width,
+            height=self.height,
+            K=self.K.copy(),
+            D=self.D.copy(),
+            distortion_model=self.distortion_model,
+            R=self.R.copy(),
+            P=self.projection.copy(),
+            frame_id=self.frame_id,
+            topic=topic,
+            stamp=stamp,
         )
 
     # --- files ------------------------------------------------------------

@@ -213,3 +213,13 @@ def test_distortion_field_plot(shared_data):
         len(d) == 8 * 6 and d.max() > 10 * d.min()
     )  # barrel distortion: small at the centre, large at the corners
     assert f"max {d.max():.1f} px" in fig.axes[0].get_title()
+
+
+def test_camera_info_without_distortion_under_another_model_name():
+    info = CameraInfo(
+        640, 480, np.diag([600.0, 600.0, 1.0]), np.zeros(5), distortion_model="inverse_brown_conrady"
+    )
+    cam = CameraModel.from_camera_info(info)
+    assert cam.distortion_model == "plumb_bob" and not cam.D.any()
+    with pytest.raises(CalibrationError, match="inverse_brown_conrady"):
+        CameraModel.from_camera_info(CameraInfo(640, 480, info.K, np.full(5, 0.1), "inverse_brown_conrady"))
