@@ -106,3 +106,26 @@ def test_bundled_data_stays_under_40_mb():
     root = data.path("")
     total = sum(p.stat().st_size for p in root.rglob("*") if p.is_file())
     assert total < 40e6
+
+
+@pytest.mark.parametrize("name", ["room_spin"])
+def test_bundled_bag_is_what_its_command_makes(world, tmp_path, name):
+    # same seed -> same messages: the bundled bag is reproducible by the current code
+    # (the camera is left out here for speed; it draws from its own random streams)
+    from rosbags.highlevel import AnyReader
+
+    from lego_slam.sim.record import simulate, write_bag
+
+    path = data.path(f"bags/{name}")
+    truth = yaml.safe_load((path / "truth.yaml").read_text())
+    fresh = write_bag(simulate(world, truth["scenario"], truth["seed"], camera=False), tmp_path / name)
+
+    def messages(p):
+        out = {}
+        with AnyReader([p]) as reader:
+            for conn, t, raw in reader.messages():
+                if not conn.topic.startswith("/camera"):
+                    out.setdefault(conn.topic, []).append((t, bytes(raw)))
+        return out
+
+    assert messages(fresh) == messages(path)

@@ -2,7 +2,7 @@
 
 Submodules (import them directly; this package imports nothing heavy):
 
-- :mod:`lego_slam.sim.world` — world YAML files: walls, obstacles, ArUco markers.
+- :mod:`lego_slam.sim.world` — worlds: walls, obstacles, ArUco markers (:mod:`~lego_slam.sim.worldfile` parses the YAML).
 - :mod:`lego_slam.sim.params` — robot, gyro and lidar parameter dataclasses, robot YAML files.
 - :mod:`lego_slam.sim.robot` — differential drive, wheel encoders, EV3 gyro, driver odometry.
 - :mod:`lego_slam.sim.teleop` — a person driving with ``teleop_twist_keyboard``.
@@ -11,6 +11,7 @@ Submodules (import them directly; this package imports nothing heavy):
 - :mod:`lego_slam.sim.camera` — RealSense D435 colour camera rendering markers.
 - :mod:`lego_slam.sim.boards` — calibration-board images (``data/calibration``).
 - :mod:`lego_slam.sim.visibility` — which markers the camera could see (detection ground truth).
-- :mod:`lego_slam.sim.record` — a whole scenario written as a ROS 2 bag with ``truth.yaml``.
+- :mod:`lego_slam.sim.simulation` — a scenario run: true motion and every sensor stream.
+- :mod:`lego_slam.sim.record` — a simulation written as a ROS 2 bag with ``truth.yaml``.
 - :mod:`lego_slam.sim.geometry2d` — rays, segments and polygons.
 """
