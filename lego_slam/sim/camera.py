@@ -37,7 +37,7 @@ import numpy as np
 from lego_slam.errors import WorldError
 from lego_slam.geometry import invert_transform, make_transform, rpy_to_matrix
 from lego_slam.io.types import CameraInfo
-from lego_slam.sim import raster
+from lego_slam.sim import raster, wallscene
 
 #: Rotation ``R_camera_link_optical``: columns are the optical axes in ``camera_link``.
 R_LINK_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -286,10 +286,10 @@ def render_frame(
     opt = optics(params)
     T_map_optical = np.asarray(T_map_optical, dtype=float)
     segments, heights = scene_edges(world, params)
-    scene = raster.WallScene(segments, heights, T_map_optical, opt)
+    scene = wallscene.WallScene(segments, heights, T_map_optical, opt)
     canvas = scene.background()
     T_optical_map = invert_transform(T_map_optical)
-    quads = raster.marker_quads(list(world.markers), T_optical_map, opt, scene.height)
+    quads = wallscene.marker_quads(list(world.markers), T_optical_map, opt, scene.height)
     raster.draw_quads(canvas, quads, opt, scene)
     return finish(canvas, params, rng, exposure=exposure, blur=blur)
 

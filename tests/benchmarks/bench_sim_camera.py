@@ -17,7 +17,7 @@ import numpy as np
 
 from lego_slam import data
 from lego_slam.geometry import transform_from_se2
-from lego_slam.sim import raster
+from lego_slam.sim import raster, wallscene
 from lego_slam.sim.camera import encode_jpeg, finish, optics, render_frame, scene_edges
 from lego_slam.sim.world import load_world
 
@@ -54,11 +54,11 @@ def test_render_rate_against_camera_rate():
         t = np.zeros(4)
         for T in poses:
             c = time.process_time()
-            scene = raster.WallScene(segs, heights, T, opt)
+            scene = wallscene.WallScene(segs, heights, T, opt)
             canvas = scene.background()
             t[0] += time.process_time() - c
             c = time.process_time()
-            quads = raster.marker_quads(list(world.markers), np.linalg.inv(T), opt, scene.height)
+            quads = wallscene.marker_quads(list(world.markers), np.linalg.inv(T), opt, scene.height)
             raster.draw_quads(canvas, quads, opt, scene)
             t[1] += time.process_time() - c
             c = time.process_time()
@@ -80,7 +80,7 @@ def test_render_rate_against_camera_rate():
     assert 1 / per_frame >= 2 * fps
 
 
-def _brute_force_first_hit(scene: raster.WallScene, d: np.ndarray):
+def _brute_force_first_hit(scene: wallscene.WallScene, d: np.ndarray):
     """Every ray against every edge (with heights): the textbook ray caster."""
     seg, c = scene.seg, scene.c
     rx, ry, rz = d[..., 0:1], d[..., 1:2], d[..., 2:3]
@@ -104,9 +104,9 @@ def test_wall_table_against_brute_force():
     T = _poses(world, 8)[3]
     d = opt.bg_rays @ T[:3, :3].T.astype(np.float32)
     d = d.astype(float)
-    scene = raster.WallScene(segs, heights, T, opt)
+    scene = wallscene.WallScene(segs, heights, T, opt)
     ref, t_brute, _ = _cpu(lambda: _brute_force_first_hit(scene, d), repeat=3)
-    (t_tab, *_), t_table, _ = _cpu(lambda: raster.WallScene(segs, heights, T, opt).first_hit(d), repeat=10)
+    (t_tab, *_), t_table, _ = _cpu(lambda: wallscene.WallScene(segs, heights, T, opt).first_hit(d), repeat=10)
     both = np.isfinite(ref) & np.isfinite(t_tab)
     agree = np.mean(np.abs(t_tab[both] - ref[both]) <= 0.01 * ref[both] + 1e-3)
     speedup = t_brute / t_table
