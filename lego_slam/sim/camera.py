@@ -4,21 +4,27 @@ The renderer is a small rasteriser made for one job: producing frames in which
 ``cv2.aruco`` finds the world's markers about as well (and as badly) as on the
 real robot.  A frame is built in five steps:
 
-1. **Background** - walls and obstacles as vertical surfaces (full height,
-   ``wall_height``), a parquet floor and a ceiling, ray-cast per pixel at half
-   resolution through a 1-D table "horizontal distance to the first wall per
-   azimuth" (walls are vertical, so one table serves every image row).
-2. **Planar textures** - every marker (with a white quiet zone) is a textured
+1. **Room** (:mod:`lego_slam.sim.wallscene`) - walls and obstacles as vertical
+   surfaces from the floor to their height, a parquet floor and a ceiling,
+   ray-cast every 3 px through a per-azimuth table of the nearest edges.
+2. **Markers** - every marker (with a one-cell white quiet zone) is a textured
    quad mapped with one ``cv2.warpPerspective`` into its bounding box of an
-   ideal *pinhole* canvas; texture mip-levels avoid aliasing; a per-pixel depth
-   test against the wall table hides markers behind obstacles or partitions.
+   ideal *pinhole* canvas (:mod:`lego_slam.sim.raster`); texture mip-levels
+   avoid aliasing; a per-pixel depth test against the wall table hides markers
+   behind obstacles or partitions; markers behind the camera, facing away or
+   out of view are culled.
 3. **Lens distortion** - one ``cv2.remap`` from the pinhole canvas (slightly
    wider than the image) to the distorted image, through the exact inverse of
    the plumb_bob model, so a rendered point lands where ``cv2.projectPoints``
-   puts it (tested to < 0.05 px).
-4. **Optics and sensor** - defocus and motion blur, exposure, vignetting, shot
-   and read noise, 12-bit quantisation and gamma.
+   puts it (to < 0.01 px).
+4. **Optics and sensor** - defocus and motion blur, exposure, vignetting, photon
+   and read noise and gamma on the luminance at full resolution; colour at half
+   resolution with blotchy chroma noise (as demosaicing and JPEG 4:2:0 leave it).
 5. **Compression** - :func:`encode_jpeg`, called by the recorder.
+
+About 25 ms of CPU per 640×480 frame (``tests/benchmarks/bench_sim_camera.py``).
+The renderer needs only ``world.markers`` and ``world.segments()`` (and, if the
+world has it, ``world.segment_heights()``).
 
 Frames: ``camera_link`` is x forward, y left, z up (REP 103);
 ``camera_color_optical_frame`` is x right, y down, z forward.  Poses handed to
