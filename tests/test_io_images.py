@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from lego_slam.io.convert import decode_image
+from lego_slam.io.decode import decode_image
 
 
 def _raw(img, encoding, *, pad=0, big=False):
@@ -67,7 +67,7 @@ def test_fast_laserscan_matches_rosbags(store, little, frame):
     """The byte-level LaserScan parser agrees with rosbags' deserialiser (CDR LE/BE, ROS 1, any padding)."""
     from rosbags.typesys import Stores, get_typestore
 
-    from lego_slam.io.convert import fast_laserscan
+    from lego_slam.io.decode import fast_laserscan
 
     ts = get_typestore(getattr(Stores, store))
     T = ts.types

@@ -71,15 +71,15 @@ def read_ros2(path: str | Path) -> Recording:
 
 def _read_scanned(path: Path, mcap: Path, exc: BaseException, notes: list[str]) -> Recording:
     from .mcap_scan import McapScanSource
-    from .rosbag import _wrap
+    from .source import wrap_error
 
     try:
         scan = McapScanSource(mcap)
     except Exception as exc2:
-        err = _wrap(path, "cannot open the bag; it is truncated, corrupt or not a bag", exc)
+        err = wrap_error(path, "cannot open the bag; it is truncated, corrupt or not a bag", exc)
         raise RecordingError(f"{err} (reading the records one by one failed too: {exc2})") from None
     if not len(scan._index):
-        raise _wrap(
+        raise wrap_error(
             path, "cannot open the bag; it is truncated or corrupt and holds no readable message", exc
         )
     what = (

@@ -16,15 +16,17 @@ noted in ``Recording.warnings``.
 from __future__ import annotations
 
 import struct
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
-from typing import Protocol
 
 import numpy as np
 
 from ..errors import RecordingError
 from . import convert as cv
+from . import decode
+from .lazyimages import image_decoder, image_loader
 from .recording import Recording
+from .source import BagSource, SharedSource, wrap_error
 from .types import ImageStream, TopicInfo
 
 SCAN = "sensor_msgs/msg/LaserScan"
@@ -37,20 +39,6 @@ IMAGE = "sensor_msgs/msg/Image"
 CIMAGE = "sensor_msgs/msg/CompressedImage"
 POSE = "geometry_msgs/msg/PoseStamped"
 GROUND_TRUTH_TOPIC = "/ground_truth"
-_RUN_GAP = 16  # images closer than this (in frames) are fetched with one range read
-
-
-class BagSource(Protocol):
-    """What :func:`read_bag` needs from an open bag (rosbags ``AnyReader`` or the kit's ROS 1 scanner)."""
-
-    connections: list
-    storage: str | None
-
-    def messages(self, connections, start: int | None = None, stop: int | None = None) -> Iterator[tuple]: ...
-
-    def deserialize(self, raw: bytes, msgtype: str) -> object: ...
-
-    def close(self) -> None: ...
 
 
 class AnyReaderSource:
@@ -91,108 +79,6 @@ def _storage_of(reader, path: Path) -> str | None:
     return {".mcap": "mcap", ".db3": "sqlite3"}.get(path.suffix)
 
 
-def header_stamp_from_raw(raw: bytes | memoryview, *, cdr: bool = True) -> float:
-    """Header stamp (s) of a serialised message that starts with a ``std_msgs/Header``.
-
-    CDR (ROS 2): 4-byte encapsulation, then ``int32 sec``, ``uint32 nanosec``.
-    ROS 1: ``uint32 seq``, then ``uint32 sec``, ``uint32 nsec``.  Both put the
-    seconds at byte 4; the CDR encapsulation says the byte order.
-    """
-    big = cdr and raw[0] == 0 and raw[1] == 0  # CDR_BE; ROS 1 and CDR_LE are little-endian
-    sec, nsec = struct.unpack_from(">iI" if big else "<iI", raw, 4)
-    return sec + nsec * 1e-9
-
-
-def _wrap(path: Path, what: str, exc: BaseException) -> RecordingError:
-    detail = str(exc).strip() or type(exc).__name__
-    hint = ""
-    if "end magic" in detail or "magic" in detail.lower() and path.suffix != ".bag":
-        hint = (
-            "; an mcap file without its end (recording interrupted?) can be repaired with "
-            "'mcap recover IN.mcap -o OUT.mcap' (mcap CLI) or 'ros2 bag reindex'"
-        )
-    elif "malformed" in detail:
-        hint = "; try 'sqlite3 IN.db3 .recover | sqlite3 OUT.db3' and 'ros2 bag reindex'"
-    elif "metadata" in detail.lower():
-        hint = "; 'ros2 bag reindex BAG_FOLDER' rewrites metadata.yaml from the storage files"
-    return RecordingError(f"{path.name}: {what} ({type(exc).__name__}: {detail}){hint}")
-
-
-class SharedSource:
-    """One open :class:`BagSource` kept for the lazy image reads of a recording.
-
-    Opening a bag costs rosbags a metadata parse (about 0.1-0.5 s), so the
-    source opened to read the recording stays open while it has images, and
-    is reopened on demand after :meth:`close` (``Recording.close()``).
-    """
-
-    def __init__(self, open_source: Callable[[], BagSource], src: BagSource | None = None) -> None:
-        self._open = open_source
-        self._src = src
-
-    def get(self) -> BagSource:
-        if self._src is None:
-            self._src = self._open()
-        return self._src
-
-    def close(self) -> None:
-        src, self._src = self._src, None
-        if src is not None:
-            try:
-                src.close()
-            except Exception:  # closing a broken bag can fail again; nothing to report
-                pass
-
-
-def _image_loader(shared: SharedSource, path: Path, topic: str, msgtype: str, log_ns: np.ndarray):
-    def load(indices) -> Iterator[tuple[int, object]]:
-        idx = sorted(set(int(i) for i in indices))
-        if not idx:
-            return
-        runs, cur = [], [idx[0]]
-        for i in idx[1:]:
-            if i - cur[-1] <= _RUN_GAP:
-                cur.append(i)
-            else:
-                runs.append(cur)
-                cur = [i]
-        runs.append(cur)
-        try:
-            src = shared.get()
-        except RecordingError:
-            raise
-        except Exception as exc:
-            raise _wrap(path, f"cannot reopen the bag to read images of {topic}", exc) from None
-        conns = [c for c in src.connections if c.topic == topic]
-        for run in runs:
-            wanted = set(run)
-            t0, t1 = int(log_ns[run[0]]), int(log_ns[run[-1]])
-            k = int(np.searchsorted(log_ns, t0, side="left"))
-            try:
-                for _, _, raw in src.messages(conns, start=t0, stop=t1 + 1):
-                    if k in wanted:
-                        yield k, src.deserialize(raw, msgtype)
-                    k += 1
-                    if k > run[-1]:
-                        break
-            except RecordingError:
-                raise
-            except Exception as exc:
-                raise _wrap(path, f"cannot read image {k} of {topic}", exc) from None
-
-    return load
-
-
-def _decoder(topic: str, path: Path):
-    def decode(msg) -> np.ndarray:
-        try:
-            return cv.decode_image(msg)
-        except ValueError as exc:
-            raise RecordingError(f"{path.name}: {topic}: {exc}") from None
-
-    return decode
-
-
 def read_bag(
     path: Path, fmt: str, open_source: Callable[[], BagSource], *, warnings: list[str] | None = None
 ) -> Recording:
@@ -212,7 +98,7 @@ def read_bag(
     except RecordingError:
         raise
     except Exception as exc:
-        raise _wrap(path, "cannot open the bag; it is truncated, corrupt or not a bag", exc) from None
+        raise wrap_error(path, "cannot open the bag; it is truncated, corrupt or not a bag", exc) from None
     rec = Recording(path=path, format=fmt, storage=src.storage)
     rec.tf.source = path.name
     rec.warnings.extend(warnings or [])
@@ -224,7 +110,7 @@ def read_bag(
         raise
     except Exception as exc:
         shared.close()
-        raise _wrap(path, "cannot read the bag; it is truncated or corrupt", exc) from None
+        raise wrap_error(path, "cannot read the bag; it is truncated or corrupt", exc) from None
     if rec.images:  # keep the bag open for the lazy image reads; Recording.close() or GC closes it
         rec.add_closer(shared.close)
     else:
@@ -271,7 +157,7 @@ def _read_all(rec: Recording, src: BagSource, shared: SharedSource) -> None:
         times[topic].append(t_ns)
         if topic in images:
             try:
-                images[topic].append((t_ns, header_stamp_from_raw(raw, cdr=getattr(src, "cdr", True))))
+                images[topic].append((t_ns, decode.header_stamp_from_raw(raw, cdr=getattr(src, "cdr", True))))
             except struct.error:
                 images[topic].append((t_ns, t_ns * 1e-9))
             continue
@@ -279,7 +165,7 @@ def _read_all(rec: Recording, src: BagSource, shared: SharedSource) -> None:
         if not handled or topic in failed:
             continue
         if mt == SCAN:  # fast path: straight from the bytes (about 3x faster than deserialising)
-            parsed = cv.fast_laserscan(raw, cdr=cdr)
+            parsed = decode.fast_laserscan(raw, cdr=cdr)
             if parsed is not None:
                 sec, nsec, frame, f, ranges, intens = parsed
                 stamp = t_ns * 1e-9 if sec == 0 and nsec == 0 else sec + nsec * 1e-9
@@ -334,8 +220,8 @@ def _read_all(rec: Recording, src: BagSource, shared: SharedSource) -> None:
             frame_id="",
             encoding="compressed" if mt == CIMAGE else "raw",
             compressed=mt == CIMAGE,
-            loader=_image_loader(shared, path, topic, mt, log_ns),
-            decoder=_decoder(topic, path),
+            loader=image_loader(shared, path, topic, mt, log_ns),
+            decoder=image_decoder(topic, path),
         )
     for topic, (_t, err) in failed.items():
         rec.warnings.append(
