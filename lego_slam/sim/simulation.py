@@ -111,7 +111,7 @@ def simulate(
     )
     sc = make_scenario(world, scenario, rngs["teleop"], camera_fps=camera_fps)
     robot = world.robot
-    teleop = TeleopDriver(sc.plan, TeleopParams.from_robot(robot), rngs["teleop"])
+    teleop = TeleopDriver(sc.plan, TeleopParams.from_robot(robot))
     drive = simulate_drive(robot, teleop, sc.start, rngs["drive"])
     t0 = BAG_START
     t1 = t0 + drive.duration

@@ -75,126 +75,121 @@ class TeleopDriver:
     Parameters
     ----------
     plan : list of tuples
-        Actions (module docstring).
+        Actions (module docstring); the random parts (pause lengths) are in the plan.
     params : TeleopParams
-    rng : numpy.random.Generator
-        Random pauses.
     """
 
-    def __init__(self, plan: list[tuple], params: TeleopParams, rng: np.random.Generator) -> None:
+    def __init__(self, plan: list[tuple], params: TeleopParams) -> None:
         self.plan = list(plan)
         self.p = params
-        self.rng = rng
-        self.i = 0
-        self.phase = ""
-        self.t_next = 0.0
+        self.i = 0  # current action
+        self.phase = ""  # state within the action ("" = not started)
+        self.t_next = 0.0  # next decision
         self.cmd = (0.0, 0.0)
-        self.until = 0.0
+        self.until = 0.0  # end of a pause or of the wait after a coarse turn
         self.spin_left = 0.0
         self.last_yaw = 0.0
         self.leg_start = np.zeros(2)
 
-    def _advance(self, t: float) -> None:
+    @property
+    def finished(self) -> bool:
+        return self.i >= len(self.plan)
+
+    def __call__(self, t: float, pose: np.ndarray) -> tuple[float, float, bool]:
+        if t + 1e-12 >= self.t_next:  # the person only reacts every `reaction` seconds
+            self.t_next = t + self.p.reaction
+            self.cmd = self._decide(t, pose)
+        return self.cmd[0], self.cmd[1], self.finished
+
+    def _next(self) -> None:
         self.i += 1
         self.phase = ""
 
-    def __call__(self, t: float, pose: np.ndarray) -> tuple[float, float, bool]:
-        if t + 1e-12 < self.t_next:
-            return self.cmd[0], self.cmd[1], self.i >= len(self.plan)
-        self.t_next = t + self.p.reaction
-        self.cmd = self._decide(t, pose)
-        return self.cmd[0], self.cmd[1], self.i >= len(self.plan)
+    def _decide(self, t: float, pose: np.ndarray) -> tuple[float, float]:
+        handlers = {
+            "pause": self._pause,
+            "turn_to": self._turn,
+            "goto_face": self._turn,
+            "drive": self._drive,
+            "spin": self._spin,
+        }
+        while not self.finished:
+            kind, arg = self.plan[self.i]
+            if kind == "goto":  # face the point, wait a moment, drive to it
+                goal = np.asarray(arg, dtype=float)
+                self.plan[self.i : self.i + 1] = [("goto_face", goal), ("pause", 0.4), ("drive", goal)]
+                continue
+            if kind not in handlers:
+                raise WorldError(f"teleop plan: unknown action {kind!r}")
+            key = handlers[kind](t, pose, kind, arg)
+            if key is not None:
+                return key
+            self._next()
+        return 0.0, 0.0
 
-    def _turn(self, err: float) -> tuple[float, float] | None:
-        """Key for turning by ``err`` radians, or ``None`` when done."""
+    # each handler returns the key to hold, or None when its action is done
+    def _pause(self, t, pose, kind, arg) -> tuple[float, float] | None:
+        if self.phase != "pause":
+            self.phase, self.until = "pause", t + float(arg)
+        return (0.0, 0.0) if t < self.until else None
+
+    def _stop_distance(self, rate: float, accel: float) -> float:
+        """How far the robot goes after the key is released (ramp down + half a reaction)."""
+        return rate**2 / (2 * accel) + rate * self.p.reaction / 2
+
+    def _turn(self, t, pose, kind, arg) -> tuple[float, float] | None:
         p = self.p
+        if kind == "turn_to":
+            target = float(arg)
+        else:
+            target = float(np.arctan2(arg[1] - pose[1], arg[0] - pose[0]))
+        err = float(wrap_angle(target - pose[2]))
         tol = np.radians(p.heading_tolerance_deg)
+        if self.phase == "":
+            if abs(err) <= tol:
+                return None
+            self.phase = "coarse" if abs(err) > np.radians(20) else "fine"
         if self.phase == "coarse":
-            stop = p.turn_rate**2 / (2 * p.turn_accel) + p.turn_rate * p.reaction / 2
-            if abs(err) > stop:
+            if abs(err) > self._stop_distance(p.turn_rate, p.turn_accel):
                 return 0.0, float(np.sign(err)) * p.turn_rate
-            self.phase = "settle"
-            self.until = 0.0
+            # let go, wait until the robot is still, then look again
+            self.phase, self.until = "settle", t + p.reaction + p.turn_rate / p.turn_accel + 0.3
         if self.phase == "settle":
-            return 0.0, 0.0  # wait until the robot is still (caller checks time)
-        if abs(err) <= tol:
-            return None
-        stop = p.slow_turn_rate**2 / (2 * p.turn_accel) + p.slow_turn_rate * p.reaction / 2
-        if abs(err) > stop:
+            if t < self.until:
+                return 0.0, 0.0
+            self.phase = "fine"
+        if abs(err) > max(tol, self._stop_distance(p.slow_turn_rate, p.turn_accel)):
             return 0.0, float(np.sign(err)) * p.slow_turn_rate
         return None
 
-    def _decide(self, t: float, pose: np.ndarray) -> tuple[float, float]:
+    def _drive(self, t, pose, kind, arg) -> tuple[float, float] | None:
         p = self.p
-        while self.i < len(self.plan):
-            kind, arg = self.plan[self.i]
-            if kind == "pause":
-                if self.phase != "pause":
-                    self.phase, self.until = "pause", t + float(arg)
-                if t < self.until:
-                    return 0.0, 0.0
-                self._advance(t)
-                continue
-            if kind in ("turn_to", "goto_face"):
-                target = (
-                    float(arg) if kind == "turn_to" else float(np.arctan2(arg[1] - pose[1], arg[0] - pose[0]))
-                )
-                err = float(wrap_angle(target - pose[2]))
-                if self.phase == "":
-                    tol = np.radians(p.heading_tolerance_deg)
-                    self.phase = "coarse" if abs(err) > np.radians(20) else ("fine" if abs(err) > tol else "")
-                    if self.phase == "":
-                        self._advance(t)
-                        continue
-                if self.phase == "settle":
-                    if self.until == 0.0:
-                        self.until = t + p.turn_rate / p.turn_accel + 0.3
-                    if t < self.until:
-                        return 0.0, 0.0
-                    self.phase = "fine"
-                key = self._turn(err)
-                if key is None:
-                    self._advance(t)
-                    continue
-                return key
-            if kind == "goto":
-                # expand into: face, drive
-                goal = np.asarray(arg, dtype=float)
-                self.plan[self.i : self.i + 1] = [("goto_face", goal), ("pause", 0.4), ("drive", goal)]
-                self.phase = ""
-                continue
-            if kind == "drive":
-                goal = np.asarray(arg, dtype=float)
-                if self.phase == "":
-                    self.phase = "drive"
-                    self.leg_start = pose[:2].copy()
-                d = goal - self.leg_start
-                length = float(np.linalg.norm(d))
-                u = d / max(length, 1e-9)
-                remaining = float(np.dot(goal - pose[:2], u))
-                stop = p.speed**2 / (2 * p.accel) + p.speed * p.reaction / 2
-                if remaining <= stop:
-                    self._advance(t)
-                    continue
-                bearing = float(np.arctan2(goal[1] - pose[1], goal[0] - pose[0]))
-                err = float(wrap_angle(bearing - pose[2]))
-                w = 0.0
-                if abs(err) > np.radians(2.0) and remaining > 0.15:
-                    w = float(np.sign(err)) * p.arc_rate
-                return p.speed, w
-            if kind == "spin":
-                if self.phase == "":
-                    self.phase, self.spin_left, self.last_yaw = "spin", float(arg), float(pose[2])
-                self.spin_left -= float(pose[2]) - self.last_yaw
-                self.last_yaw = float(pose[2])
-                rate = p.slow_turn_rate if abs(float(arg)) < 1.0 else min(p.turn_rate, 0.45)
-                stop = rate**2 / (2 * p.turn_accel) + rate * p.reaction / 2
-                if self.spin_left * np.sign(float(arg)) > stop:
-                    return 0.0, float(np.sign(float(arg))) * rate
-                self._advance(t)
-                continue
-            raise WorldError(f"teleop plan: unknown action {kind!r}")
-        return 0.0, 0.0
+        goal = np.asarray(arg, dtype=float)
+        if self.phase == "":
+            self.phase, self.leg_start = "drive", pose[:2].copy()
+        d = goal - self.leg_start
+        u = d / max(float(np.linalg.norm(d)), 1e-9)
+        remaining = float(np.dot(goal - pose[:2], u))
+        if remaining <= self._stop_distance(p.speed, p.accel):
+            return None
+        bearing = float(np.arctan2(goal[1] - pose[1], goal[0] - pose[0]))
+        err = float(wrap_angle(bearing - pose[2]))
+        w = 0.0
+        if abs(err) > np.radians(2.0) and remaining > 0.15:  # tap an arc key
+            w = float(np.sign(err)) * p.arc_rate
+        return p.speed, w
+
+    def _spin(self, t, pose, kind, arg) -> tuple[float, float] | None:
+        p = self.p
+        angle = float(arg)
+        if self.phase == "":
+            self.phase, self.spin_left, self.last_yaw = "spin", angle, float(pose[2])
+        self.spin_left -= float(pose[2]) - self.last_yaw
+        self.last_yaw = float(pose[2])
+        rate = p.slow_turn_rate if abs(angle) < 1.0 else min(p.turn_rate, 0.45)
+        if self.spin_left * np.sign(angle) > self._stop_distance(rate, p.turn_accel):
+            return 0.0, float(np.sign(angle)) * rate
+        return None
 
 
 def loop_plan(
