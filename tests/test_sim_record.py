@@ -137,6 +137,7 @@ def test_simulate_and_groundtruth_cli(tmp_path, capsys):
     )
     truth = yaml.safe_load((out / "truth.yaml").read_text())
     assert truth["seed"] == 5 and truth["summary"]["frames"] == 0
+    assert truth["command"] == f"lego-slam simulate --scenario short --seed 5 --out {out} --no-camera"
     tum = tmp_path / "gt.tum"
     assert main(["groundtruth", str(out), "--out", str(tum)]) == 0
     gt = read_tum(tum)

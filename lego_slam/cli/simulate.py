@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import shlex
-import sys
 
 COMMAND = "simulate"
 HELP = "simulate the EV3 robot in a world file and record a ROS 2 bag (or calibration images)"
@@ -30,15 +29,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
 
 
+def _command_line(args: argparse.Namespace) -> str:
+    """The canonical command that reproduces this output (recorded in ``truth.yaml``)."""
+    parts = ["lego-slam", "simulate"]
+    if args.world:
+        parts += ["--world", str(args.world)]
+    parts += ["--scenario", args.scenario, "--seed", str(args.seed), "--out", str(args.out)]
+    if args.no_camera:
+        parts.append("--no-camera")
+    if args.camera_fps is not None:
+        parts += ["--camera-fps", f"{args.camera_fps:g}"]
+    if args.storage != "mcap":
+        parts += ["--storage", args.storage]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
 def run(args: argparse.Namespace) -> int:
     from .. import data
     from ..sim.world import load_world
 
     world_path = args.world or data.path("worlds/room.yaml")
     world = load_world(world_path)
-    command = "lego-slam simulate " + " ".join(
-        shlex.quote(a) for a in sys.argv[2:] if sys.argv[1:2] == ["simulate"]
-    )
+    command = _command_line(args)
     if args.scenario == "calibration":
         from ..sim.boards import write_calibration_set
         from ..sim.record import check_replaceable
@@ -58,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         camera=not args.no_camera,
         camera_fps=args.camera_fps,
         storage=args.storage,
-        command=command.strip(),
+        command=command,
         progress=not args.quiet,
     )
     if not args.quiet:
