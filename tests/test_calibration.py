@@ -13,6 +13,7 @@ from lego_slam.calibration import (
     calibrate,
     coverage,
     detect_views,
+    image_files,
     parse_board,
     parse_flags,
 )
@@ -322,3 +323,21 @@ def test_bundled_simulated_boards_recover_truth(folder, spec):
     u, v = np.meshgrid(np.linspace(20, 619, 9), np.linspace(20, 459, 7))
     px = np.stack([u.ravel(), v.ravel()], 1)
     assert np.abs(c.project(truth.rays(px)) - px).max() < 1.5  # the lens model agrees across the image
+
+
+def test_charuco_views_with_too_few_corners_are_named():
+    from lego_slam import data
+
+    files = image_files(data.path("calibration/charuco"))[:4]
+    imgs = [(f.name, cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)) for f in files]
+    part = imgs[0][1].copy()
+    found, _ = detect_views([imgs[0]], "charuco:5x7:0.04:0.02:DICT_6X6_250")
+    u, v = found[0].image_points.mean(axis=0).astype(int)
+    keep = np.zeros_like(part, bool)
+    keep[v - 25 : v + 25, u - 25 : u + 25] = True  # a small window: one or two markers
+    part[~keep] = 255
+    more = [("part.png", part), ("blank.png", np.full_like(part, 255))]
+    views, failed = detect_views(imgs[1:] + more, "charuco:5x7:0.04:0.02:DICT_6X6_250")
+    assert len(views) == 3
+    assert failed["blank.png"] == "no ChArUco board found"
+    assert "ChArUco corners from" in failed["part.png"] and "need 6" in failed["part.png"]
