@@ -165,3 +165,18 @@ def test_segment_heights_follow_segments():
         assert w.segment_heights(h).shape == (len(w.segments(h)),)
         assert np.all(w.segment_heights(h) > h)
     assert sorted(set(w.segment_heights().tolist())) == [0.12, 0.4, 0.72, 0.9, 1.2, 2.5]
+
+
+def test_scenarios_need_what_they_use(tmp_path):
+    from lego_slam.sim.scenarios import make_scenario
+
+    p = tmp_path / "plain.yaml"
+    p.write_text(MINIMAL)
+    w = load_world(p)
+    rng = np.random.default_rng(0)
+    with pytest.raises(WorldError, match="needs 'routes"):
+        make_scenario(w, "loop", rng)
+    with pytest.raises(WorldError, match="unknown scenario 'dance'"):
+        make_scenario(w, "dance", rng)
+    spin = make_scenario(w, "spin", rng)  # no spin_at: the free spot nearest the centre
+    assert np.allclose(spin.start[:2], [1.5, 1.0], atol=0.1)
