@@ -165,7 +165,14 @@ class CameraParams:
         return self.T_base_link() @ self.T_link_optical()
 
     def to_camera_info(self, stamp: float = 0.0) -> CameraInfo:
-        """The ``sensor_msgs/CameraInfo`` the RealSense driver would publish (unrectified)."""
+        """The ``sensor_msgs/CameraInfo`` the RealSense driver would publish (unrectified).
+
+        Examples
+        --------
+        >>> info = CameraParams().to_camera_info()
+        >>> info.width, info.height, float(info.K[0, 0]), info.distortion_model
+        (640, 480, 611.6, 'plumb_bob')
+        """
         P = np.zeros((3, 4))
         P[:3, :3] = self.K
         return CameraInfo(
