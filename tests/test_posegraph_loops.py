@@ -19,11 +19,13 @@ from lego_slam.posegraph.loop_closure import (
 from lego_slam.posegraph.synthetic import manhattan_graph
 
 
-def brute_force_pairs(p, r, gap, max_yaw=None):
+def brute_force_pairs(p, r, gap, max_yaw=None, growth=0.0, cap=np.inf):
+    path = np.r_[0.0, np.cumsum(np.hypot(*np.diff(p[:, :2], axis=0).T))]
     out = []
     for j in range(len(p)):
         for i in range(j):
-            ok = j - i >= gap and np.hypot(*(p[j, :2] - p[i, :2])) <= r
+            radius = min(r + growth * (path[j] - path[i]), cap)
+            ok = j - i >= gap and np.hypot(*(p[j, :2] - p[i, :2])) <= radius
             if max_yaw is not None:
                 ok &= abs((p[j, 2] - p[i, 2] + np.pi) % (2 * np.pi) - np.pi) <= max_yaw
             if ok:
@@ -38,6 +40,12 @@ def test_candidates_match_brute_force():
         got = proximity_candidates(p, max_distance=r, min_index_gap=gap, max_yaw_difference=yaw)
         assert sorted(map(tuple, got.tolist())) == brute_force_pairs(p, r, gap, yaw)
         assert len(got) > 10 and np.all(np.diff(got[:, 1]) >= 0)
+    # a radius that grows with the distance travelled between the two keyframes, capped
+    q = np.c_[np.cumsum(rng.normal(0, 0.1, (300, 2)), axis=0), np.zeros(300)]
+    got = proximity_candidates(q, max_distance=0.3, min_index_gap=5, path_growth=0.02, max_radius=0.8)
+    want = brute_force_pairs(q, 0.3, 5, growth=0.02, cap=0.8)
+    assert sorted(map(tuple, got.tolist())) == want
+    assert len(want) > len(brute_force_pairs(q, 0.3, 5)) > 0
 
 
 def test_candidates_per_node_limit_newest_node_and_exclusions():

@@ -54,6 +54,8 @@ def proximity_candidates(
     max_per_node: int | None = None,
     nodes: ArrayLike | None = None,
     exclude: set[tuple[int, int]] | None = None,
+    path_growth: float = 0.0,
+    max_radius: float | None = None,
 ) -> NDArray[np.int64]:
     """Pairs of keyframes close in space but distant in time.
 
@@ -74,6 +76,13 @@ def proximity_candidates(
         Only pairs whose later keyframe ``j`` is one of these (e.g. the newest keyframe).
     exclude : set of (i, j), optional
         Pairs to leave out (already linked).
+    path_growth : float
+        Widen the radius for pairs far apart along the trajectory, as odometry
+        drift grows with distance travelled: the radius of pair ``(i, j)`` is
+        ``max_distance + path_growth × (path length from i to j)``...
+    max_radius : float, optional
+        ...but at most this (default ``max_distance`` when ``path_growth`` is 0,
+        else ``max_distance + path_growth × total path length``).
 
     Returns
     -------
@@ -93,22 +102,26 @@ def proximity_candidates(
         raise PoseGraphError("max_distance must be positive and min_index_gap at least 1")
     if len(p) < 2:
         return np.zeros((0, 2), dtype=np.int64)
+    path = np.r_[0.0, np.cumsum(np.hypot(*np.diff(p[:, :2], axis=0).T))]
+    cap = max_distance + path_growth * path[-1] if max_radius is None else max(max_radius, max_distance)
     tree = cKDTree(p[:, :2])
     if nodes is None:
-        pairs = tree.query_pairs(max_distance, output_type="ndarray").astype(np.int64)
+        pairs = tree.query_pairs(cap, output_type="ndarray").astype(np.int64)
     else:
         js = np.unique(np.asarray(nodes, dtype=np.int64))
-        hits = tree.query_ball_point(p[js, :2], max_distance)
+        hits = tree.query_ball_point(p[js, :2], cap)
         pairs = np.array([(i, j) for j, h in zip(js, hits) for i in h], dtype=np.int64).reshape(-1, 2)
     pairs = np.sort(pairs, axis=1)
     keep = pairs[:, 1] - pairs[:, 0] >= min_index_gap
+    dist = np.hypot(*(p[pairs[:, 1], :2] - p[pairs[:, 0], :2]).T)
+    radius = np.minimum(max_distance + path_growth * (path[pairs[:, 1]] - path[pairs[:, 0]]), cap)
+    keep &= dist <= radius
     if max_yaw_difference is not None:
         dyaw = np.abs(wrap_angle(p[pairs[:, 1], 2] - p[pairs[:, 0], 2]))
         keep &= dyaw <= max_yaw_difference
     if exclude:
         keep &= np.array([(int(a), int(b)) not in exclude for a, b in pairs], dtype=bool)
-    pairs = pairs[keep]
-    dist = np.hypot(*(p[pairs[:, 1], :2] - p[pairs[:, 0], :2]).T)
+    pairs, dist = pairs[keep], dist[keep]
     order = np.lexsort((dist, pairs[:, 1]))
     pairs, dist = pairs[order], dist[order]
     if max_per_node is not None and len(pairs):
