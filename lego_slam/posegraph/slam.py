@@ -56,7 +56,10 @@ class SlamConfig:
     odometry_sigma : (3,) float
         Standard deviations of an odometry increment used when ICP fails.
     loop_max_distance : float
-        Search radius for loop-closure candidates around a keyframe's estimate.
+        Search radius for loop-closure candidates around a keyframe's estimate...
+    loop_path_growth, loop_max_radius : float
+        ...widened by this fraction of the path length between the two keyframes,
+        up to ``loop_max_radius`` (see :func:`proximity_candidates`).
     loop_min_gap : int
         Smallest keyframe-index gap of a loop closure.
     loop_max_per_node : int
@@ -68,7 +71,10 @@ class SlamConfig:
     optimize_every : int
         Keyframes between loop searches (and optimisations, when loops were found).
     icp : ICPConfig or None
-        Registration parameters for odometry and loop edges.
+        Registration parameters for odometry edges...
+    loop_icp : ICPConfig or None
+        ...and for loop closures (default: ``icp``); a wider correspondence
+        distance lets ICP converge from a guess that has drifted further.
     optimizer : OptimizerParams
         Final and intermediate optimisation (DCS on loop edges by default).
     """
@@ -78,6 +84,8 @@ class SlamConfig:
     sigma_floor: tuple[float, float, float] = (0.01, 0.01, float(np.deg2rad(0.5)))
     odometry_sigma: tuple[float, float, float] = (0.05, 0.05, float(np.deg2rad(2.0)))
     loop_max_distance: float = 2.0
+    loop_path_growth: float = 0.0
+    loop_max_radius: float | None = None
     loop_min_gap: int = 20
     loop_max_per_node: int = 2
     loop_max_rmse: float = 0.05
@@ -85,6 +93,7 @@ class SlamConfig:
     loop_max_correction: tuple[float, float] | None = (1.5, 0.6)
     optimize_every: int = 10
     icp: ICPConfig | None = None
+    loop_icp: ICPConfig | None = None
     optimizer: OptimizerParams = field(default_factory=lambda: OptimizerParams(kernel="dcs"))
 
 
@@ -186,7 +195,7 @@ def posegraph_slam(
     odo_cov = np.diag(np.square(cfg.odometry_sigma))
     matcher = match or icp_matcher(
         kf_points,
-        config=cfg.icp,
+        config=cfg.loop_icp or cfg.icp,
         max_rmse=cfg.loop_max_rmse,
         min_inlier_fraction=cfg.loop_min_inlier_fraction,
     )
@@ -227,6 +236,8 @@ def posegraph_slam(
                 max_per_node=cfg.loop_max_per_node,
                 nodes=new,
                 exclude=linked,
+                path_growth=cfg.loop_path_growth,
+                max_radius=cfg.loop_max_radius,
             )
             if len(cand):
                 linked |= set(map(tuple, cand.tolist()))
