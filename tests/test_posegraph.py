@@ -263,6 +263,8 @@ def test_params_validation():
         optimize(g, OptimizerParams(method="sgd"))
     with pytest.raises(PoseGraphError, match="robust kernel"):
         optimize(g, kernel="tukey")
+    with pytest.raises(PoseGraphError, match="kernel_width"):
+        optimize(g, kernel="huber", kernel_width=0.0)
     with pytest.raises(PoseGraphError, match="kernel_anneal"):
         optimize(g, kernel="dcs", kernel_anneal=0.5)
     with pytest.raises(PoseGraphError, match="error must be"):

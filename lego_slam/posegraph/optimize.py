@@ -181,6 +181,8 @@ def optimize(
         raise PoseGraphError(f"method must be 'dogleg', 'lm' or 'gn', got {p.method!r}")
     if p.kernel not in KERNELS:
         raise PoseGraphError(f"unknown robust kernel {p.kernel!r}; choose one of {KERNELS}")
+    if not p.width() > 0:
+        raise PoseGraphError(f"kernel_width must be positive, got {p.kernel_width}")
     if p.error not in ("t2v", "log"):
         raise PoseGraphError(f"error must be 't2v' or 'log', got {p.error!r}")
     if p.kernel_anneal is not None and not p.kernel_anneal > 1.0:
