@@ -253,3 +253,24 @@ def test_ros1_camera_topics(tmp_path):
             np.testing.assert_allclose(im.stamps, 1000.25 + np.arange(4), atol=1e-6)
             for k, (_, img) in enumerate(im):
                 np.testing.assert_array_equal(img, frames[k])
+
+
+def test_ros1_bag_with_a_damaged_chunk(tmp_path):
+    """Index intact, one compressed chunk overwritten: the other chunks are still read, with a note."""
+    path = tmp_path / "w.bag"
+    stamps, ranges = _write_ros1(path, "BZ2", n=2500)
+    chunks = Ros1ScanSource(path)._chunks
+    assert len(chunks) >= 2
+    data = bytearray(path.read_bytes())
+    data_pos, dl, *_ = chunks[0]
+    data[data_pos + dl // 2 : data_pos + dl // 2 + 64] = b"\x00" * 64
+    bad = tmp_path / "bad.bag"
+    bad.write_bytes(bytes(data))
+    rec = open_recording(bad)
+    s = rec.scan()
+    assert 0 < len(s) < 2500
+    # the scans read are the right ones, at their own stamps
+    idx = np.searchsorted(stamps, s.stamps - 1e-6)
+    np.testing.assert_array_equal(s.ranges, ranges[idx])
+    assert any("cannot be decompressed" in w and "skipped" in w for w in rec.warnings)
+    assert any("one by one" in w for w in rec.warnings)

@@ -172,17 +172,19 @@ class Ros1ScanSource:
                     self._chunks.append((data_pos, dl, kind, usize, cut))
                     try:
                         raw = _decompress(kind, f.read(dl), usize, partial=cut)
+                    except (ValueError, OSError, RuntimeError, EOFError) as exc:
+                        raw = b""
+                        self.warnings.append(
+                            f"chunk at byte {pos} cannot be decompressed ({exc}); its messages were skipped"
+                        )
+                    try:
                         for h, off, n in _records(memoryview(raw), data_pos):
                             self._record(h, off, n, chunk_no, raw, conns, index)
-                    except EOFError:
+                    except (EOFError, ValueError, KeyError, struct.error) as exc:
                         if not cut:
                             self.warnings.append(
-                                f"chunk at byte {pos} is damaged; its intact messages were read"
+                                f"chunk at byte {pos} is damaged ({exc}); the messages before the damage were read"
                             )
-                    except (ValueError, OSError, RuntimeError) as exc:
-                        self.warnings.append(
-                            f"chunk at byte {pos} is damaged ({exc}); its intact messages were read"
-                        )
                 elif op in (OP_CONNECTION, OP_MSG_DATA) and not cut:
                     data = f.read(dl)
                     self._record(header, 0, dl, -1, data, conns, index, file_pos=data_pos)
@@ -324,8 +326,9 @@ def _describe(exc: BaseException) -> str:
 def read_ros1(path: str | Path) -> Recording:
     """Open a ROS 1 bag as a :class:`Recording` (format ``"ros1"``).
 
-    rosbags is tried first; if it cannot read the bag's index, the bag is
-    read record by record (:class:`Ros1ScanSource`) and a warning says so.
+    rosbags is tried first; if it cannot read the bag (a broken index, a
+    damaged chunk), the bag is read record by record (:class:`Ros1ScanSource`)
+    and ``Recording.warnings`` says so.
     """
     path = Path(path)
     try:
@@ -333,8 +336,10 @@ def read_ros1(path: str | Path) -> Recording:
     except Exception as exc:  # rosbags raises AssertionError, ReaderError, struct.error ... on broken bags
         first_error = _describe(exc)
     else:
-        src.close()
-        return read_bag(path, "ros1", lambda: AnyReaderSource(path))
+        try:
+            return read_bag(path, "ros1", lambda: AnyReaderSource(path), source=src)
+        except RecordingError as exc:  # index fine, a chunk broken: the record scan may still read the rest
+            first_error = str(exc).split(": ", 1)[-1]
 
     try:
         scan = Ros1ScanSource(path)
@@ -346,10 +351,11 @@ def read_ros1(path: str | Path) -> Recording:
             f"one by one failed too ({type(exc).__name__}: {exc}); the file is corrupt"
         ) from None
     notes = [
-        f"the bag's index could not be used by rosbags ({first_error}); its {len(scan._index)} messages were found "
-        "by reading the records one by one. 'rosbag reindex' repairs the file for other tools",
+        f"rosbags could not read the bag ({first_error}); its {len(scan._index)} messages were found "
+        "by reading the records one by one. 'rosbag reindex' repairs a broken index for other tools",
         *scan.warnings,
     ]
-    rec = read_bag(path, "ros1", lambda: scan, warnings=notes)  # the scanned index serves the images too
+    # the scanned index also serves the lazy images
+    rec = read_bag(path, "ros1", lambda: scan, warnings=notes, source=scan)
     rec.metadata["index"] = "rebuilt by scanning the records"
     return rec

@@ -52,7 +52,7 @@ def read_ros2(path: str | Path) -> Recording:
         single = _storage_file(target) if target.is_dir() else None
         if single is not None:  # the folder's metadata.yaml is unusable: try its storage file alone
             try:
-                AnyReaderSource(single).close()
+                alone = AnyReaderSource(single)
             except Exception:
                 pass
             else:
@@ -60,13 +60,12 @@ def read_ros2(path: str | Path) -> Recording:
                     f"the bag's metadata.yaml cannot be used ({type(exc).__name__}: {str(exc).strip()}); "
                     f"read {single.name} directly. 'ros2 bag reindex' rewrites it"
                 )
-                return read_bag(path, "ros2", lambda: AnyReaderSource(single), warnings=notes)
+                return read_bag(path, "ros2", lambda: AnyReaderSource(single), warnings=notes, source=alone)
         mcap = single if single is not None else target
         if mcap.suffix != ".mcap":
             return read_bag(path, "ros2", lambda: AnyReaderSource(target), warnings=notes)
         return _read_scanned(path, mcap, exc, notes)
-    src.close()
-    return read_bag(path, "ros2", lambda: AnyReaderSource(target), warnings=notes)
+    return read_bag(path, "ros2", lambda: AnyReaderSource(target), warnings=notes, source=src)
 
 
 def _read_scanned(path: Path, mcap: Path, exc: BaseException, notes: list[str]) -> Recording:
@@ -92,6 +91,6 @@ def _read_scanned(path: Path, mcap: Path, exc: BaseException, notes: list[str]) 
         "were found by reading the records one by one. 'mcap recover' writes a repaired copy"
     )
     notes.extend(scan.warnings)
-    rec = read_bag(path, "ros2", lambda: scan, warnings=notes)
+    rec = read_bag(path, "ros2", lambda: scan, warnings=notes, source=scan)
     rec.metadata["index"] = "rebuilt by scanning the records"
     return rec

@@ -80,7 +80,12 @@ def _storage_of(reader, path: Path) -> str | None:
 
 
 def read_bag(
-    path: Path, fmt: str, open_source: Callable[[], BagSource], *, warnings: list[str] | None = None
+    path: Path,
+    fmt: str,
+    open_source: Callable[[], BagSource],
+    *,
+    warnings: list[str] | None = None,
+    source: BagSource | None = None,
 ) -> Recording:
     """Read every non-image stream of a bag in one pass; index the images.
 
@@ -90,11 +95,15 @@ def read_bag(
         The bag (for messages).
     fmt : {"ros2", "ros1"}
     open_source : callable
-        Opens the bag and returns a :class:`BagSource`; called once now, and
-        again for images after ``Recording.close()``.
+        Opens the bag and returns a :class:`BagSource`; called now (unless
+        ``source`` is given), and again for images after ``Recording.close()``.
+    warnings : list of str
+        Notes of the caller (e.g. a repaired index) to put first in ``Recording.warnings``.
+    source : BagSource, optional
+        An already open source (opening a bag costs rosbags a metadata parse).
     """
     try:
-        src = open_source()
+        src = source if source is not None else open_source()
     except RecordingError:
         raise
     except Exception as exc:
