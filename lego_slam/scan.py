@@ -248,15 +248,13 @@ def normals_from_beams(
     window: int = 2,
     max_gap: float = 0.2,
     viewpoint: ArrayLike | None = (0.0, 0.0),
-    min_straightness: float = 0.95,
+    max_flatness: float = 0.3,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Normals of an ordered scan from neighbouring beams (no tree needed, O(M)).
+    """Normals of an ordered scan by PCA over neighbouring beams (no tree needed, O(M)).
 
-    The tangent at point ``i`` is the chord ``p[hi] − p[lo]`` across the beams
-    ``lo = i − window .. hi = i + window``, cut short where consecutive points
-    jump by more than ``max_gap``; the normal is the chord turned by 90°.  A
-    chord much shorter than the path along the points (a corner, clutter)
-    marks the normal unusable.
+    The neighbourhood of point ``i`` is the run of beams ``i − window .. i + window``
+    not broken by a jump larger than ``max_gap``; its covariance comes from
+    running sums.
 
     Parameters
     ----------
@@ -268,8 +266,8 @@ def normals_from_beams(
         Consecutive points farther apart than this (metres) belong to different surfaces.
     viewpoint : (2,) float or None
         Normals face this point (the laser origin by default).
-    min_straightness : float
-        Smallest chord / path-length ratio of a usable normal.
+    max_flatness : float
+        As in :func:`normals_pca`: smaller/larger eigenvalue ratio of a usable normal.
 
     Returns
     -------
@@ -282,21 +280,24 @@ def normals_from_beams(
     if m < 2:
         raise RegistrationError(f"normals need at least 2 points, got {m}")
     step = np.diff(pts, axis=0)
-    step_len = np.sqrt(step[:, 0] ** 2 + step[:, 1] ** 2)
-    jump = step_len > max_gap
+    jump = (step[:, 0] ** 2 + step[:, 1] ** 2) > max_gap * max_gap
     seg = np.zeros(m, dtype=np.intp)
     np.cumsum(jump, out=seg[1:])  # surface id of every point
     starts = np.flatnonzero(np.concatenate(([True], jump)))
     ends = np.append(starts[1:] - 1, m - 1)
     i = np.arange(m)
     lo = np.maximum(i - window, starts[seg])
-    hi = np.minimum(i + window, ends[seg])
-    chord = pts[hi] - pts[lo]
-    chord_len = np.sqrt(chord[:, 0] ** 2 + chord[:, 1] ** 2)
-    path = np.zeros(m)
-    np.cumsum(step_len, out=path[1:])
-    path_len = path[hi] - path[lo]
-    ok = (hi - lo >= 2) & (chord_len > 0) & (chord_len >= min_straightness * path_len)
-    safe = np.where(chord_len > 0, chord_len, 1.0)
-    normals = np.column_stack([-chord[:, 1] / safe, chord[:, 0] / safe])
+    hi = np.minimum(i + window, ends[seg]) + 1
+    x = pts[:, 0] - pts[:, 0].mean()  # centred: better conditioned running sums
+    y = pts[:, 1] - pts[:, 1].mean()
+    sums = np.zeros((m + 1, 5))
+    np.cumsum(np.column_stack([x, y, x * x, x * y, y * y]), axis=0, out=sums[1:])
+    w = sums[hi] - sums[lo]  # (M, 5) window sums
+    cnt = (hi - lo).astype(float)
+    sx, sy = w[:, 0], w[:, 1]
+    cxx = w[:, 2] - sx * sx / cnt
+    cxy = w[:, 3] - sx * sy / cnt
+    cyy = w[:, 4] - sy * sy / cnt
+    normals, flatness = _pca_normals(cxx, cxy, cyy)
+    ok = (cnt >= 3) & (flatness < max_flatness)
     return _orient(normals, pts, viewpoint), ok

@@ -51,6 +51,10 @@ class ICPConfig:
         Neighbours for PCA normals of the target.
     normal_radius : float
         Neighbours farther than this are not used for normals, metres.
+    normal_flatness : float
+        A target normal is used only where its neighbourhood's smaller/larger
+        eigenvalue ratio is below this (0.3 suits noisy scans; lower values
+        also drop points near corners, which bias noise-free data).
     coarse_stride : int
         Coarse-to-fine: iterate first on every ``coarse_stride``-th source
         point (1 disables; used only for sources of at least
@@ -73,6 +77,7 @@ class ICPConfig:
     degeneracy_threshold: float = 2e-3
     normal_k: int = 7
     normal_radius: float = 0.5
+    normal_flatness: float = 0.3
     coarse_stride: int = 1
     coarse_eps: float = 1e-3
 

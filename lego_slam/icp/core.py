@@ -108,8 +108,10 @@ class ICPTarget:
             self._all_ok = bool(self._normal_ok.all())
         return self._all_ok
 
-    def normals(self, k: int = 7, radius: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
-        """``(normals (M, 2), ok (M,))``, computed once and cached."""
+    def normals(
+        self, k: int = 7, radius: float = 0.5, flatness: float = 0.3
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(normals (M, 2), ok (M,))``, computed once (with the first arguments given) and cached."""
         if self._normals is None:
             if len(self.points) < 3:
                 self._normals, self._normal_ok = (
@@ -118,11 +120,20 @@ class ICPTarget:
                 )
             elif self.ordered:
                 self._normals, self._normal_ok = normals_from_beams(
-                    self.points, window=max(1, (k - 1) // 2), max_gap=radius, viewpoint=self.viewpoint
+                    self.points,
+                    window=max(1, (k - 1) // 2),
+                    max_gap=radius,
+                    viewpoint=self.viewpoint,
+                    max_flatness=flatness,
                 )
             else:
                 self._normals, self._normal_ok = normals_pca(
-                    self.points, k, radius=radius, tree=self.tree, viewpoint=self.viewpoint
+                    self.points,
+                    k,
+                    radius=radius,
+                    tree=self.tree,
+                    viewpoint=self.viewpoint,
+                    max_flatness=flatness,
                 )
         return self._normals, self._normal_ok
 
@@ -347,7 +358,7 @@ def icp(
     R, t = T[:2, :2].copy(), T[:2, 2].copy()
     normals = normal_ok = None
     if cfg.method == "p2l":
-        normals, normal_ok = tgt.normals(cfg.normal_k, cfg.normal_radius)
+        normals, normal_ok = tgt.normals(cfg.normal_k, cfg.normal_radius, cfg.normal_flatness)
     states: list[IterationState] | None = [] if history else None
     iterations = 0
     stride = cfg.coarse_stride
@@ -385,7 +396,7 @@ def _finish(src, tgt, T, cfg, iterations, converged, reason, states, last) -> IC
     instead of searching again.
     """
     moved = src @ T[:2, :2].T + T[:2, 2]
-    normals, normal_ok = tgt.normals(cfg.normal_k, cfg.normal_radius)
+    normals, normal_ok = tgt.normals(cfg.normal_k, cfg.normal_radius, cfg.normal_flatness)
     if last is not None:
         si, di = last
         if cfg.method == "p2l":

@@ -1,0 +1,95 @@
+"""``lego-slam icp``: lidar odometry (scan matching) over a recording, written as a TUM trajectory."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+COMMAND = "icp"
+HELP = "lidar odometry by ICP scan matching (scan-to-scan or scan-to-map) into a TUM trajectory"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("source", help="recording: ROS 2 bag folder, ROS 1 .bag, CARMEN .clf/.log[.gz|.bz2]")
+    parser.add_argument("--out", required=True, help="output TUM file (written atomically)")
+    parser.add_argument("--method", choices=("p2p", "p2l"), default="p2l", help="point-to-point or PL-ICP")
+    parser.add_argument(
+        "--mode",
+        choices=("scan2scan", "scan2map"),
+        default="scan2map",
+        help="match the previous scan or a local map",
+    )
+    parser.add_argument(
+        "--correspondence", choices=("nn", "unique", "mutual"), default=None, help="correspondence rule"
+    )
+    parser.add_argument(
+        "--max-distance", type=float, default=None, help="correspondence rejection distance, m"
+    )
+    parser.add_argument("--max-iterations", type=int, default=None)
+    parser.add_argument("--voxel", type=float, default=None, help="voxel filter of each scan, m (0: none)")
+    parser.add_argument(
+        "--prior",
+        choices=("auto", "odom", "constant_velocity", "none"),
+        default="auto",
+        help="initial guess: wheel odometry when present (auto), constant velocity, or none",
+    )
+    parser.add_argument("--topic", help="scan topic (default: the only or primary one)")
+    parser.add_argument("--save-config", help="write the parameters used to this JSON file")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--json", action="store_true", help="print a JSON summary instead of text")
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from ..atomic import write_text
+    from ..icp.odometry import OdometryConfig, odometry_from_recording
+    from ..io import open_recording
+    from ..trajectory import write_tum
+
+    cfg = OdometryConfig(mode=args.mode, prior=args.prior)
+    icp_changes = {"method": args.method}
+    if args.correspondence is not None:
+        icp_changes["correspondence"] = args.correspondence
+    if args.max_distance is not None:
+        icp_changes["max_distance"] = args.max_distance
+    if args.max_iterations is not None:
+        icp_changes["max_iterations"] = args.max_iterations
+    cfg = replace(cfg, icp=cfg.icp.with_(**icp_changes))
+    if args.voxel is not None:
+        cfg = replace(cfg, voxel=args.voxel)
+
+    rec = open_recording(args.source)
+    res = odometry_from_recording(
+        rec,
+        topic=args.topic,
+        config=cfg,
+        progress=not args.quiet,
+        use_odometry=args.prior != "constant_velocity",
+    )
+    traj = res.trajectory.with_name(f"icp {args.method} {args.mode}")
+    write_tum(args.out, traj)
+    if args.save_config:
+        write_text(args.save_config, json.dumps(cfg.to_dict(), indent=2) + "\n")
+    summary = {
+        "source": str(args.source),
+        "out": str(args.out),
+        "scans": len(res.poses),
+        "keyframes": res.n_keyframes,
+        "fallbacks": int(res.fallback.sum()),
+        "mean_rmse_m": float(res.rmse[~res.fallback][1:].mean()) if (~res.fallback).sum() > 1 else None,
+        "duration_s": traj.duration,
+        "processing_s": res.elapsed,
+        "realtime_factor": res.realtime_factor,
+        "path_length_m": traj.path_length,
+        "config": cfg.to_dict(),
+    }
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(
+            f"{summary['scans']} scans -> {args.out}: {traj.path_length:.2f} m in {traj.duration:.1f} s, "
+            f"{res.n_keyframes} keyframes, {summary['fallbacks']} fallbacks to the prior, "
+            f"{res.elapsed:.1f} s ({res.realtime_factor:.0f}x real time)"
+        )
+    return 0

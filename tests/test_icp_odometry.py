@@ -1,0 +1,152 @@
+"""Lidar odometry over whole recordings: the bundled room_loop bag, the real demo bag, ACES."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from lego_slam import data
+from lego_slam import geometry as geo
+from lego_slam.errors import RecordingError
+from lego_slam.icp.odometry import OdometryConfig, lidar_odometry, odom_at, odometry_from_recording
+from lego_slam.icp.synthetic import room_scan
+from lego_slam.io.types import OdometryStream, ScanStream
+
+
+def _synthetic_stream(poses: np.ndarray, n_beams: int = 360) -> ScanStream:
+    """Range scans ray-cast in the synthetic room at known poses (laser = base)."""
+    angles = np.linspace(-np.pi, np.pi, n_beams, endpoint=False)
+    ranges = np.full((len(poses), n_beams), np.nan, dtype=np.float32)
+    for k, p in enumerate(poses):
+        pts = room_scan(p, angles=angles, range_max=np.inf)
+        ranges[k] = np.hypot(pts[:, 0], pts[:, 1])  # every beam hits a wall in the closed room
+    return ScanStream(
+        stamps=0.1 * np.arange(len(poses)), ranges=ranges, angles=angles, range_min=0.05, range_max=20.0
+    )
+
+
+@pytest.mark.parametrize(
+    ("mode", "flatness", "tol_m", "tol_rad"),
+    [("scan2scan", 0.3, 0.012, 0.01), ("scan2scan", 0.01, 2e-3, 1e-3), ("scan2map", 0.3, 4e-3, 1.5e-3)],
+)
+def test_known_path_recovered_without_odometry(mode, flatness, tol_m, tol_rad):
+    """A robot driving an arc (2 m, 45°) in the noise-free synthetic room, constant-velocity prior.
+
+    The default normal test (flatness 0.3, meant for noisy scans) keeps some
+    points near corners, whose normals bias scan-to-scan matching by ~0.2 mm
+    per scan; a strict test removes most of it, and scan-to-map averages it out.
+    """
+    k = np.arange(40)
+    truth = np.column_stack([-1.0 + 0.05 * k, -0.5 + 0.01 * k, 0.02 * k])
+    scans = _synthetic_stream(truth)
+    base = OdometryConfig(mode=mode, max_range=np.inf, voxel=0.0)
+    cfg = replace(base, icp=base.icp.with_(correspondence="nn", normal_k=7, normal_flatness=flatness))
+    res = lidar_odometry(scans, config=cfg)
+    est = geo.compose(truth[0], res.poses)  # the estimate starts at the origin
+    assert not res.fallback.any()
+    assert np.abs(est[:, :2] - truth[:, :2]).max() < tol_m
+    assert np.abs(geo.wrap_angle(est[:, 2] - truth[:, 2])).max() < tol_rad
+
+
+def test_wheel_prior_is_used_and_bad_registrations_fall_back():
+    k = np.arange(10)
+    truth = np.column_stack([0.05 * k, np.zeros(10), np.zeros(10)])
+    scans = _synthetic_stream(truth)
+    scans.ranges[5] = np.nan  # one blind scan: registration must fall back to the wheel prior
+    res = lidar_odometry(scans, odom_poses=truth, config=OdometryConfig(mode="scan2scan", max_range=np.inf))
+    # scan 5 has no points; scan 6 has no previous scan to match against
+    assert np.flatnonzero(res.fallback).tolist() == [5, 6]
+    assert "10 points" in res.reasons[5] and "previous scan" in res.reasons[6]
+    np.testing.assert_allclose(res.poses, truth, atol=5e-3)
+    with pytest.raises(RecordingError, match="at least 2"):
+        lidar_odometry(_synthetic_stream(truth[:1]))
+    with pytest.raises(RecordingError, match="no wheel odometry"):
+        lidar_odometry(scans, config=OdometryConfig(prior="odom"))
+
+
+def test_odom_at_interpolates_yaw_across_the_wrap():
+    odom = OdometryStream(
+        stamps=np.array([0.0, 1.0]),
+        poses=np.array([[0.0, 0.0, np.pi - 0.1], [1.0, 2.0, -np.pi + 0.1]]),
+        velocities=np.zeros((2, 3)),
+    )
+    p = odom_at(odom, [0.5, 2.0])
+    np.testing.assert_allclose(p[0], [0.5, 1.0, -np.pi], atol=1e-12)
+    np.testing.assert_allclose(p[1], [1.0, 2.0, -np.pi + 0.1], atol=1e-12)  # held after the end
+
+
+def _simple_ate(est: np.ndarray, ref: np.ndarray) -> float:
+    """RMSE of positions after the best SE(2) alignment (Umeyama, no scale)."""
+    a, b = est[:, :2], ref[:, :2]
+    ma, mb = a.mean(0), b.mean(0)
+    U, _, Vt = np.linalg.svd((b - mb).T @ (a - ma))
+    R = U @ np.diag([1.0, np.sign(np.linalg.det(U @ Vt))]) @ Vt
+    return float(np.sqrt(np.mean(np.sum((b - (a - ma) @ R.T - mb) ** 2, axis=1))))
+
+
+@pytest.fixture(scope="module")
+def room_loop():
+    from lego_slam.io import open_recording
+
+    return open_recording(data.path("bags/room_loop"))
+
+
+def test_room_loop_ate_a_third_of_wheel_odometry(room_loop):
+    from lego_slam.evaluation import ate
+    from lego_slam.trajectory import Trajectory
+
+    gt = room_loop.ground_truth
+    assert gt is not None
+    odom = room_loop.odom()
+    wheel = Trajectory.from_se2(odom.stamps, odom.poses, name="wheel odometry")
+    res = odometry_from_recording(room_loop)
+    assert not res.fallback.any()
+    ate_icp = ate(res.trajectory, gt, align="se2").translation.rmse
+    ate_wheel = ate(wheel, gt, align="se2").translation.rmse
+    assert ate_icp <= ate_wheel / 3, (ate_icp, ate_wheel)
+    assert ate_icp < 0.06
+    # cross-check the evaluation module with a plain SE(2)-aligned ATE on the scan stamps
+    ref = gt.interpolate(np.clip(res.trajectory.stamps, gt.stamps[0], gt.stamps[-1])).se2
+    assert abs(_simple_ate(res.poses, ref) - ate_icp) < 0.01
+
+
+def test_demo_bag_without_odometry(shared_data):
+    """The real ROS 1 bag has no odometry and no TF: constant-velocity prior, laser frame."""
+    from lego_slam.io import open_recording
+
+    rec = open_recording(shared_data("rosbag1/laser_scan_matcher_demo.bag"))
+    res = odometry_from_recording(rec, config=OdometryConfig(mode="scan2map"))
+    assert len(res.poses) == 360 and res.fallback.sum() == 0
+    assert np.nanmedian(res.rmse) < 0.03  # centimetre-level residuals on every registration
+    # scan-to-scan and scan-to-map agree on where the robot went (no ground truth in this bag)
+    s2s = odometry_from_recording(rec, config=OdometryConfig(mode="scan2scan"))
+    gap = np.hypot(*(res.poses[:, :2] - s2s.poses[:, :2]).T)
+    assert res.trajectory.path_length > 1.0
+    assert gap.max() < 0.1 * res.trajectory.path_length
+
+
+def test_aces_relations_scan_matching_only(shared_data):
+    """ACES (real, CARMEN): scan matching with the FLASER odometry as prior, scored by the relations metric."""
+    from lego_slam.evaluation import read_relations, relations_error
+    from lego_slam.io import open_recording
+    from lego_slam.trajectory import Trajectory
+
+    rec = open_recording(shared_data("carmen/aces.clf.bz2"))
+    rel = read_relations(shared_data("carmen/aces.relations"))
+    scans = rec.scan("FLASER")
+    res = odometry_from_recording(rec, config=ACES_CONFIG)
+    est = relations_error(res.trajectory, rel)
+    raw = relations_error(Trajectory.from_se2(scans.stamps, scans.poses, name="raw odometry"), rel)
+    assert est.n == len(rel) == 1279
+    assert raw.trans_mean > 0.5  # published: raw odometry about 0.55 m
+    assert est.trans_mean < ACES_LIMIT, est.trans_mean
+    assert est.trans_mean < raw.trans_mean / 3
+
+
+# 180-beam SICK scans: no voxel filter, tight convergence
+_ACES = OdometryConfig(voxel=0.0)
+ACES_CONFIG = replace(_ACES, icp=_ACES.icp.with_(eps_translation=1e-6, eps_rotation=1e-6))
+# Kümmerle et al. 2009 report 0.173 m for scan matching; the issue's goal of 0.10 m is not reached yet
+ACES_LIMIT = 0.173
