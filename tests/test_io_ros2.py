@@ -222,6 +222,13 @@ def test_writer_is_atomic(tmp_path):
         w.scan("/x", 1.0, [1.0], angle_min=0.0, angle_increment=0.1, range_min=0.0, range_max=5.0)
         w.pose_stamped("/x", 1.0, np.eye(4))
     assert not (tmp_path / "b2").exists()
+    # a folder (or file) that is not a bag is never replaced
+    precious = tmp_path / "homework"
+    precious.mkdir()
+    (precious / "notes.txt").write_text("keep me")
+    with pytest.raises(RecordingError, match="refusing to replace a folder that is not a ROS 2 bag"):
+        BagWriter(precious).open()
+    assert (precious / "notes.txt").read_text() == "keep me"
 
 
 def test_images_stream_instead_of_loading(tmp_path):

@@ -39,7 +39,8 @@ class BagWriter:
     Parameters
     ----------
     path : path
-        Bag folder to create (replaced atomically if it exists).
+        Bag folder to create.  An existing bag folder there is replaced
+        atomically; any other existing file or folder is refused.
     storage : {"mcap", "sqlite3"}
 
     Use as a context manager (or call :meth:`open` / :meth:`close`).  An
@@ -75,6 +76,10 @@ class BagWriter:
 
         if self._writer is not None:
             raise RecordingError(f"{self.target.name}: BagWriter is already open")
+        t = self.target
+        if t.exists() and not (t.is_dir() and (t / "metadata.yaml").is_file()):
+            what = "a file" if not t.is_dir() else "a folder that is not a ROS 2 bag (no metadata.yaml)"
+            raise RecordingError(f"{t}: refusing to replace {what} with a bag; choose another path")
         stack = contextlib.ExitStack()
         tmp = stack.enter_context(atomic_path(self.target, directory=True))
         plugin = StoragePlugin.MCAP if self.storage == "mcap" else StoragePlugin.SQLITE3
