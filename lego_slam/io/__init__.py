@@ -7,8 +7,8 @@ Usage::
     scans = rec.scan()          # ScanStream: stamps (N,), ranges (N, B) float32, angles (B,)
     T = rec.tf.lookup("odom", "laser", scans.stamps[0])
 
-The bag writer lives in :mod:`lego_slam.io.writer` (imported on demand: it
-needs rosbags).
+The bag writer is :class:`lego_slam.io.writer.BagWriter` (rosbags is
+imported only when a bag is opened or written).
 """
 
 from .reader import detect_format, open_recording
@@ -23,8 +23,10 @@ from .types import (
     ScanStream,
     TopicInfo,
 )
+from .writer import BagWriter
 
 __all__ = [
+    "BagWriter",
     "CameraInfo",
     "ImageStream",
     "ImuStream",

@@ -24,8 +24,11 @@ Beam angles: the URG-04LX scans 240° in 682 steps; the kit puts beam 0 at
 -120° and beam 681 at +120° (counter-clockwise, the ROS convention, step
 240°/681).  A rough scan-matching check of scans 10 apart in ``exp1.dat``
 supports the direction: the heading change it finds has the sign of
-(right - left) encoder ticks for 80 % of the pairs with this order (20 %
-with the reverse order).
+(field 3 - field 2) encoder ticks for 80 % of the pairs with this order
+(20 % with the reverse order).  That is, the counterclockwise beam order
+goes with field 2 = left and field 3 = right wheel, the assignment of the
+original tools; scans alone cannot tell a mirrored world apart, so the two
+claims stand or fall together.
 
 Encoders: kept as raw counters in ``joint_states["/joint_states"]`` with
 ``units="ticks"`` (joints ``left_wheel_joint``, ``right_wheel_joint``); the
