@@ -1,9 +1,11 @@
 """Read ROS bags (ROS 2 and ROS 1) into a :class:`Recording`, through rosbags.
 
-One pass over the bag deserialises every message the kit reads except
-camera images; images are only indexed (log time and header stamp, read
+One pass over the bag reads every message the kit uses except camera
+images (LaserScan straight from its bytes, the others through rosbags'
+deserialiser); images are only indexed (log time and header stamp, read
 from the raw bytes) and decoded on demand by :class:`ImageStream`, which
-reopens the bag and reads just the requested time range.
+keeps the bag open and reads just the requested time range
+(:mod:`lego_slam.io.lazyimages`).
 
 Message types read: ``sensor_msgs/LaserScan``, ``nav_msgs/Odometry``,
 ``sensor_msgs/JointState``, ``sensor_msgs/Imu``, ``tf2_msgs/TFMessage``
