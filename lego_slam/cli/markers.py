@@ -1,0 +1,80 @@
+"""``lego-slam markers``: a recording's camera images → ArUco marker map, camera and robot trajectories.
+
+Writes into ``--out DIR``: ``markers.csv`` (id, x, y, z, qx, qy, qz, qw),
+``markers.yaml`` (the same with dictionary, size, frame and run settings),
+``camera.tum`` (optical frame in the map) and ``base.tum`` (base_link, via
+the recording's static camera mount), and ``bag/`` — a ROS 2 bag with the
+markers on ``/tf``/``/tf_static``, a ``/markers`` MarkerArray and the camera
+pose, for RViz2 or Foxglove.  ``--baseline`` runs the report's ``updateMap``
+(Listing 3) instead of the bundle-adjusted mapper.  The map's frame is the
+first marker seen.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+COMMAND = "markers"
+HELP = "map ArUco markers from a recording's camera and localise the camera/robot against them"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("source", metavar="SOURCE", help="recording with colour images + camera_info")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    parser.add_argument("--baseline", action="store_true", help="the report's Listing 3 mapper only")
+    parser.add_argument(
+        "--dictionary", default="DICT_4X4_100", help="ArUco dictionary (default DICT_4X4_100)"
+    )
+    parser.add_argument("--size", type=float, default=0.12, help="marker side in metres (default 0.12)")
+    parser.add_argument("--step", type=int, default=1, help="use every n-th image (default 1)")
+    parser.add_argument(
+        "--keyframe-step", type=int, help="bundle-adjust every n-th frame (default: ≤150 frames)"
+    )
+    parser.add_argument("--constrain", action="store_true",
+                        help="markers at one height, upright on vertical walls (priors in the optimisation)")  # fmt: skip
+    parser.add_argument("--drop-inconsistent", action="store_true",
+                        help="leave out ids seen at two places instead of stopping")  # fmt: skip
+    parser.add_argument("--no-bag", action="store_true", help="do not write the bag")
+    parser.add_argument("--progress", action="store_true", help="progress bar while detecting")
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ..errors import MarkerError
+    from ..io import open_recording
+    from ..marker_slam import BundleOptions, baseline_map, build_map, localize, observe_recording
+    from ..marker_slam.io import write_map_bag, write_markers_csv, write_markers_yaml
+    from ..trajectory import write_tum
+
+    if args.size <= 0:
+        raise MarkerError(f"--size must be positive, got {args.size}")
+    rec = open_recording(args.source)
+    obs = observe_recording(rec, args.size, args.dictionary, step=args.step, progress=args.progress)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    run_info = {"source": str(args.source), "frames": obs.n_frames, "sightings": len(obs), "step": args.step}
+    if args.baseline:
+        res = baseline_map(obs)
+        mm = res.map
+    else:
+        opts = BundleOptions(common_height=args.constrain, vertical=args.constrain)
+        on_bad = "drop" if args.drop_inconsistent else "raise"
+        res = build_map(obs, opts, keyframe_step=args.keyframe_step, on_inconsistent=on_bad)
+        mm = res.map
+        run_info.update(rms_px=res.bundle.rms_final, keyframes=len(res.keyframes),
+                        dropped=res.dropped, inconsistent=list(res.inconsistent.values()))  # fmt: skip
+    loc = localize(obs, mm)
+    run_info["located_frames"] = int(loc.located.sum())
+    write_markers_csv(out / "markers.csv", mm)
+    write_markers_yaml(out / "markers.yaml", mm, run_info)
+    if loc.located.sum() >= 1:
+        write_tum(out / "camera.tum", loc.camera_trajectory())
+        write_tum(out / "base.tum", loc.base_trajectory())
+    if not args.no_bag:
+        write_map_bag(out / "bag", mm, float(obs.stamps[0]) if obs.n_frames else 0.0, loc)
+    print(f"{len(mm)} markers ({mm.method}), {int(loc.located.sum())}/{obs.n_frames} frames located → {out}")
+    for msg in run_info.get("inconsistent", []):
+        print(f"warning: {msg}", file=sys.stderr)
+    return 0

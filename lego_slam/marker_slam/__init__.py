@@ -1,0 +1,45 @@
+"""Visual SLAM with ArUco landmarks: the report's mapper, a bundle-adjusted map, localisation.
+
+* :mod:`.observe` — every marker sighting of a recording (corners + IPPE pose);
+* :mod:`.baseline` — the report's ``updateMap`` (Listings 2–3), chaining markers;
+* :mod:`.graph` — co-visibility graph, spanning-tree initial map;
+* :mod:`.bundle` — joint optimisation of markers and cameras on corner reprojection;
+* :mod:`.mapper` — the improved pipeline (:func:`build_map`);
+* :mod:`.localize` — robust multi-marker PnP against a fixed map, with tracking;
+* :mod:`.markermap` — the map, the true layout, errors after rigid alignment;
+* :mod:`.io` — ``markers.csv`` / YAML, TUM trajectories, a ROS 2 bag for RViz/Foxglove.
+
+Frames: a map's frame is that of its root marker (the first one seen),
+``T_map_m`` maps marker-frame points into it; cameras are optical frames.
+"""
+
+from .baseline import BaselineResult, baseline_map, update_map
+from .bundle import BundleOptions, BundleResult, bundle_adjust
+from .graph import CovisibilityGraph, covisibility_graph, spanning_tree_map
+from .localize import Localization, localize
+from .mapper import MapperResult, build_map
+from .markermap import MapError, MarkerMap, map_error, true_map
+from .observe import Observations, observe_frames, observe_recording
+
+__all__ = [
+    "BaselineResult",
+    "BundleOptions",
+    "BundleResult",
+    "CovisibilityGraph",
+    "Localization",
+    "MapError",
+    "MapperResult",
+    "MarkerMap",
+    "Observations",
+    "baseline_map",
+    "build_map",
+    "bundle_adjust",
+    "covisibility_graph",
+    "localize",
+    "map_error",
+    "observe_frames",
+    "observe_recording",
+    "spanning_tree_map",
+    "true_map",
+    "update_map",
+]

@@ -1,0 +1,192 @@
+"""The improved marker mapper: keep every sighting, spanning-tree start, bundle adjustment.
+
+Steps of :func:`build_map`:
+
+1. refuse hopeless input (no marker, a single marker) with a clear
+   :class:`MarkerError`; report an id detected twice in one frame;
+2. an initial map rooted at the first marker seen (the map frame): by
+   tracking (:mod:`.incremental`, default) or from the minimum spanning tree
+   of the co-visibility graph (:mod:`.graph`, ``init="tree"``: fine for a
+   few markers seen from many places, hopeless for a long chain like a
+   360° turn — see :mod:`.incremental`);
+3. initial camera poses by robust PnP against that map (:mod:`.localize`);
+4. consistency: a marker whose corners no camera pose fitted by the *other*
+   markers of the frame can explain, in many frames, is two physical markers
+   sharing an id (or a marker that moved) — reported, or dropped on request;
+5. bundle adjustment of all markers and cameras (:mod:`.bundle`), which
+   also closes the loop when the camera comes back to the first markers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import MarkerError
+from .bundle import BundleOptions, BundleResult, bundle_adjust
+from .graph import covisibility_graph, spanning_tree_map
+from .incremental import tracking_map
+from .localize import Localization, localize
+from .markermap import MarkerMap
+from .observe import Observations
+
+
+@dataclass
+class MapperResult:
+    """What :func:`build_map` produced.
+
+    Attributes
+    ----------
+    map : MarkerMap — optimised, frame of the root marker
+    initial : MarkerMap — the spanning-tree map before optimisation
+    bundle : BundleResult
+    keyframes : (C,) int — frames given to the bundle adjustment
+    dropped : list of int — ids left out (unconnected, or inconsistent with ``on_inconsistent="drop"``)
+    inconsistent : dict id → description
+    """
+
+    map: MarkerMap
+    initial: MarkerMap
+    bundle: BundleResult
+    keyframes: np.ndarray
+    dropped: list[int]
+    inconsistent: dict[int, str]
+
+
+def duplicate_in_frame(obs: Observations) -> dict[int, list[int]]:
+    """Ids detected more than once in the same frame → the frames where it happened."""
+    out: dict[int, list[int]] = {}
+    key = obs.frame.astype(np.int64) * 1_000_000 + obs.ids
+    u, c = np.unique(key, return_counts=True)
+    for k in u[c > 1]:
+        out.setdefault(int(k % 1_000_000), []).append(int(k // 1_000_000))
+    return out
+
+
+def inconsistent_markers(
+    obs: Observations, loc: Localization, *, min_frames: int = 3, min_fraction: float = 0.2
+) -> dict[int, str]:
+    """Ids whose sightings the frame's other markers contradict in many frames.
+
+    ``loc`` must come from :func:`localize` (its ``outlier`` flags: sightings
+    the frame's best pose reprojects more than the threshold away).  An id is
+    inconsistent when at least ``min_frames`` of its sightings, and at least
+    ``min_fraction`` of them, are outliers in frames located with another marker.
+    """
+    out = {}
+    ok = loc.located[obs.frame] & (loc.n_markers[obs.frame] >= 1)
+    for i in obs.marker_ids:
+        s = (obs.ids == i) & ok
+        bad = s & loc.outlier
+        nb, ns = int(bad.sum()), int(s.sum())
+        if nb >= min_frames and nb >= min_fraction * ns:
+            frames = obs.frame[bad]
+            out[int(i)] = (
+                f"marker {int(i)}: {nb} of {ns} sightings contradict the other markers of their frame "
+                f"(frames {int(frames.min())}–{int(frames.max())}): two markers with id {int(i)}, or one that moved"
+            )
+    return out
+
+
+def build_map(
+    obs: Observations,
+    options: BundleOptions | None = None,
+    *,
+    keyframe_step: int | None = None,
+    init: str = "tracking",
+    on_inconsistent: str = "raise",
+    threshold: float = 3.0,
+    inconsistent_px: float = 20.0,
+) -> MapperResult:
+    """Map the markers of ``obs`` (see the module docstring).
+
+    Parameters
+    ----------
+    options : BundleOptions — robust loss, priors (common height, vertical walls)
+    keyframe_step : int — bundle-adjust every n-th located frame only (the
+        others are localised afterwards with :func:`localize`); default: a
+        step giving at most 150 keyframes
+    init : {"tracking", "tree"} — initial map
+    on_inconsistent : {"raise", "drop"} — what to do with an id seen at two places
+    threshold : float, pixels — marker inlier threshold of the PnP steps
+    inconsistent_px : float, pixels — a sighting the optimised map misses by more
+        than this (corner RMS) contradicts its frame; many such → an id at two places
+
+    Raises
+    ------
+    MarkerError
+        No marker, a single marker, an id seen twice in one frame or at two
+        places (``on_inconsistent="raise"``), markers never seen together.
+    """
+    obs.require_markers()
+    inconsistent: dict[int, str] = {}
+    dup = duplicate_in_frame(obs)
+    for i, frames in dup.items():
+        inconsistent[i] = (
+            f"marker {i}: detected {len(frames)}× twice in one frame (frames {frames[0]}"
+            f"{'…' + str(frames[-1]) if len(frames) > 1 else ''}): two markers share id {i}"
+        )
+    if inconsistent and on_inconsistent == "raise":
+        raise MarkerError(f"{obs.source}: " + "; ".join(inconsistent.values()))
+    work = obs.without(dup) if dup else obs
+    if len(work.marker_ids) < 2:
+        work.require_markers()
+    graph = covisibility_graph(work)
+    if len(graph.edges) == 0:
+        raise MarkerError(
+            f"{obs.source}: {len(work.marker_ids)} markers seen, but never two in the same frame; "
+            "their relative poses are unknown"
+        )
+    root = int(work.ids[0])
+    comps = graph.components()
+    main = next(c for c in comps if root in c)
+    if len(main) < 2:
+        root = int(comps[0][0])
+        main = comps[0]
+    if init == "tree":
+        start = spanning_tree_map(graph, root)
+        init_map = MarkerMap(list(start), np.array(list(start.values())), obs.size, obs.dictionary, root,
+                             "first_marker", "spanning tree")  # fmt: skip
+        loc = localize(work, init_map, threshold=max(threshold, 10.0))
+        cam0 = {int(f): loc.T_map_cam[f] for f in np.flatnonzero(loc.located)}
+    elif init == "tracking":
+        start, cam0 = tracking_map(
+            work.without([int(i) for i in graph.ids if int(i) not in main]), root, refresh=5
+        )
+        init_map = MarkerMap(list(start), np.array(list(start.values())), obs.size, obs.dictionary, root,
+                             "first_marker", "tracking")  # fmt: skip
+    else:
+        raise MarkerError(f"unknown initialisation {init!r}; use 'tracking' or 'tree'")
+    dropped = sorted(int(i) for i in graph.ids if int(i) not in start)
+    frames = np.array(sorted(cam0), dtype=int)
+    step = keyframe_step or max(1, int(np.ceil(len(frames) / 150)))
+    keys = frames[:: max(1, int(step))]
+    cams = {int(f): cam0[int(f)] for f in keys}
+    ba = bundle_adjust(work, start, cams, root, options)
+    # check: markers the optimised map cannot explain in many frames; a second pass without them
+    mm = MarkerMap(ba.marker_ids, ba.T_map_m, obs.size, obs.dictionary, root, "first_marker")
+    loc = localize(work, mm, threshold=inconsistent_px)
+    bad = inconsistent_markers(work, loc)
+    if bad:
+        inconsistent.update(bad)
+        if on_inconsistent == "raise":
+            raise MarkerError(f"{obs.source}: " + "; ".join(bad.values()))
+        dropped += sorted(bad)
+    if bad:
+        work = work.without(bad)
+        start = {int(i): T for i, T in zip(ba.marker_ids, ba.T_map_m) if int(i) not in bad}
+        cams = {int(f): T for f, T in zip(ba.frames, ba.T_map_cam)}
+        ba = bundle_adjust(work, start, cams, root, options)
+    mm = MarkerMap(ba.marker_ids, ba.T_map_m, obs.size, obs.dictionary, root, "first_marker",
+                   "bundle adjustment", {"rms_px": ba.rms_final, "keyframes": len(keys)})  # fmt: skip
+    return MapperResult(mm, init_map.sorted(), ba, keys, dropped, inconsistent)
+
+
+def _drop_sightings(obs: Observations, mask: np.ndarray) -> Observations:
+    keep = ~mask
+    return Observations(
+        obs.stamps, obs.frame[keep], obs.ids[keep], obs.corners[keep], obs.T_cam_m[keep],
+        obs.error[keep], obs.ambiguous[keep], obs.camera, obs.size, obs.dictionary, obs.source,
+        obs.T_base_cam,
+    )  # fmt: skip
