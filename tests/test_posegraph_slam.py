@@ -45,7 +45,27 @@ def test_posegraph_slam_closes_the_loops(two_laps):
     assert dense.shape == odo.shape and np.abs(dense[:, :2] - truth[:, :2]).max() < 0.03
 
 
+def test_posegraph_slam_on_odometry_edges(two_laps):
+    """Edges from the given poses (a good lidar odometry's job): loop closures remove the drift."""
+    truth, scans, odo, stamps = two_laps
+    cfg = SlamConfig(
+        keyframe_distance=0.15,
+        loop_max_distance=0.8,
+        loop_min_gap=10,
+        odometry_edges="odometry",
+        odometry_sigma=(0.01, 0.01, 0.005),
+    )
+    res = posegraph_slam(scans, odo, stamps, config=cfg)
+    k = res.keyframes
+    assert res.icp_failures == 0 and res.n_loops >= 20
+    np.testing.assert_allclose(res.initial, odo[k], atol=1e-9)  # the chain is the odometry itself
+    err_odo = np.abs(odo[k, :2] - truth[k, :2]).max()
+    assert np.abs(res.poses[:, :2] - truth[k, :2]).max() < err_odo / 10
+
+
 def test_posegraph_slam_checks_its_input(two_laps):
     truth, scans, odo, stamps = two_laps
     with pytest.raises(PoseGraphError, match="need N scans"):
         posegraph_slam(scans[:10], odo, stamps)
+    with pytest.raises(PoseGraphError, match="odometry_edges"):
+        posegraph_slam(scans, odo, stamps, config=SlamConfig(odometry_edges="wheels"))

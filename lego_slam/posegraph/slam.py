@@ -53,8 +53,13 @@ class SlamConfig:
         A new keyframe after this much motion or rotation.
     sigma_floor : (3,) float
         Standard deviations ``[x, y, yaw]`` added (in quadrature) to every ICP covariance.
+    odometry_edges : {"icp", "odometry"}
+        Link consecutive keyframes by registering their scans (``"icp"``), or take
+        the increment of the given poses (``"odometry"``: right when they already
+        come from a good lidar odometry, e.g. scan-to-map ICP).
     odometry_sigma : (3,) float
-        Standard deviations of an odometry increment used when ICP fails.
+        Standard deviations of an odometry increment (``"odometry"`` edges, and
+        ``"icp"`` edges whose registration failed).
     loop_max_distance : float
         Search radius for loop-closure candidates around a keyframe's estimate...
     loop_path_growth, loop_max_radius : float
@@ -82,6 +87,7 @@ class SlamConfig:
     keyframe_distance: float = 0.3
     keyframe_rotation: float = float(np.deg2rad(15.0))
     sigma_floor: tuple[float, float, float] = (0.01, 0.01, float(np.deg2rad(0.5)))
+    odometry_edges: str = "icp"
     odometry_sigma: tuple[float, float, float] = (0.05, 0.05, float(np.deg2rad(2.0)))
     loop_max_distance: float = 2.0
     loop_path_growth: float = 0.0
@@ -183,6 +189,8 @@ def posegraph_slam(
     from lego_slam.icp import icp
 
     cfg = config or SlamConfig()
+    if cfg.odometry_edges not in ("icp", "odometry"):
+        raise PoseGraphError(f"odometry_edges must be 'icp' or 'odometry', got {cfg.odometry_edges!r}")
     p = np.asarray(poses, dtype=float)
     t = np.asarray(stamps, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) != len(points) or t.shape != (len(p),):
@@ -214,15 +222,18 @@ def posegraph_slam(
         steps = tqdm(steps, desc="pose graph", unit="keyframe")
     for k in steps:
         guess = relative(p[keys[k - 1]], p[keys[k]])
-        try:
-            reg = icp(kf_points[k], kf_points[k - 1], init=guess, config=cfg.icp)
-            ok = reg.converged and not reg.degenerate and not reg.reason
-        except LegoSlamError:
-            ok = False
+        ok = False
+        if cfg.odometry_edges == "icp":
+            try:
+                reg = icp(kf_points[k], kf_points[k - 1], init=guess, config=cfg.icp)
+                ok = reg.converged and not reg.degenerate and not reg.reason
+            except LegoSlamError:
+                ok = False
         if ok:
             z, cov = matrix_to_se2(reg.T), reg.covariance + floor
         else:
-            z, cov, failures = guess, odo_cov, failures + 1
+            z, cov = guess, odo_cov
+            failures += cfg.odometry_edges == "icp"
         graph.add_node(compose(graph.poses_list[-1], z), stamp=t[keys[k]], scan_index=int(keys[k]))
         initial.append(compose(initial[-1], z))
         graph.add_odometry_edge(k - 1, k, z, covariance=cov)
