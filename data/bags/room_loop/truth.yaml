@@ -1,7 +1,7 @@
 scenario: loop
 description: drive around the room through routes.loop and back
 seed: 1
-command: lego-slam simulate --scenario loop --seed 1 --out data/bags/room_loop --quiet
+command: lego-slam simulate --scenario loop --seed 1 --out data/bags/room_loop
 world: room.yaml
 bag_start: 1750075200.0
 duration: 113.2

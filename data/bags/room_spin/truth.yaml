@@ -1,7 +1,7 @@
 scenario: spin
 description: 380 deg turn on the spot
 seed: 2
-command: lego-slam simulate --scenario spin --seed 2 --out data/bags/room_spin --quiet
+command: lego-slam simulate --scenario spin --seed 2 --out data/bags/room_spin
 world: room.yaml
 bag_start: 1750075200.0
 duration: 19.2
