@@ -61,6 +61,10 @@ class ICPConfig:
         ``4 · coarse_stride · min_points`` points).
     coarse_eps : float
         Update size (metres, radians) that ends the coarse stage.
+    fine_iterations : int
+        With coarse-to-fine, at most this many iterations on all points (0: until
+        ``eps_translation``/``eps_rotation``); a capped fine stage counts as
+        converged when its last update is below ``coarse_eps``.
     """
 
     method: str = "p2l"
@@ -80,6 +84,7 @@ class ICPConfig:
     normal_flatness: float = 0.3
     coarse_stride: int = 1
     coarse_eps: float = 1e-3
+    fine_iterations: int = 0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -96,6 +101,8 @@ class ICPConfig:
             raise ValueError(f"ICPConfig.max_distance must be positive, got {self.max_distance}")
         if self.max_iterations < 1:
             raise ValueError(f"ICPConfig.max_iterations must be >= 1, got {self.max_iterations}")
+        if self.fine_iterations < 0:
+            raise ValueError(f"ICPConfig.fine_iterations must be >= 0, got {self.fine_iterations}")
         if self.coarse_stride < 1:
             raise ValueError(f"ICPConfig.coarse_stride must be >= 1, got {self.coarse_stride}")
         if self.robust != "none" and not self.robust_scale > 0:

@@ -266,6 +266,7 @@ def _iterate(src, tgt, R, t, cfg, normals, normal_ok, eps_t, eps_r, max_it, stat
     tx, ty = float(t[0]), float(t[1])
     tp = tgt.points
     weighted = cfg.robust != "none"
+    step = (np.inf, np.inf)
     for it in range(1, max_it + 1):
         c, s = math.cos(yaw), math.sin(yaw)
         moved = src @ np.array([[c, s], [-s, c]])
@@ -298,6 +299,7 @@ def _iterate(src, tgt, R, t, cfg, normals, normal_ok, eps_t, eps_r, max_it, stat
         cs, sn = math.cos(theta), math.sin(theta)
         tx, ty = cs * tx - sn * ty + float(ts[0]), sn * tx + cs * ty + float(ts[1])
         yaw += theta
+        step = (shift, abs(theta))
         if shift < eps_t and abs(theta) < eps_r:
             converged = True
             break
@@ -307,7 +309,7 @@ def _iterate(src, tgt, R, t, cfg, normals, normal_ok, eps_t, eps_r, max_it, stat
                 break
             prev_rmse = rmse
     c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s], [s, c]]), np.array([tx, ty]), iterations, converged, reason, last
+    return np.array([[c, -s], [s, c]]), np.array([tx, ty]), iterations, converged, reason, last, step
 
 
 def icp(
@@ -362,13 +364,18 @@ def icp(
     states: list[IterationState] | None = [] if history else None
     iterations = 0
     stride = cfg.coarse_stride
-    if stride > 1 and len(src) >= 4 * stride * cfg.min_points:
+    coarse = stride > 1 and len(src) >= 4 * stride * cfg.min_points
+    remaining = cfg.max_iterations
+    if coarse:
         eps = max(cfg.coarse_eps, cfg.eps_translation)
         epsr = max(cfg.coarse_eps, cfg.eps_rotation)
-        R, t, iterations, _, _, _ = _iterate(
+        R, t, iterations, _, _, _, _ = _iterate(
             src[::stride], tgt, R, t, cfg, normals, normal_ok, eps, epsr, cfg.max_iterations, states, stride
         )
-    R, t, n_fine, converged, reason, last = _iterate(
+        remaining = max(cfg.max_iterations - iterations, 1)
+        if cfg.fine_iterations > 0:
+            remaining = min(remaining, cfg.fine_iterations)
+    R, t, n_fine, converged, reason, last, step = _iterate(
         src,
         tgt,
         R,
@@ -378,11 +385,14 @@ def icp(
         normal_ok,
         cfg.eps_translation,
         cfg.eps_rotation,
-        max(cfg.max_iterations - iterations, 1),
+        remaining,
         states,
         1,
     )
     iterations += n_fine
+    if coarse and cfg.fine_iterations > 0 and not converged and not reason and n_fine == remaining:
+        # the capped fine stage counts as converged once its updates are below the coarse tolerance
+        converged = step[0] < cfg.coarse_eps and step[1] < cfg.coarse_eps
     T = np.eye(3)
     T[:2, :2], T[:2, 2] = R, t
     return _finish(src, tgt, T, cfg, iterations, converged, reason, states, last if converged else None)

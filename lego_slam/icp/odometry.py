@@ -86,12 +86,14 @@ class OdometryConfig:
             normal_k=15,
             eps_translation=1e-4,
             eps_rotation=1e-4,
+            coarse_stride=3,
+            fine_iterations=1,
         )
     )
     prior: str = "auto"
     max_range: float = 30.0
     stride: int = 1
-    voxel: float = 0.05
+    voxel: float = 0.03
     keyframe_distance: float = 0.3
     keyframe_angle: float = 0.2
     submap_keyframes: int = 10

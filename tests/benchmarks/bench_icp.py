@@ -6,7 +6,8 @@ Every figure is a ratio measured in the same run on the same inputs:
 * 100 scan pairs of the real ROS 1 demo bag (681-beam Hokuyo URG, recorded
   geometry): consecutive scans and scans three apart.  Each pair is
   registered by the kit (point-to-line ICP, coarse-to-fine: every third
-  source point until the update is below 1 mm, then all points) and by
+  source point until the update is below 1 mm, then one Gauss–Newton step
+  on all points) and by
   open3d's point-to-point ``registration_icp`` (2D points at z = 0), both
   from the same numpy arrays, with the same correspondence distance and
   iteration cap.  Time per
@@ -44,6 +45,7 @@ KIT = ICPConfig(
     normal_k=11,
     coarse_stride=3,
     coarse_eps=1e-3,
+    fine_iterations=1,
 )
 
 
