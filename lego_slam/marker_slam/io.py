@@ -3,8 +3,7 @@
 ``markers.csv`` has a header and one line per marker: ``id, x, y, z, qx, qy,
 qz, qw`` (metres, quaternion xyzw of ``T_map_m``).  ``markers.yaml`` holds
 the same poses with the dictionary, the size, the frame and how the map was
-made.  The bag has the marker poses as ``/tf_static`` (``map → marker_<id>``)
-and on ``/tf``, a ``visualization_msgs/MarkerArray`` on ``/markers`` (a thin
+made.  The bag has the marker poses on ``/tf`` (``map → marker_<id>``), a ``visualization_msgs/MarkerArray`` on ``/markers`` (a thin
 cube per marker and its id as text), and, given a localisation, the camera
 pose on ``/camera_pose`` and its path on ``/camera_path``.  Every file is
 written atomically.
@@ -117,13 +116,12 @@ def marker_visuals(mm: MarkerMap, frame_id: str = "map") -> list[dict]:
 
 
 def write_map_bag(path: str | os.PathLike[str], mm: MarkerMap, stamp: float = 0.0, localization=None) -> Path:
-    """ROS 2 bag folder with the map (``/tf_static``, ``/tf``, ``/markers``) and optionally the camera."""
+    """ROS 2 bag folder with the map (``/tf``, ``/markers``) and optionally the camera."""
     from ..io.writer import BagWriter
 
     frame = mm.frame_id
     tfs = [(frame, f"marker_{int(i)}", T) for i, T in zip(mm.ids, mm.T)]
     with BagWriter(path) as w:
-        w.tf(stamp, tfs, static=True)
         w.tf(stamp, tfs)
         w.marker_array("/markers", stamp, marker_visuals(mm, frame))
         if localization is not None:

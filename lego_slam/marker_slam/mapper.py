@@ -19,7 +19,7 @@ Steps of :func:`build_map`:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -163,7 +163,13 @@ def build_map(
     step = keyframe_step or max(1, int(np.ceil(len(frames) / 150)))
     keys = frames[:: max(1, int(step))]
     cams = {int(f): cam0[int(f)] for f in keys}
-    ba = bundle_adjust(work, start, cams, root, options)
+    # graduated robustness: a wide loss first (a drifted loop is tens of pixels off
+    # and must pull), then the narrow one
+    opts = options or BundleOptions()
+    wide = replace(opts, f_scale=max(opts.f_scale, 30.0))
+    ba = bundle_adjust(work, start, cams, root, wide)
+    ba = bundle_adjust(work, dict(zip(ba.marker_ids.tolist(), ba.T_map_m)),
+                       dict(zip(ba.frames.tolist(), ba.T_map_cam)), root, opts)  # fmt: skip
     # check: markers the optimised map cannot explain in many frames; a second pass without them
     mm = MarkerMap(ba.marker_ids, ba.T_map_m, obs.size, obs.dictionary, root, "first_marker")
     loc = localize(work, mm, threshold=inconsistent_px)
@@ -172,12 +178,12 @@ def build_map(
         inconsistent.update(bad)
         if on_inconsistent == "raise":
             raise MarkerError(f"{obs.source}: " + "; ".join(bad.values()))
-        dropped += sorted(bad)
-    if bad:
-        work = work.without(bad)
-        start = {int(i): T for i, T in zip(ba.marker_ids, ba.T_map_m) if int(i) not in bad}
-        cams = {int(f): T for f, T in zip(ba.frames, ba.T_map_cam)}
-        ba = bundle_adjust(work, start, cams, root, options)
+        # start again without them: the first solution was pulled by their wrong sightings
+        sub = build_map(work.without(bad), options, keyframe_step=keyframe_step, init=init,
+                        on_inconsistent="drop", threshold=threshold, inconsistent_px=inconsistent_px)  # fmt: skip
+        sub.dropped[:0] = sorted(set(dropped) | set(bad))
+        sub.inconsistent.update(inconsistent)
+        return sub
     mm = MarkerMap(ba.marker_ids, ba.T_map_m, obs.size, obs.dictionary, root, "first_marker",
                    "bundle adjustment", {"rms_px": ba.rms_final, "keyframes": len(keys)})  # fmt: skip
     return MapperResult(mm, init_map.sorted(), ba, keys, dropped, inconsistent)

@@ -1,0 +1,103 @@
+"""Synthetic marker sightings with known answers (for tests, benchmarks and teaching).
+
+Projects the corners of a known marker layout into cameras at known poses
+(OpenCV's distortion model), keeps the markers fully inside the image, in
+front of the camera and facing it, adds Gaussian corner noise and estimates
+each sighting's IPPE pose exactly as for real images.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from ..aruco import estimate_pose, marker_object_points
+from ..camera import CameraModel
+from ..geometry import invert_transform
+from .markermap import MarkerMap
+from .observe import Observations
+
+
+def synthetic_observations(
+    layout: MarkerMap,
+    T_map_cam: np.ndarray,
+    camera: CameraModel,
+    *,
+    noise_px: float = 0.2,
+    rng: np.random.Generator | None = None,
+    stamps: np.ndarray | None = None,
+    max_angle_deg: float = 60.0,
+    max_distance: float = 4.0,
+) -> Observations:
+    """Sightings of ``layout`` from cameras ``T_map_cam`` (F, 4, 4) (optical frames in the map).
+
+    Parameters
+    ----------
+    noise_px : float — standard deviation of the corner noise, pixels
+    rng : numpy Generator — required for reproducible noise (default seed 0)
+    max_angle_deg : float — markers seen more obliquely than this are not detected
+    max_distance : float, metres — nor farther ones
+    """
+    rng = rng if rng is not None else np.random.default_rng(0)
+    T_map_cam = np.asarray(T_map_cam, dtype=float).reshape(-1, 4, 4)
+    F = len(T_map_cam)
+    stamps = np.arange(F, dtype=float) if stamps is None else np.asarray(stamps, float)
+    obj = marker_object_points(layout.size)
+    K = camera.K
+    half_fov = np.array([max(K[0, 2], camera.width - K[0, 2]) / K[0, 0], max(K[1, 2], camera.height - K[1, 2]) / K[1, 1]])
+    fr, ids, cor, T, err, amb = [], [], [], [], [], []
+    for f in range(F):
+        Tcm_all = invert_transform(T_map_cam[f]) @ layout.T
+        for i, Tcm in zip(layout.ids, Tcm_all):
+            t = Tcm[:3, 3]
+            d = np.linalg.norm(t)
+            if t[2] <= 0.1 or d > max_distance:
+                continue
+            normal = Tcm[:3, 2]  # marker z, out of its face
+            if -normal @ t / d < np.cos(np.radians(max_angle_deg)):
+                continue
+            pts = obj @ Tcm[:3, :3].T + t
+            if np.any(pts[:, 2] <= 0.05):
+                continue
+            # beyond the field of view the distortion polynomial folds back into the image
+            xn = pts[:, :2] / pts[:, 2:]
+            if np.any(np.abs(xn) > half_fov):
+                continue
+            uv, _ = cv2.projectPoints(obj, cv2.Rodrigues(Tcm[:3, :3])[0], t, camera.K, camera.D)
+            uv = uv.reshape(4, 2) + rng.normal(0.0, noise_px, (4, 2))
+            if np.any(uv < 1) or np.any(uv[:, 0] > camera.width - 2) or np.any(uv[:, 1] > camera.height - 2):
+                continue
+            p = estimate_pose(uv, layout.size, camera, marker_id=int(i))
+            fr.append(f)
+            ids.append(int(i))
+            cor.append(uv)
+            T.append(p.T_cam_m)
+            err.append(p.error)
+            amb.append(p.ambiguous)
+    m = len(ids)
+    return Observations(
+        stamps,
+        np.array(fr, dtype=int),
+        np.array(ids, dtype=int),
+        np.array(cor, dtype=float).reshape(m, 4, 2),
+        np.array(T, dtype=float).reshape(m, 4, 4),
+        np.array(err, dtype=float),
+        np.array(amb, dtype=bool),
+        camera,
+        layout.size,
+        layout.dictionary,
+        "synthetic",
+    )
+
+
+def look_at(position: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+    """(4, 4) ``T_map_cam`` of an optical frame at ``position`` looking at ``target`` (y down)."""
+    z = np.asarray(target, float) - np.asarray(position, float)
+    z /= np.linalg.norm(z)
+    x = np.cross(z, up)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([x, y, z])
+    T[:3, 3] = position
+    return T

@@ -1,0 +1,168 @@
+"""Marker SLAM on synthetic sightings with known answers (fast) and its bad-input errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lego_slam import data
+from lego_slam.camera import CameraModel
+from lego_slam.errors import MarkerError
+from lego_slam.geometry import invert_transform
+from lego_slam.marker_slam import (
+    BundleOptions,
+    MarkerMap,
+    baseline_map,
+    build_map,
+    localize,
+    map_error,
+    true_map,
+    update_map,
+)
+from lego_slam.marker_slam.bundle import _Problem
+from lego_slam.marker_slam.io import (
+    read_markers_csv,
+    read_markers_yaml,
+    write_map_bag,
+    write_markers_csv,
+    write_markers_yaml,
+)
+from lego_slam.marker_slam.synthetic import look_at, synthetic_observations
+from lego_slam.sim.world import load_world
+
+CAM = CameraModel(
+    np.array([[611.6, 0, 322.7], [0, 610.9, 237.4], [0, 0, 1]]),
+    np.array([0.128, -0.262, 0.0011, -0.0007, 0]),
+    640,
+    480,
+)
+
+
+@pytest.fixture(scope="module")
+def truth() -> MarkerMap:
+    return true_map(load_world(data.path("worlds/room.yaml")))
+
+
+def circle_cameras(n: int = 120, radius: float = 0.6) -> np.ndarray:
+    """Optical frames on a circle around the room centre at marker height, looking outwards."""
+    out = []
+    for t in np.linspace(0, 2 * np.pi * 1.05, n):
+        pos = np.array([2.5 + radius * np.cos(t), 2.0 + radius * np.sin(t), 0.25])
+        out.append(look_at(pos, pos + np.array([np.cos(t + 0.3), np.sin(t + 0.3), 0.0])))
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
+def circle(truth):
+    P = circle_cameras()
+    return P, synthetic_observations(truth, P, CAM, noise_px=0.2, rng=np.random.default_rng(1))
+
+
+def test_update_map_is_listing3():
+    T1 = np.eye(4)
+    T1[:3, 3] = [0.3, 0.0, 2.0]
+    T0 = np.eye(4)
+    T0[:3, 3] = [0.0, 0.0, 2.0]
+    m: dict = {}
+    assert update_map(m, {7: T0, 8: T1}) == 7
+    np.testing.assert_allclose(m[8][:3, 3], [0.3, 0.0, 0.0])
+    T2 = np.eye(4)
+    T2[:3, 3] = [0.6, 0.0, 2.0]
+    assert update_map(m, {9: T2, 8: T1}) == 8  # 9 placed through 8, the first known one
+    np.testing.assert_allclose(m[9][:3, 3], [0.6, 0.0, 0.0], atol=1e-12)
+    assert update_map(m, {42: T0}) is None and 42 not in m
+
+
+def test_bundle_adjustment_beats_baseline(circle, truth):
+    P, obs = circle
+    base = map_error(baseline_map(obs).map, truth)
+    res = build_map(obs)
+    opt = map_error(res.map, truth)
+    assert len(opt.ids) >= 50
+    assert opt.position_rmse < 0.01, opt.to_dict()
+    assert base.position_rmse > 5 * opt.position_rmse, (base.to_dict(), opt.to_dict())
+    assert res.bundle.rms_final < 0.35  # corner noise 0.2 px per axis → 0.28 px RMS
+    # localisation against the optimised map recovers the cameras (after the map's alignment)
+    loc = localize(obs, res.map)
+    A = opt.T_true_est
+    ok = loc.located & (loc.n_markers >= 2)
+    err = np.linalg.norm((A @ loc.T_map_cam[ok])[:, :3, 3] - P[ok][:, :3, 3], axis=1)
+    assert ok.sum() > 100 and np.sqrt(np.mean(err**2)) < 0.02
+
+
+def test_priors_keep_markers_level(circle, truth):
+    _, obs = circle
+    res = build_map(obs, BundleOptions(common_height=True, vertical=True))
+    up = np.array([0.0, 1.0, 0.0])  # the root marker's y axis
+    h = res.map.centres @ up
+    assert np.ptp(h) < 0.005
+    assert np.abs(res.map.T[:, :3, 2] @ up).max() < 0.01  # normals horizontal
+    # one marker fewer than the clean scene (35's sightings carried id 3): same level of accuracy
+    assert map_error(res.map, truth).position_rmse < 0.015
+
+
+def test_analytic_jacobian_matches_finite_differences(circle, truth):
+    _, obs = circle
+    sub = obs.subset(np.arange(0, 8))
+    ids = sub.marker_ids
+    T_m = invert_transform(truth.pose(int(ids[0]))) @ np.array([truth.pose(int(i)) for i in ids])
+    P = circle_cameras()[:8]
+    T_cam_map = invert_transform(invert_transform(truth.pose(int(ids[0]))) @ P)
+    for opts in (BundleOptions(), BundleOptions(common_height=True, vertical=True)):
+        prob = _Problem(sub, np.arange(8), T_cam_map, ids, T_m, int(ids[0]), opts)
+        x = prob.x0 + np.random.default_rng(3).normal(0, 0.01, len(prob.x0))
+        J = prob.jacobian(x).toarray()
+        num = np.empty_like(J)
+        for k in range(len(x)):
+            d = np.zeros(len(x))
+            d[k] = 1e-6
+            num[:, k] = (prob.residuals(x + d) - prob.residuals(x - d)) / 2e-6
+        assert np.abs(J - num).max() < 1e-4 * max(1.0, np.abs(num).max())
+        assert set(zip(*prob.sparsity().nonzero())) >= set(zip(*np.nonzero(np.abs(num) > 1e-9)))
+
+
+def test_duplicate_id_at_two_places_is_reported(truth):
+    # marker 3 stuck a second time on the opposite wall, under id 3
+    ids = truth.ids.copy()
+    ids[truth.ids == 35] = 3
+    fake = MarkerMap(ids, truth.T, truth.size, truth.dictionary)
+    obs = synthetic_observations(fake, circle_cameras(), CAM, rng=np.random.default_rng(2))
+    with pytest.raises(MarkerError, match="marker 3"):
+        build_map(obs)
+    res = build_map(obs, on_inconsistent="drop")
+    assert 3 in res.dropped and 3 not in res.map
+    # one marker fewer than the clean scene (35's sightings carried id 3): same level of accuracy
+    assert map_error(res.map, truth).position_rmse < 0.015
+
+
+def test_bad_input(truth):
+    none = synthetic_observations(truth, circle_cameras()[:3] @ np.diag([1, 1, 1, 1.0]), CAM)
+    none = none.without(none.marker_ids)
+    with pytest.raises(MarkerError, match="no .*marker detected in any of 3 frames"):
+        build_map(none)
+    one = synthetic_observations(truth, circle_cameras(), CAM)
+    one = one.without([i for i in one.marker_ids if i != one.marker_ids[0]])
+    with pytest.raises(MarkerError, match="only marker"):
+        build_map(one)
+    with pytest.raises(MarkerError, match="only marker"):
+        baseline_map(one)
+
+
+def test_files_round_trip(tmp_path, circle, truth):
+    _, obs = circle
+    mm = build_map(obs).map
+    write_markers_csv(tmp_path / "markers.csv", mm)
+    back = read_markers_csv(tmp_path / "markers.csv", mm.size)
+    np.testing.assert_array_equal(back.ids, mm.ids)
+    np.testing.assert_allclose(back.T, mm.T, atol=2e-6)
+    write_markers_yaml(tmp_path / "markers.yaml", mm)
+    np.testing.assert_allclose(read_markers_yaml(tmp_path / "markers.yaml").T, mm.T, atol=2e-6)
+    (tmp_path / "bad.csv").write_text("id,x\n")
+    with pytest.raises(MarkerError, match="bad.csv"):
+        read_markers_csv(tmp_path / "bad.csv", 0.1)
+    from lego_slam.io import open_recording
+
+    write_map_bag(tmp_path / "bag", mm, 10.0, localize(obs, mm))
+    rec = open_recording(tmp_path / "bag")
+    i = int(mm.ids[5])
+    np.testing.assert_allclose(rec.tf.lookup("first_marker", f"marker_{i}", 10.0), mm.pose(i), atol=1e-6)
