@@ -1,0 +1,387 @@
+"""The laptop side of the EV3 link: a threaded client that connects, streams commands, reconnects.
+
+:class:`EV3Client` owns one background thread.  It connects to the brick,
+does the HELLO/WELCOME handshake, then
+
+* sends a CMD every ``1/cmd_rate`` s (the keepalive that feeds the brick's
+  watchdog): the target twist, clipped to :class:`Limits` and to the
+  brick's ``max_wheel_speed``, ramped with the acceleration limits, turned
+  into wheel speeds with the brick's nominal geometry;
+* puts every STATE into a bounded queue that the consumer drains with
+  :meth:`EV3Client.states` (the network thread never runs user code, so a
+  slow consumer cannot delay the commands; when the queue overflows the
+  oldest states are dropped and logged: the encoders are absolute, odometry
+  loses samples, not position);
+* declares the link lost when the brick has been silent for
+  ``silence_timeout`` s (or on EOF, an ERROR, garbage), logs it, resets the
+  command to zero and reconnects every ``reconnect_delay`` s.  A protocol
+  version mismatch is not retried (:attr:`EV3Client.fatal`).
+
+Twist: ``v`` m/s forward, ``w`` rad/s counter-clockwise, in ``base_link``.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import math
+import select
+import socket
+import threading
+import time
+from dataclasses import dataclass
+
+from . import protocol as P
+
+LOG = logging.getLogger("lego_slam.ev3.client")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Speed and acceleration limits applied to every command (m/s, rad/s, m/s², rad/s²)."""
+
+    max_speed: float = 0.3
+    max_turn_rate: float = 2.0
+    accel: float = 0.5
+    turn_accel: float = 3.0
+
+
+@dataclass(frozen=True)
+class BrickState:
+    """One STATE frame as received.
+
+    Attributes
+    ----------
+    seq : int
+    t_brick : float
+        Brick clock, seconds.
+    received : float
+        Laptop wall clock (``time.time()``) at reception, seconds.
+    ticks : (2,) int
+        Left/right encoder positions, ticks.
+    speeds : (2,) float
+        Left/right wheel speeds, ticks/s.
+    gyro_angle, gyro_rate : int
+        Degrees and deg/s, **clockwise** positive (EV3 sign).
+    flags : int
+        ``protocol.FLAG_*``.
+    connection : int
+        Number of the connection it came on (1, 2, ... after reconnects).
+    """
+
+    seq: int
+    t_brick: float
+    received: float
+    ticks: tuple[int, int]
+    speeds: tuple[float, float]
+    gyro_angle: int
+    gyro_rate: int
+    flags: int
+    connection: int
+
+
+class LinkLost(Exception):
+    """The current connection is unusable (reason in the message)."""
+
+
+def ramp(current: float, target: float, limit: float) -> float:
+    """Move ``current`` towards ``target`` by at most ``limit``.
+
+    Examples
+    --------
+    >>> ramp(0.0, 1.0, 0.25), ramp(1.0, 0.9, 0.25)
+    (0.25, 0.9)
+    """
+    return current + max(-limit, min(limit, target - current))
+
+
+def twist_to_wheels(v: float, w: float, geometry: dict) -> tuple[float, float]:
+    """Twist (m/s, rad/s) → left/right wheel set-points in ticks/s with the nominal geometry.
+
+    Examples
+    --------
+    >>> g = {"wheel_radius": 0.028, "track_width": 0.125, "ticks_per_rev": 360}
+    >>> [round(x, 3) for x in twist_to_wheels(0.1, 0.0, g)]
+    [204.628, 204.628]
+    """
+    r, b = geometry["wheel_radius"], geometry["track_width"]
+    k = geometry["ticks_per_rev"] / (2 * math.pi)
+    return (v - w * b / 2) / r * k, (v + w * b / 2) / r * k
+
+
+class EV3Client:
+    """Threaded client of the brick program (or of the simulated brick).
+
+    Parameters
+    ----------
+    host, port : str, int
+    limits : Limits
+    cmd_rate : float
+        CMD frames per second (also the keepalive).
+    silence_timeout : float
+        Seconds without any frame from the brick before the link counts as lost.
+    connect_timeout, reconnect_delay, ping_interval : float
+        Seconds.
+    queue_size : int
+        STATE frames held for the consumer.
+    rcvbuf : int or None
+        ``SO_RCVBUF`` of the socket (tests use a small one).
+    """
+
+    def __init__(
+        self,
+        host: str,
+        port: int = P.DEFAULT_PORT,
+        *,
+        limits: Limits | None = None,
+        cmd_rate: float = 20.0,
+        silence_timeout: float = 0.5,
+        connect_timeout: float = 2.0,
+        reconnect_delay: float = 0.5,
+        ping_interval: float = 1.0,
+        queue_size: int = 256,
+        rcvbuf: int | None = None,
+        name: str = "lego-slam",
+    ) -> None:
+        self.host, self.port = host, int(port)
+        self.limits = limits or Limits()
+        self.cmd_period = 1.0 / cmd_rate
+        self.silence_timeout = silence_timeout
+        self.connect_timeout = connect_timeout
+        self.reconnect_delay = reconnect_delay
+        self.ping_interval = ping_interval
+        self.rcvbuf = rcvbuf
+        self.name = name
+        self.geometry: dict | None = None
+        self.connections = 0
+        self.link_drops = 0
+        self.dropped_states = 0
+        self.fatal: str | None = None
+        self.rtt: float | None = None
+        self.connected = threading.Event()
+        self._target = (0.0, 0.0)
+        self._current = (0.0, 0.0)
+        self._lock = threading.Lock()
+        self._queue: collections.deque[BrickState] = collections.deque(maxlen=queue_size)
+        self._overflowing = False
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._sock: socket.socket | None = None
+
+    # -- public API --------------------------------------------------------------------
+    def start(self) -> EV3Client:
+        self._thread = threading.Thread(target=self._run, name="ev3-client", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self, timeout: float = 3.0) -> None:
+        """Send a zero command and BYE, close, join the thread."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+            if self._thread.is_alive():
+                raise RuntimeError("EV3 client thread did not stop")
+
+    def __enter__(self) -> EV3Client:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def wait_connected(self, timeout: float) -> bool:
+        return self.connected.wait(timeout)
+
+    def set_twist(self, v: float, w: float) -> None:
+        """Target twist (m/s, rad/s); clipped to the limits, reached through the ramps."""
+        if not (math.isfinite(v) and math.isfinite(w)):
+            LOG.warning("ignored a non-finite twist command (%r, %r)", v, w)
+            return
+        lim = self.limits
+        with self._lock:
+            self._target = (
+                max(-lim.max_speed, min(lim.max_speed, v)),
+                max(-lim.max_turn_rate, min(lim.max_turn_rate, w)),
+            )
+
+    @property
+    def command(self) -> tuple[float, float]:
+        """The twist currently sent (after limits and ramps)."""
+        with self._lock:
+            return self._current
+
+    def states(self) -> list[BrickState]:
+        """Every STATE received since the last call (oldest first)."""
+        with self._lock:
+            out = list(self._queue)
+            self._queue.clear()
+            if self._overflowing:
+                LOG.info("state consumer caught up (%d STATE frames dropped so far)", self.dropped_states)
+                self._overflowing = False
+        return out
+
+    # -- the network thread -------------------------------------------------------------
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._session()
+            except LinkLost as exc:
+                self.link_drops += 1
+                LOG.warning(
+                    "link to the brick %s:%d lost: %s; command reset to zero, reconnecting",
+                    self.host, self.port, exc,
+                )  # fmt: skip
+            except OSError as exc:
+                LOG.warning(
+                    "cannot reach the brick %s:%d (%s); retrying in %.1f s",
+                    self.host, self.port, exc, self.reconnect_delay,
+                )  # fmt: skip
+            finally:
+                self.connected.clear()
+                with self._lock:
+                    self._target = self._current = (0.0, 0.0)
+                if self._sock is not None:
+                    self._sock.close()
+                    self._sock = None
+            if self.fatal is not None:
+                LOG.error("giving up on the brick %s:%d: %s", self.host, self.port, self.fatal)
+                return
+            self._stop.wait(self.reconnect_delay)
+
+    def _handshake(self, sock: socket.socket, dec: P.FrameDecoder) -> list[P.Frame]:
+        sock.sendall(P.encode_hello(self.name))
+        deadline = time.monotonic() + self.connect_timeout
+        while time.monotonic() < deadline:
+            ready, _, _ = select.select([sock], [], [], max(0.0, deadline - time.monotonic()))
+            if not ready:
+                break
+            data = sock.recv(4096)
+            if not data:
+                raise LinkLost("brick closed the connection during the handshake")
+            frames = dec.feed(data)
+            for i, f in enumerate(frames):
+                if f.type == P.MSG_ERROR:
+                    code, text = P.decode_error(f.payload)
+                    if code == P.ERR_VERSION:
+                        self.fatal = (
+                            f"protocol version mismatch: {text} (copy this kit's brick.py to the brick)"
+                        )
+                    raise LinkLost(f"brick refused the connection: {text}")
+                if f.type == P.MSG_WELCOME:
+                    if f.version != P.PROTOCOL_VERSION:
+                        self.fatal = (
+                            f"protocol version mismatch: brick speaks v{f.version}, this laptop "
+                            f"v{P.PROTOCOL_VERSION} (copy this kit's brick.py to the brick)"
+                        )
+                        sock.sendall(P.encode_error(P.ERR_VERSION, self.fatal))
+                        raise LinkLost(self.fatal)
+                    self.geometry = P.decode_welcome(f.payload)
+                    return frames[i + 1 :]
+                raise LinkLost(f"expected WELCOME, got {f.name}")
+        raise LinkLost(f"no WELCOME within {self.connect_timeout:.1f} s")
+
+    def _session(self) -> None:
+        sock = socket.create_connection((self.host, self.port), timeout=self.connect_timeout)
+        self._sock = sock
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        if self.rcvbuf:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, self.rcvbuf)
+        dec = P.FrameDecoder()
+        try:
+            early = self._handshake(sock, dec)
+        except P.ProtocolError as exc:
+            raise LinkLost(f"protocol error in the handshake: {exc}") from None
+        self.connections += 1
+        conn = self.connections
+        g = self.geometry
+        LOG.info(
+            "connected to brick %r at %s:%d (protocol v%d, %.0f Hz, watchdog %.2f s)",
+            g["name"], self.host, self.port, P.PROTOCOL_VERSION, g["state_rate_hz"], g["watchdog_s"],
+        )  # fmt: skip
+        self.connected.set()
+        sock.settimeout(0.5)
+        last_rx = time.monotonic()
+        next_cmd = next_ping = last_rx
+        cmd_seq = ping_seq = 0
+        pending = early
+        while not self._stop.is_set():
+            now = time.monotonic()
+            for f in pending:
+                self._on_frame(f, conn)
+                last_rx = now
+            pending = []
+            if now - last_rx > self.silence_timeout:
+                raise LinkLost(
+                    f"brick silent for {now - last_rx:.2f} s (timeout {self.silence_timeout:.2f} s)"
+                )
+            try:
+                if now >= next_cmd:
+                    left, right = self._next_wheel_command(g)
+                    sock.sendall(P.encode_cmd(cmd_seq, left, right))
+                    cmd_seq += 1
+                    next_cmd = max(next_cmd + self.cmd_period, now)
+                if now >= next_ping:
+                    sock.sendall(P.encode_ping(ping_seq, now))
+                    ping_seq += 1
+                    next_ping = now + self.ping_interval
+                ready, _, _ = select.select(
+                    [sock], [], [], max(0.0, min(next_cmd, next_ping) - time.monotonic())
+                )
+                if ready:
+                    data = sock.recv(65536)
+                    if not data:
+                        raise LinkLost("brick closed the connection")
+                    pending = dec.feed(data)
+            except TimeoutError:
+                raise LinkLost("sending to the brick timed out") from None
+            except P.ProtocolError as exc:
+                raise LinkLost(f"protocol error: {exc}") from None
+            except OSError as exc:
+                raise LinkLost(f"connection broken ({exc})") from None
+        # orderly end
+        try:
+            sock.sendall(P.encode_cmd(cmd_seq, 0.0, 0.0) + P.encode_bye())
+        except OSError:
+            pass
+
+    def _next_wheel_command(self, g: dict) -> tuple[float, float]:
+        lim = self.limits
+        with self._lock:
+            v, w = self._current
+            tv, tw = self._target
+            v = ramp(v, tv, lim.accel * self.cmd_period)
+            w = ramp(w, tw, lim.turn_accel * self.cmd_period)
+            self._current = (v, w)
+        left, right = twist_to_wheels(v, w, g)
+        peak = max(abs(left), abs(right))
+        if peak > g["max_wheel_speed"] > 0:  # the brick would scale them anyway: say so once here
+            k = g["max_wheel_speed"] / peak
+            left, right = left * k, right * k
+        return left, right
+
+    def _on_frame(self, f: P.Frame, conn: int) -> None:
+        if f.type == P.MSG_STATE:
+            s = P.decode_state(f.payload)
+            st = BrickState(s[0], s[1], time.time(), (s[2], s[3]), (s[4], s[5]), s[6], s[7], s[8], conn)
+            with self._lock:
+                if len(self._queue) == self._queue.maxlen:
+                    self.dropped_states += 1
+                    if not self._overflowing:
+                        LOG.warning(
+                            "state consumer too slow: dropping the oldest STATE frames (queue of %d full)",
+                            self._queue.maxlen,
+                        )
+                        self._overflowing = True
+                self._queue.append(st)
+        elif f.type == P.MSG_PONG:
+            _, t_sent, _ = P.decode_pong(f.payload)
+            self.rtt = time.monotonic() - t_sent
+        elif f.type == P.MSG_PING:
+            seq, t_sent = P.decode_ping(f.payload)
+            self._sock.sendall(P.encode_pong(seq, t_sent, time.monotonic()))
+        elif f.type == P.MSG_ERROR:
+            code, text = P.decode_error(f.payload)
+            raise LinkLost(f"brick sent ERROR {code}: {text}")
+        elif f.type == P.MSG_BYE:
+            raise LinkLost("brick said BYE (brick program stopped)")
+        else:
+            raise LinkLost(f"unexpected {f.name} frame from the brick")
