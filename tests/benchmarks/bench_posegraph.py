@@ -146,3 +146,55 @@ def test_bench_manhattan_1000(tmp_path):
         assert rows["kit dogleg"][0] <= 1.5 * rows["GTSAM dogleg (Chol)"][0]
     t_dcs, res = best_of(lambda: optimize(graph, kernel="dcs"))
     print(f"  kit dogleg + DCS kernel: {t_dcs:.3f} s, {res.iterations} iterations")
+
+
+def test_bench_aces_slam(shared_data):
+    """ACES (real): lidar odometry, then keyframe pose-graph SLAM; relations metric vs the published table."""
+    from lego_slam.evaluation import Trajectory, read_relations, relations_error
+    from lego_slam.icp import ICPConfig
+    from lego_slam.icp.odometry import odometry_from_recording
+    from lego_slam.io import open_recording
+    from lego_slam.posegraph.slam import SlamConfig, posegraph_slam
+    from lego_slam.scan import ranges_to_points, voxel_downsample
+
+    rec = open_recording(shared_data("carmen/aces.clf.bz2"))
+    rel = read_relations(shared_data("carmen/aces.relations"))
+    scans = rec.scan("FLASER")
+    t0 = time.perf_counter()
+    lo = odometry_from_recording(rec, topic="FLASER")
+    t_lo = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    rmax = min(scans.range_max, 30.0)
+    pts = [
+        voxel_downsample(ranges_to_points(r, scans.angles, scans.range_min, rmax), 0.05) for r in scans.ranges
+    ]
+    cfg = SlamConfig(
+        odometry_edges="odometry",
+        odometry_sigma=(0.02, 0.02, float(np.deg2rad(0.5))),
+        loop_path_growth=0.01,
+        loop_max_radius=4.0,
+        loop_icp=ICPConfig(max_distance=1.0),
+        loop_max_rmse=0.06,
+        loop_max_correction=(4.0, 0.6),
+    )
+    res = posegraph_slam(pts, lo.poses, scans.stamps, config=cfg)
+    t_slam = time.perf_counter() - t0
+    duration = float(scans.stamps[-1] - scans.stamps[0])
+    r_lo = relations_error(Trajectory.from_se2(scans.stamps, lo.poses), rel)
+    r = relations_error(Trajectory.from_se2(scans.stamps, res.dense_poses(lo.poses)), rel)
+    print(
+        f"\nACES: {len(scans)} scans over {duration:.0f} s, {len(res.keyframes)} keyframes, {res.n_loops} loops"
+    )
+    print(
+        f"  lidar odometry {t_lo:.1f} s, pose-graph SLAM {t_slam:.1f} s: {duration / (t_lo + t_slam):.1f}x real time"
+    )
+    print(f"  {'':<28} {'translation m':>18} {'rotation deg':>16}")
+    for name, (tm, ts, rm, rs) in {
+        "lidar odometry (kit)": (r_lo.trans_mean, r_lo.trans_std, r_lo.rot_mean_deg, r_lo.rot_std_deg),
+        "pose-graph SLAM (kit)": (r.trans_mean, r.trans_std, r.rot_mean_deg, r.rot_std_deg),
+        "graph mapping (2009)": (0.044, 0.044, 0.4, 0.4),
+        "Cartographer (2016)": (0.0375, 0.0426, 0.373, 0.469),
+    }.items():
+        print(f"  {name:<28} {tm:8.4f} ± {ts:.4f} {rm:8.3f} ± {rs:.3f}")
+    assert r.n == len(rel) == 1279
+    assert r.trans_mean <= 0.044 and r.rot_mean_deg <= 0.4  # at least as good as graph mapping
