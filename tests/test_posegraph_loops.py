@@ -138,6 +138,10 @@ def test_icp_matcher_adapts_an_icp_result():
     assert ok and seen["source"] is scans[2] and seen["target"] is scans[0]
     np.testing.assert_allclose(z, truth_rel, atol=1e-12)
     np.testing.assert_allclose(info, np.diag([1e4, 2.5e3, 1e6]), rtol=1e-9)
+    floored = icp_matcher(scans, icp=fake_icp, covariance_floor=np.diag([1e-4, 1e-4, 1e-6]))(
+        0, 2, np.zeros(3)
+    )
+    np.testing.assert_allclose(floored[1], np.diag([5e3, 2e3, 5e5]), rtol=1e-9)
     assert not icp_matcher(scans, icp=fake_icp, max_rmse=0.01)(0, 2, np.zeros(3))[2]
     assert not icp_matcher(scans, icp=fake_icp, min_inlier_fraction=0.95)(0, 2, np.zeros(3))[2]
 

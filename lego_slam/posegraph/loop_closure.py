@@ -233,6 +233,7 @@ def icp_matcher(
     max_rmse: float | None = None,
     min_inlier_fraction: float = 0.5,
     min_variance: float = 1e-8,
+    covariance_floor: ArrayLike | None = None,
     icp: Callable | None = None,
 ) -> Matcher:
     """A :data:`Matcher` that registers keyframe scans with ICP.
@@ -250,6 +251,10 @@ def icp_matcher(
     min_variance : float
         Floor on the ICP covariance eigenvalues before inversion (see
         :func:`lego_slam.posegraph.information_from_covariance`).
+    covariance_floor : (3, 3) float, optional
+        Added to every ICP covariance before inversion: residual-based ICP
+        covariances are optimistic (sub-millimetre on a good match), and a floor
+        keeps loop edges from overruling the odometry.
     icp : callable, optional
         ``icp(source, target, init=..., config=...)`` returning a result with the
         transform ``.T`` ((3, 3), mapping source into target), ``.covariance``,
@@ -266,6 +271,9 @@ def icp_matcher(
     """
     if icp is None:
         from lego_slam.icp import icp
+    floor = np.zeros((3, 3)) if covariance_floor is None else np.asarray(covariance_floor, dtype=float)
+    if floor.shape != (3, 3):
+        raise PoseGraphError(f"covariance_floor must be 3x3, got shape {floor.shape}")
 
     def match(i: int, j: int, guess: FloatArray):
         res = icp(points[j], points[i], init=guess, config=config)
@@ -276,7 +284,8 @@ def icp_matcher(
         if max_rmse is not None:
             ok &= float(res.rmse) <= max_rmse
         ok &= float(getattr(res, "inlier_fraction", 1.0)) >= min_inlier_fraction
-        info = information_from_covariance(res.covariance, min_variance=min_variance)
+        cov = np.asarray(res.covariance, dtype=float) + floor
+        info = information_from_covariance(cov, min_variance=min_variance)
         return matrix_to_se2(np.asarray(T, dtype=float)), info, ok
 
     return match

@@ -73,6 +73,8 @@ class SlamConfig:
         Fitness test of a loop-closure registration.
     loop_max_correction : (metres, radians) or None
         Reject loop matches that moved farther than this from the guess.
+    loop_sigma_floor : (3,) float
+        Standard deviations added (in quadrature) to loop-closure ICP covariances.
     optimize_every : int
         Keyframes between loop searches (and optimisations, when loops were found).
     icp : ICPConfig or None
@@ -97,6 +99,7 @@ class SlamConfig:
     loop_max_rmse: float = 0.05
     loop_min_inlier_fraction: float = 0.5
     loop_max_correction: tuple[float, float] | None = (1.5, 0.6)
+    loop_sigma_floor: tuple[float, float, float] = (0.0, 0.0, 0.0)
     optimize_every: int = 10
     icp: ICPConfig | None = None
     loop_icp: ICPConfig | None = None
@@ -206,6 +209,7 @@ def posegraph_slam(
         config=cfg.loop_icp or cfg.icp,
         max_rmse=cfg.loop_max_rmse,
         min_inlier_fraction=cfg.loop_min_inlier_fraction,
+        covariance_floor=np.diag(np.square(cfg.loop_sigma_floor)),
     )
     graph = PoseGraph()
     graph.add_node(p[keys[0]], stamp=t[keys[0]], scan_index=int(keys[0]), fixed=True)
