@@ -31,6 +31,15 @@ from .protocol import FLAG_WATCHDOG
 
 DEG = np.pi / 180.0
 
+# covariances as in the simulated bags (lego_slam.sim.record.write_bag), row-major
+ODOM_POSE_COV = np.diag([2e-3, 2e-3, 1e6, 1e6, 1e6, 5e-3])
+ODOM_TWIST_COV = np.diag([1e-3, 1e6, 1e6, 1e6, 1e6, 5e-3])
+#: EV3 gyro: 1 deg angle steps; rate: 1 deg/s steps + 0.3 deg/s noise
+IMU_ORIENTATION_COV = np.diag([1e6, 1e6, DEG**2])
+IMU_ANGULAR_VELOCITY_COV = np.diag([1e6, 1e6, DEG**2 / 12 + (0.3 * DEG) ** 2])
+#: REP 145: no accelerometer on the EV3 gyro (first element -1)
+IMU_NO_ACCELERATION = np.array([-1.0, 0, 0, 0, 0, 0, 0, 0, 0])
+
 
 @dataclass(frozen=True)
 class Sample:

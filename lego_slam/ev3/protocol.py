@@ -72,7 +72,7 @@ ERR_TIMEOUT = 6  # a frame was left half-sent
 
 #: WELCOME: wheel_radius m, track_width m, ticks_per_rev, state_rate_hz, watchdog_s,
 #: max_wheel_speed deg/s, session id; then the brick's name (utf-8)
-WELCOME = struct.Struct("<ffHfffI")
+WELCOME = struct.Struct("<ddHdddI")
 #: STATE: seq, brick time s, left/right position ticks, left/right speed ticks/s,
 #: gyro angle deg (CW), gyro rate deg/s (CW), flags
 STATE = struct.Struct("<IdiiffiiB")

@@ -1,0 +1,194 @@
+"""The ROS 2 ``lego_driver`` on real rclpy, against the simulated brick over loopback.
+
+A scripted ``/cmd_vel`` sequence drives the simulated EV3 through the node;
+``/odom`` must be the simulator's own dead reckoning of the encoder counts
+the brick sent, ``/joint_states`` and ``/imu`` the brick's counts and gyro.
+Without rclpy these tests skip (or fail under ``CI=true``, where the ROS
+extra is installed).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from lego_slam.ev3.linkproxy import LinkProxy
+from lego_slam.ev3.sim_brick import SimBrick
+from lego_slam.sim.params import RobotParams
+from lego_slam.sim.robot import driver_odometry
+
+
+def _rclpy_or_skip():
+    try:
+        import geometry_msgs.msg  # noqa: F401
+        import nav_msgs.msg  # noqa: F401
+        import rclpy  # noqa: F401
+        import sensor_msgs.msg  # noqa: F401
+    except ImportError as exc:
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail(
+                f"CI=true but rclpy is not importable ({exc}); install environment-ros.txt", pytrace=False
+            )
+        pytest.skip(
+            f"rclpy not importable ({exc}): pip install -r environment-ros.txt", allow_module_level=True
+        )
+
+
+_rclpy_or_skip()
+
+
+@pytest.fixture
+def ros(monkeypatch):
+    """An rclpy context on a private, loopback-only domain, with an executor spinning in a thread."""
+    import rclpy
+    from rclpy.executors import MultiThreadedExecutor
+
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(150 + os.getpid() % 60))
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    ex = MultiThreadedExecutor(num_threads=2, context=ctx)
+    stop = threading.Event()
+
+    def spin():
+        while not stop.is_set() and ctx.ok():
+            ex.spin_once(timeout_sec=0.05)
+
+    th = threading.Thread(target=spin, daemon=True)
+    nodes = []
+
+    def add(node):
+        nodes.append(node)
+        ex.add_node(node)
+        return node
+
+    th.start()
+    try:
+        yield ctx, add
+    finally:
+        stop.set()
+        th.join(5.0)
+        for n in nodes:
+            ex.remove_node(n)
+            n.destroy_node()
+        ex.shutdown()
+        ctx.try_shutdown()
+    assert not th.is_alive()
+
+
+class Listener:
+    def __init__(self, ctx):
+        from geometry_msgs.msg import Twist
+        from nav_msgs.msg import Odometry
+        from rclpy.node import Node
+        from sensor_msgs.msg import Imu, JointState
+
+        self.node = Node("ev3_test_listener", context=ctx)
+        self.odom, self.joints, self.imu = [], [], []
+        self.node.create_subscription(Odometry, "/odom", self.odom.append, 100)
+        self.node.create_subscription(JointState, "/joint_states", self.joints.append, 100)
+        self.node.create_subscription(Imu, "/imu", self.imu.append, 100)
+        self.cmd = self.node.create_publisher(Twist, "/cmd_vel", 10)
+
+    def send(self, v, w):
+        from geometry_msgs.msg import Twist
+
+        msg = Twist()
+        msg.linear.x, msg.angular.z = float(v), float(w)
+        self.cmd.publish(msg)
+
+
+def _wait(pred, timeout):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and not pred():
+        time.sleep(0.02)
+    return pred()
+
+
+def _odom_pose(m):
+    q = m.pose.pose.orientation
+    return [m.pose.pose.position.x, m.pose.pose.position.y, 2 * np.arctan2(q.z, q.w)]
+
+
+def test_scripted_cmd_vel_through_lego_driver_gives_the_simulators_odometry(ros):
+    from lego_slam.ev3.driver_node import make_driver
+
+    ctx, add = ros
+    robot = RobotParams()
+    with SimBrick(robot, seed=11, watchdog_s=0.5) as brick:
+        listener = Listener(ctx)
+        add(listener.node)
+        driver = add(
+            make_driver(
+                context=ctx, host="127.0.0.1", port=brick.port, accel=robot.accel, turn_accel=robot.turn_accel
+            )
+        )
+        assert _wait(lambda: driver.link_up and len(listener.odom) > 5, 10.0), "no /odom from lego_driver"
+        assert _wait(
+            lambda: listener.node.count_publishers("/cmd_vel") and driver.count_subscribers("/odom"), 5.0
+        )
+        for v, w in ((0.12, 0.0), (0.06, 0.7), (0.0, -0.8), (0.0, 0.0)):  # 1 s each, at 10 Hz like a teleop
+            for _ in range(10):
+                listener.send(v, w)
+                time.sleep(0.1)
+        assert _wait(lambda: not brick.server.driving and np.all(brick.hardware.wheel_speeds() == 0), 2.0)
+        n_sent = len(brick.states)
+        assert _wait(lambda: len(listener.odom) >= n_sent - 2, 3.0)
+        truth = brick.hardware.drive_log().poses[-1]
+    sent = np.array([s[:4] for s in brick.states], dtype=float)
+    odom = np.array([_odom_pose(m) for m in listener.odom])
+    assert len(odom) > 150 and len(sent) - len(odom) <= 3
+    ref, _ = driver_odometry(sent[: len(odom), 1], sent[: len(odom), 2:4].astype(int), robot)
+    dyaw = np.angle(np.exp(1j * (odom[:, 2] - ref[:, 2])))
+    np.testing.assert_allclose(odom[:, :2], ref[:, :2], atol=1e-9)
+    assert np.max(np.abs(dyaw)) < 1e-9
+    # the script really moved the robot (0.12 m/s for 1 s, an arc of 0.7 rad/s, a spin back)
+    assert 0.15 < odom[-1, 0] < 0.22 and 0.0 < odom[-1, 2] < 0.45  # nominal: 0.18 rad (ramps, timing)
+    assert np.linalg.norm(odom[-1, :2] - truth[:2]) < 0.01  # drift of the nominal geometry only
+    m = listener.odom[-1]
+    assert (m.header.frame_id, m.child_frame_id) == ("odom", "base_link")
+    assert abs(m.pose.covariance[0] - 2e-3) < 1e-12
+    js = listener.joints[-1]
+    assert list(js.name) == ["left_wheel_joint", "right_wheel_joint"]
+    np.testing.assert_allclose(js.position, sent[len(listener.joints) - 1, 2:4] * np.pi / 180, atol=1e-9)
+    imu = listener.imu[-1]
+    gyro_yaw = 2 * np.arctan2(imu.orientation.z, imu.orientation.w)
+    assert imu.header.frame_id == "imu_link" and abs(gyro_yaw - truth[2]) < np.radians(2.5)
+    stamps = [mm.header.stamp.sec + 1e-9 * mm.header.stamp.nanosec for mm in listener.odom]
+    assert np.all(np.diff(stamps) > 0) and abs(stamps[-1] - time.time()) < 5.0
+
+
+def test_lego_driver_reports_a_dropped_link_and_the_brick_stops(ros, caplog):
+    from lego_slam.ev3.driver_node import make_driver
+
+    caplog.set_level(logging.INFO, logger="lego_slam.ev3")
+    ctx, add = ros
+    with SimBrick(seed=12, watchdog_s=0.3) as brick, LinkProxy(brick.port) as proxy:
+        listener = Listener(ctx)
+        add(listener.node)
+        driver = add(
+            make_driver(
+                context=ctx, host="127.0.0.1", port=proxy.port, silence_timeout=0.4, reconnect_delay=0.2
+            )
+        )
+        assert _wait(lambda: driver.link_up, 10.0)
+        assert _wait(lambda: listener.node.count_subscribers("/cmd_vel") > 0, 5.0)
+        listener.send(0.1, 0.0)
+        assert _wait(lambda: brick.hardware.v > 0.05, 3.0)
+        proxy.freeze()
+        t0 = time.monotonic()
+        assert _wait(lambda: brick.server.watchdog_trips == 1, 1.0)
+        assert time.monotonic() - t0 < 0.3 + 0.1
+        assert _wait(lambda: not driver.link_up, 2.0)
+        assert driver.client.command == (0.0, 0.0)
+        proxy.thaw()
+        assert _wait(lambda: driver.link_up and driver.client.connections == 2, 5.0)
+        assert not brick.server.driving  # back online, but it does not drive off by itself
+    assert any("brick silent for" in r.getMessage() for r in caplog.records)
+    assert any("watchdog: no frame from the laptop" in r.getMessage() for r in caplog.records)
