@@ -152,7 +152,12 @@ def as_transform(init: ArrayLike | None) -> np.ndarray:
 
 # --------------------------------------------------------------------------- one iteration's parts
 def _match(moved: np.ndarray, target: ICPTarget, cfg: ICPConfig, normals, normal_ok):
-    """Correspondences ``(src_idx, dst_idx, residual, n_candidates)`` for moved source points."""
+    """Correspondences of moved source points.
+
+    Returns ``(src_idx, dst_idx, residual, n_candidates, p, n)``: ``p`` the
+    matched moved points, ``n`` their targets' normals (point-to-line) or
+    target points (point-to-point).
+    """
     d, j = target.tree.query(moved, k=1, distance_upper_bound=cfg.max_distance)
     si = np.flatnonzero(d < np.inf)
     di = j[si]
@@ -171,15 +176,19 @@ def _match(moved: np.ndarray, target: ICPTarget, cfg: ICPConfig, normals, normal
         if not target.all_normals_ok:
             ok = normal_ok[di]
             si, di = si[ok], di[ok]
-        r = np.einsum("ij,ij->i", normals[di], moved[si] - target.points[di])
+        p = moved[si]
+        n = normals[di]
+        r = np.einsum("ij,ij->i", n, p - target.points[di])
     else:
         r = dd
+        p = moved[si]
+        n = target.points[di]
     if cfg.trim_fraction < 1.0 and len(si) > 3:
         k = max(3, int(np.ceil(cfg.trim_fraction * len(si))))
         if k < len(si):
             keep = np.sort(np.argpartition(np.abs(r), k - 1)[:k])
-            si, di, r = si[keep], di[keep], r[keep]
-    return si, di, r, n_candidates
+            si, di, r, p, n = si[keep], di[keep], r[keep], p[keep], n[keep]
+    return si, di, r, n_candidates, p, n
 
 
 def _weights(r: np.ndarray, cfg: ICPConfig) -> np.ndarray:
@@ -211,14 +220,13 @@ def _p2p_step(p: np.ndarray, q: np.ndarray, w: np.ndarray) -> tuple[float, np.nd
     return theta, R, mq - R @ mp
 
 
-def _p2l_system(p: np.ndarray, n: np.ndarray, r: np.ndarray, w: np.ndarray, centre: np.ndarray):
-    """Normal equations ``H δ = −g`` of the point-to-line residuals about ``centre``."""
+def _p2l_system(p: np.ndarray, n: np.ndarray, r: np.ndarray, w: np.ndarray | None, centre: np.ndarray):
+    """Normal equations ``H δ = −g`` of the point-to-line residuals about ``centre`` (``w``: weights or None)."""
     d = p - centre
     J = np.empty((len(p), 3))
-    J[:, 0] = n[:, 0]
-    J[:, 1] = n[:, 1]
+    J[:, :2] = n
     J[:, 2] = n[:, 1] * d[:, 0] - n[:, 0] * d[:, 1]
-    Jw = J * w[:, None]
+    Jw = J if w is None else J * w[:, None]
     return Jw.T @ J, Jw.T @ r
 
 
@@ -264,14 +272,13 @@ def _iterate(src, tgt, R, t, cfg, normals, normal_ok, eps_t, eps_r, max_it, stat
     last = None
     yaw = math.atan2(R[1, 0], R[0, 0])
     tx, ty = float(t[0]), float(t[1])
-    tp = tgt.points
     weighted = cfg.robust != "none"
     step = (np.inf, np.inf)
     for it in range(1, max_it + 1):
         c, s = math.cos(yaw), math.sin(yaw)
         moved = src @ np.array([[c, s], [-s, c]])
         moved += (tx, ty)
-        si, di, r, n_cand = _match(moved, tgt, cfg, normals, normal_ok)
+        si, di, r, n_cand, p, n = _match(moved, tgt, cfg, normals, normal_ok)
         if len(si) < cfg.min_points:
             reason = f"only {len(si)} correspondences within {cfg.max_distance} m (need {cfg.min_points})"
             break
@@ -284,13 +291,13 @@ def _iterate(src, tgt, R, t, cfg, normals, normal_ok, eps_t, eps_r, max_it, stat
             Tk[:2, :2], Tk[:2, 2] = [[c, -s], [s, c]], (tx, ty)
             states.append(IterationState(Tk, si * stride, di.copy(), rmse, n_cand))
         w = _weights(r, cfg) if weighted else None
-        p = moved[si]
         if cfg.method == "p2p":
-            theta, Rs, ts = _p2p_step(p, tp[di], np.ones(len(si)) if w is None else w)
-            shift = math.hypot(*(Rs @ p.mean(0) + ts - p.mean(0)))
+            theta, Rs, ts = _p2p_step(p, n, np.ones(len(si)) if w is None else w)
+            cen = p.mean(0)
+            shift = math.hypot(*(Rs @ cen + ts - cen))
         else:
             centre = p.mean(0)
-            H, g = _p2l_system(p, normals[di], r, np.ones(len(si)) if w is None else w, centre)
+            H, g = _p2l_system(p, n, r, w, centre)
             dx, dy, theta = _solve(H, g)
             cs, sn = math.cos(theta), math.sin(theta)
             Rs = np.array([[cs, -sn], [sn, cs]])
@@ -405,16 +412,17 @@ def _finish(src, tgt, T, cfg, iterations, converged, reason, states, last) -> IC
     the update was below the tolerances, so they are re-evaluated at ``T``
     instead of searching again.
     """
-    moved = src @ T[:2, :2].T + T[:2, 2]
     normals, normal_ok = tgt.normals(cfg.normal_k, cfg.normal_radius, cfg.normal_flatness)
     if last is not None:
         si, di = last
+        p = src[si] @ T[:2, :2].T + T[:2, 2]
         if cfg.method == "p2l":
-            r = np.einsum("ij,ij->i", normals[di], moved[si] - tgt.points[di])
+            r = np.einsum("ij,ij->i", normals[di], p - tgt.points[di])
         else:
-            r = np.linalg.norm(moved[si] - tgt.points[di], axis=1)
+            r = np.linalg.norm(p - tgt.points[di], axis=1)
     else:
-        si, di, r, _ = _match(moved, tgt, cfg, normals if cfg.method == "p2l" else None, normal_ok)
+        moved = src @ T[:2, :2].T + T[:2, 2]
+        si, di, r, _, p, _ = _match(moved, tgt, cfg, normals if cfg.method == "p2l" else None, normal_ok)
     nan3 = np.full((3, 3), np.nan)
     if len(si) < max(cfg.min_points, 4):
         why = reason or f"only {len(si)} correspondences at the final estimate (need {cfg.min_points})"
@@ -422,14 +430,14 @@ def _finish(src, tgt, T, cfg, iterations, converged, reason, states, last) -> IC
             T, iterations, False, np.nan, len(si) / len(src), len(si), nan3, nan3, 0.0, True, why, cfg, states
         )
     w = _weights(r, cfg)
-    p = moved[si]
     centre = w @ p / w.sum()
     rmse = float(np.sqrt(np.mean(r * r)))
     # constraint Hessian from the target's lines, whatever the metric
-    ok = normal_ok[di]
+    wl = None if cfg.robust == "none" else w
     if cfg.method == "p2l":
-        Hl, _ = _p2l_system(p, normals[di], r, w, centre)
+        Hl, _ = _p2l_system(p, normals[di], r, wl, centre)
     else:
+        ok = normal_ok[di]
         Hl, _ = _p2l_system(p[ok], normals[di][ok], r[ok], w[ok], centre)
     spread = float(np.sqrt(np.mean(np.sum((p - centre) ** 2, axis=1)))) or 1.0
     S = np.diag([1.0, 1.0, 1.0 / spread])
