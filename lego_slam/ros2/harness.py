@@ -1,0 +1,132 @@
+"""Run nodes in this process on a private, loopback-only ROS domain (tests, benchmark, notebook).
+
+:class:`LiveSession` sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a
+``ROS_DOMAIN_ID`` (default: from the process id) *before* initialising its
+own rclpy context, spins every node it creates with a
+``MultiThreadedExecutor`` in a background thread, and on exit shuts the
+executor down and destroys the nodes — also when the block raised.
+
+>>> # with LiveSession() as s:
+>>> #     icp = s.node(IcpOdometryNode, scan_qos="reliable")
+>>> #     odom = s.collect("/odom_icp", Odometry)
+>>> #     s.node(BagPlayer, bag=path, rate=5.0).play()
+>>> #     s.wait_for(lambda: len(odom) >= 100, timeout=10)
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Callable
+
+from .runtime import domain_id_for, loopback_env, require_rclpy
+
+__all__ = ["LiveSession"]
+
+
+class LiveSession:
+    """A private rclpy context with an executor thread (a context manager).
+
+    Parameters
+    ----------
+    domain_id : int, optional
+        ``ROS_DOMAIN_ID`` (default: from the process id and a per-process session count).
+    num_threads : int
+        Executor threads.
+    """
+
+    _count = 0  # sessions created in this process (each gets its own domain)
+
+    def __init__(self, domain_id: int | None = None, num_threads: int = 4) -> None:
+        require_rclpy("a live ROS session")
+        LiveSession._count += 1
+        seed = os.getpid() + 37 * LiveSession._count
+        self.domain_id = domain_id_for(seed) if domain_id is None else int(domain_id)
+        self.num_threads = num_threads
+        self.nodes: list = []
+        self.context = None
+        self.executor = None
+        self._thread: threading.Thread | None = None
+        self._n = 0
+
+    def __enter__(self) -> LiveSession:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import MultiThreadedExecutor
+
+        os.environ.update(loopback_env(self.domain_id))
+        os.environ.pop("ROS_LOCALHOST_ONLY", None)
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.executor = MultiThreadedExecutor(num_threads=self.num_threads, context=self.context)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+        return self
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        try:
+            self.executor.spin()
+        except ExternalShutdownException:
+            pass
+
+    def node(self, cls, name: str | None = None, spin: bool = True, **params):
+        """Create ``cls(name, context=..., parameter_overrides=params)``; spun unless ``spin=False``."""
+        from rclpy.parameter import Parameter
+
+        kwargs = {
+            "context": self.context,
+            "parameter_overrides": [Parameter(k, value=v) for k, v in params.items()],
+        }
+        node = cls(name, **kwargs) if name else cls(**kwargs)
+        self.nodes.append(node)
+        if spin:
+            self.executor.add_node(node)
+        return node
+
+    def collect(self, topic: str, msg_type, qos=None, convert: Callable | None = None) -> list:
+        """Subscribe ``topic`` from a fresh node; returns the list the messages (or ``convert(msg)``) land in."""
+        from rclpy.node import Node
+
+        from .qos import qos_profile
+
+        self._n += 1
+        node = Node(f"collector_{self._n}", context=self.context)
+        out: list = []
+        node.create_subscription(
+            msg_type,
+            topic,
+            lambda m: out.append(convert(m) if convert else m),
+            qos or qos_profile("reliable", 5000),
+        )
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return out
+
+    @staticmethod
+    def wait_for(condition: Callable[[], bool], timeout: float, period: float = 0.02) -> bool:
+        """Poll ``condition`` until it holds or ``timeout`` seconds pass; returns its last value."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            time.sleep(period)
+        return bool(condition())
+
+    def __exit__(self, *exc) -> None:
+        import rclpy
+
+        try:
+            if self.executor is not None:
+                self.executor.shutdown(timeout_sec=2.0)
+            if self._thread is not None:
+                self._thread.join(timeout=5.0)
+        finally:
+            for n in self.nodes:
+                try:
+                    n.destroy_node()
+                except Exception:  # a node already torn down must not hide the test's own error
+                    pass
+            rclpy.try_shutdown(context=self.context)

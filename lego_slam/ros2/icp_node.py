@@ -1,0 +1,197 @@
+"""``icp_odometry``: the report's ICPNode — lidar odometry on ``/scan``, published as ``/odom_icp``.
+
+Subscribes ``/scan`` (``sensor_msgs/LaserScan``, sensor-data QoS) and, for
+the prior, ``/odom`` (``nav_msgs/Odometry``); publishes ``nav_msgs/Odometry``
+on ``/odom_icp`` (pose of ``base_link`` in ``odom``, stamped with the scan)
+and ``nav_msgs/Path`` on ``/odom_icp/path``.  The work is
+:class:`~lego_slam.ros2.live_icp.LiveLidarOdometry`, i.e. the offline
+``lego-slam icp`` one scan at a time, so on a recording both give the same
+trajectory.
+
+Waiting instead of crashing:
+
+* a scan is held until a wheel-odometry message at or after its stamp has
+  arrived (the offline prior interpolates between the two around it), at
+  long as odometry keeps arriving; when none came for ``odom_wait`` seconds
+  the newest odometry is held (like the offline ends), or, if no odometry
+  ever came, the constant-velocity prior is used;
+* the first scans wait up to ``mount_wait`` seconds for the ``base_link → laser``
+  static transform (``laser_mount`` overrides it), then identity is used,
+  with a warning;
+* a missing ``/scan`` is logged every ``warn_period`` seconds.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+
+import numpy as np
+
+from .. import geometry as geo
+from ..icp.odometry import OdometryConfig
+from .convert import odom_pose_from_msg, odometry_msg, pose_stamped_msg, scan_from_msg, stamp_to_sec
+from .live_icp import LiveLidarOdometry, OdomBuffer
+from .params import declare, odometry_config, odometry_defaults, values
+from .qos import qos_profile
+from .runtime import require_rclpy
+
+try:
+    from rclpy.node import Node
+except ImportError:  # the module imports without ROS; the node needs it
+    Node = object
+
+__all__ = ["IcpOdometryNode", "NODE_DEFAULTS"]
+
+NODE_DEFAULTS = {
+    "scan_topic": "/scan",
+    "odom_topic": "/odom",
+    "output_topic": "/odom_icp",
+    "path_topic": "/odom_icp/path",
+    "frame_id": "odom",
+    "child_frame_id": "base_link",
+    "base_frame": "base_link",
+    "scan_qos": "sensor_data",
+    "qos_depth": 10,
+    "odom_wait": 0.5,
+    "mount_wait": 2.0,
+    "laser_mount": [0.0],  # [x, y, yaw] overrides TF; [0.0] (one element) means "from TF"
+    "path_every": 10,
+    "publish_tf": False,
+    "warn_period": 5.0,
+}
+
+
+class IcpOdometryNode(Node):
+    """Lidar odometry node (see the module docstring); ROS parameters = :data:`NODE_DEFAULTS` + the ICP config."""
+
+    def __init__(self, name: str = "icp_odometry", **kwargs) -> None:
+        require_rclpy("the icp_odometry node")
+        from nav_msgs.msg import Odometry, Path
+        from sensor_msgs.msg import LaserScan
+
+        from .tf import StaticTransforms, TransformSink
+
+        super().__init__(name, **kwargs)
+        self._algo_keys = list(odometry_defaults(OdometryConfig()))
+        declare(self, NODE_DEFAULTS)
+        declare(self, odometry_defaults(OdometryConfig()))
+        p = values(self, NODE_DEFAULTS)
+        self.p = p
+        self.config = odometry_config(values(self, self._algo_keys))
+        self.use_odom = self.config.prior in ("auto", "odom")
+        depth = int(p["qos_depth"])
+        self.create_subscription(LaserScan, p["scan_topic"], self._on_scan, qos_profile(p["scan_qos"], depth))
+        if self.use_odom:
+            self.create_subscription(
+                Odometry, p["odom_topic"], self._on_odom, qos_profile("reliable", max(depth, 50))
+            )
+        self.pub_odom = self.create_publisher(Odometry, p["output_topic"], qos_profile("reliable", 50))
+        self.pub_path = self.create_publisher(Path, p["path_topic"], qos_profile("reliable", 5))
+        self.static_tf = StaticTransforms(self)
+        self.tf_out = TransformSink(self) if p["publish_tf"] else None
+        self.odom = OdomBuffer()
+        self.pending: deque = deque()
+        self.odometry: LiveLidarOdometry | None = None
+        self.path = Path()
+        self.path.header.frame_id = p["frame_id"]
+        self.step_seconds: list[float] = []  # processing time of every scan (benchmark)
+        self.n_published = 0
+        self._prev: tuple[float, np.ndarray] | None = None
+        self._started = time.monotonic()
+        self._last_odom_wall: float | None = None  # wall time of the newest odometry message
+        self._last_warn = self._started
+        self.create_timer(0.05, self._on_timer)
+
+    # ------------------------------------------------------------ callbacks
+    def _on_scan(self, msg) -> None:
+        self.pending.append((scan_from_msg(msg), msg.header.stamp, time.monotonic()))
+        self._process()
+
+    def _on_odom(self, msg) -> None:
+        self._last_odom_wall = time.monotonic()
+        stamp, pose = odom_pose_from_msg(msg)
+        if not self.odom.add(stamp, pose):
+            self.get_logger().warning(
+                f"{self.p['odom_topic']}: odometry at {stamp:.3f} s is not newer, ignored"
+            )
+        self._process()
+
+    def _on_timer(self) -> None:
+        self._process()
+        now = time.monotonic()
+        if self.n_published == 0 and not self.pending and now - self._last_warn > self.p["warn_period"]:
+            self._last_warn = now
+            self.get_logger().warning(f"no scan received on {self.p['scan_topic']} yet; waiting")
+
+    # ------------------------------------------------------------ the work
+    def _mount(self, frame: str, waited: float):
+        lm = list(self.p["laser_mount"])
+        if len(lm) == 3:
+            return np.asarray(lm, dtype=float)
+        T = self.static_tf.lookup(self.p["base_frame"], frame)
+        if T is not None:
+            return T
+        if waited < self.p["mount_wait"]:
+            return None
+        self.get_logger().warning(
+            f"no static transform {self.p['base_frame']} -> {frame} after {self.p['mount_wait']} s: "
+            "the laser is taken to sit at the base origin (set laser_mount to override)"
+        )
+        return np.zeros(3)
+
+    def _odom_for(self, stamp: float, received: float):
+        """(ready, pose or None) for a scan at ``stamp`` received at wall time ``received``.
+
+        The scan waits while odometry flows (a backlog of callbacks under load
+        delays it but does not release it early); it is released without
+        coverage once no odometry message came for ``odom_wait`` seconds.
+        """
+        if not self.use_odom:
+            return True, None
+        if self.odom.covers(stamp):
+            return True, self.odom.at(stamp)
+        alive = len(self.odom) > 0 or self.count_publishers(self.p["odom_topic"]) > 0
+        quiet = time.monotonic() - max(received, self._last_odom_wall or received)
+        if alive and quiet < self.p["odom_wait"]:
+            return False, None
+        if len(self.odom) == 0:
+            return True, None
+        return True, self.odom.at(stamp)
+
+    def _process(self) -> None:
+        while self.pending:
+            scan, header_stamp, received = self.pending[0]
+            if self.odometry is None:
+                mount = self._mount(scan.frame_id, time.monotonic() - self.pending[0][2])
+                if mount is None:
+                    return
+                self.odometry = LiveLidarOdometry(self.config, mount)
+            ready, odom_pose = self._odom_for(scan.stamp, received)
+            if not ready:
+                return
+            self.pending.popleft()
+            res = self.odometry.step(scan.ranges, scan.angles, scan.range_min, scan.range_max, odom_pose)
+            self.step_seconds.append(res.seconds)
+            if res.fallback:
+                self.get_logger().debug(f"scan at {scan.stamp:.3f} s: fallback to the prior ({res.reason})")
+            self._publish(header_stamp, res.pose)
+
+    def _publish(self, header_stamp, pose: np.ndarray) -> None:
+        t = stamp_to_sec(header_stamp)
+        vel = None
+        if self._prev is not None and t > self._prev[0]:
+            vel = geo.relative(self._prev[1], pose) / (t - self._prev[0])
+        self._prev = (t, pose)
+        self.pub_odom.publish(
+            odometry_msg(header_stamp, pose, self.p["frame_id"], self.p["child_frame_id"], vel)
+        )
+        self.path.header.stamp = header_stamp
+        self.path.poses.append(pose_stamped_msg(header_stamp, pose, self.p["frame_id"]))
+        self.n_published += 1
+        if self.n_published % max(1, int(self.p["path_every"])) == 0:
+            self.pub_path.publish(self.path)
+        if self.tf_out is not None:
+            self.tf_out.send(
+                header_stamp, self.p["frame_id"], self.p["child_frame_id"], geo.transform_from_se2(pose)
+            )

@@ -1,0 +1,64 @@
+"""ROS parameters from the library's dataclass defaults, and back.
+
+Every node declares its parameters with the library's defaults
+(:class:`~lego_slam.icp.odometry.OdometryConfig`, ...), so ``ros2 param
+list`` shows the same numbers as ``lego-slam icp --save-config``.
+
+Examples
+--------
+>>> from lego_slam.icp.odometry import OdometryConfig
+>>> flat = odometry_defaults(OdometryConfig())
+>>> flat["mode"], flat["method"], flat["voxel"]
+('scan2map', 'p2l', 0.05)
+>>> odometry_config(dict(flat, method="p2p")).icp.method
+'p2p'
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields, replace
+
+from ..icp.config import ICPConfig
+from ..icp.odometry import OdometryConfig
+
+__all__ = ["ICP_KEYS", "odometry_defaults", "odometry_config", "declare", "values"]
+
+# ICPConfig fields exposed as node parameters (the rest keep their defaults)
+ICP_KEYS = (
+    "method",
+    "correspondence",
+    "max_distance",
+    "max_iterations",
+    "normal_k",
+    "robust",
+    "robust_scale",
+)
+
+
+def odometry_defaults(cfg: OdometryConfig) -> dict:
+    """Flat parameter dict: the scalar fields of ``cfg`` and :data:`ICP_KEYS` of ``cfg.icp``."""
+    out = {f.name: getattr(cfg, f.name) for f in fields(cfg) if f.name != "icp"}
+    out.update({k: getattr(cfg.icp, k) for k in ICP_KEYS})
+    return out
+
+
+def odometry_config(flat: dict, base: OdometryConfig | None = None) -> OdometryConfig:
+    """An :class:`OdometryConfig` from a flat parameter dict (unknown keys ignored; validated)."""
+    base = base or OdometryConfig()
+    own = {f.name for f in fields(base)} - {"icp"}
+    icp_changes = {k: flat[k] for k in ICP_KEYS if k in flat}
+    icp: ICPConfig = base.icp.with_(**icp_changes)
+    return replace(base, icp=icp, **{k: v for k, v in flat.items() if k in own})
+
+
+def declare(node, defaults: dict) -> None:
+    """Declare every ``name: default`` as a ROS parameter of ``node`` (types from the defaults)."""
+    for name, value in defaults.items():
+        if isinstance(value, tuple):
+            value = list(value)
+        node.declare_parameter(name, value)
+
+
+def values(node, names) -> dict:
+    """Current values of parameters ``names`` of ``node``."""
+    return {n: node.get_parameter(n).value for n in names}

@@ -1,0 +1,85 @@
+"""The live icp_odometry node on real rclpy over loopback: room_loop played into it equals ``lego-slam icp``."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from ros2_support import require_ros
+
+require_ros()
+
+from nav_msgs.msg import Odometry, Path  # noqa: E402
+
+from lego_slam import data  # noqa: E402
+from lego_slam.icp.odometry import odometry_from_recording  # noqa: E402
+from lego_slam.io import open_recording  # noqa: E402
+from lego_slam.ros2.bag_player import BagPlayer  # noqa: E402
+from lego_slam.ros2.convert import odom_pose_from_msg  # noqa: E402
+from lego_slam.ros2.harness import LiveSession  # noqa: E402
+from lego_slam.ros2.icp_node import IcpOdometryNode  # noqa: E402
+
+BAG = data.path("bags/room_loop")
+LOSSLESS = {"scan_qos": "reliable", "qos_depth": 2000}
+
+
+@pytest.fixture(scope="module")
+def offline():
+    """``lego-slam icp`` on room_loop: auto prior (wheel odometry) and constant velocity."""
+    rec = open_recording(BAG)
+    return {
+        "odom": odometry_from_recording(rec).trajectory,
+        "cv": odometry_from_recording(rec, use_odometry=False).trajectory,
+        "n10": int(np.sum(rec.scan().stamps < rec.start + 10.0)),
+    }
+
+
+def _match(live: list, traj) -> tuple[int, float, float]:
+    """(count, max position error m, max yaw error rad) of live (stamp, pose) against the offline trajectory."""
+    st = np.array([s for s, _ in live])
+    pose = np.array([p for _, p in live])
+    idx = np.searchsorted(traj.stamps, st)
+    assert np.array_equal(traj.stamps[idx], st), "live stamps are not the scan stamps"
+    ref = traj.se2[idx]
+    dyaw = np.angle(np.exp(1j * (pose[:, 2] - ref[:, 2])))
+    return len(st), float(np.abs(pose[:, :2] - ref[:, :2]).max()), float(np.abs(dyaw).max())
+
+
+def _play(session, **params):
+    base = {"bag": str(BAG), "rate": 8.0, "duration": 10.0, "reliable": True, "wait_for_subscribers": 1}
+    return session.node(BagPlayer, spin=False, **{**base, **params}).play()
+
+
+def test_odom_icp_equals_offline_cli(offline):
+    with LiveSession() as s:
+        node = s.node(IcpOdometryNode, **LOSSLESS)
+        got = s.collect("/odom_icp", Odometry, convert=odom_pose_from_msg)
+        paths = s.collect("/odom_icp/path", Path)
+        counts = _play(s)
+        assert counts["/scan"] == offline["n10"] and counts["/odom"] > 250
+        assert s.wait_for(lambda: len(got) >= offline["n10"], timeout=10)
+    n, dpos, dyaw = _match(got, offline["odom"])
+    assert n == offline["n10"] == 100
+    assert dpos < 1e-9 and dyaw < 1e-9  # the same computation: equal up to the quaternion round trip
+    assert paths and len(paths[-1].poses) == 100 and paths[-1].header.frame_id == "odom"
+    assert np.median(node.step_seconds) < 0.1  # keeps up with 10 Hz (the benchmark measures the headroom)
+
+
+def test_late_player_dropped_scan_and_no_odometry(offline):
+    """The node starts alone (no /scan, no /odom, no TF), survives it, then gets scans only, one dropped."""
+    with LiveSession() as s:
+        node = s.node(IcpOdometryNode, odom_wait=0.3, **LOSSLESS)
+        got = s.collect("/odom_icp", Odometry, convert=odom_pose_from_msg)
+        time.sleep(1.0)  # nothing published yet: the node waits
+        assert got == [] and node.n_published == 0
+        counts = _play(s, topics=["/scan", "/tf_static"], drop=["/scan#40"], rate=10.0, duration=6.0)
+        assert "/odom" not in counts
+        n_scans = int(round(6.0 * 10)) - 1
+        assert s.wait_for(lambda: len(got) >= n_scans - 1, timeout=10)
+    # no /odom ever: the constant-velocity prior, as `lego-slam icp --prior constant_velocity`;
+    # the scans before the dropped one are identical to the offline run, and the run goes on after it
+    n, dpos, dyaw = _match(got[:40], offline["cv"])
+    assert n == 40 and dpos < 1e-9 and dyaw < 1e-9
+    n, dpos, _ = _match(got[40:], offline["cv"])
+    assert n >= 15 and dpos < 0.02  # one missing scan changes the keyframes slightly, not the odometry

@@ -1,0 +1,98 @@
+"""The live algorithms without ROS: one scan at a time equals the offline ``lego-slam icp`` bit for bit."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from lego_slam import data
+from lego_slam.errors import LegoSlamError
+from lego_slam.icp.odometry import OdometryConfig, lidar_odometry, odom_at
+from lego_slam.io import open_recording
+from lego_slam.io.types import ScanStream
+from lego_slam.ros2.entry import node_defaults, parse_param
+from lego_slam.ros2.live_icp import LiveLidarOdometry, OdomBuffer
+from lego_slam.ros2.params import odometry_config, odometry_defaults
+
+
+@pytest.fixture(scope="module")
+def room_loop():
+    return open_recording(data.path("bags/room_loop"))
+
+
+def _live(rec, scans, config, use_odom=True):
+    """Feed scans and odometry in arrival order, as the node does."""
+    odom = rec.odom()
+    mount = rec.tf.lookup("base_link", scans.frame_id)
+    live, buf, j, out = LiveLidarOdometry(config, mount), OdomBuffer(), 0, []
+    for k in range(len(scans)):
+        t = scans.stamps[k]
+        while use_odom and j < len(odom) and not buf.covers(t):
+            buf.add(odom.stamps[j], odom.poses[j])
+            j += 1
+        out.append(live.step(scans.ranges[k], scans.angles, scans.range_min, scans.range_max,
+                             buf.at(t) if use_odom else None).pose)  # fmt: skip
+    return np.array(out), live
+
+
+def _head(s: ScanStream, n: int) -> ScanStream:
+    return ScanStream(s.stamps[:n], s.ranges[:n], s.angles, s.range_min, s.range_max, s.frame_id)
+
+
+def test_incremental_equals_offline_scan2map(room_loop):
+    sub = _head(room_loop.scan(), 400)  # 40 s: the first loop corner, ~20 keyframes
+    mount = room_loop.tf.lookup("base_link", "laser")
+    off = lidar_odometry(sub, odom_poses=odom_at(room_loop.odom(), sub.stamps), mount=mount)
+    poses, live = _live(room_loop, sub, OdometryConfig())
+    assert poses.shape == off.poses.shape == (400, 3)
+    np.testing.assert_array_equal(poses, off.poses)
+    assert live.n_keyframes == off.n_keyframes and live.n_fallbacks == int(off.fallback.sum())
+
+
+def test_incremental_equals_offline_scan2scan_constant_velocity(room_loop):
+    sub = _head(room_loop.scan(), 120)
+    cfg = OdometryConfig(mode="scan2scan", prior="constant_velocity")
+    off = lidar_odometry(sub, mount=room_loop.tf.lookup("base_link", "laser"), config=cfg)
+    poses, _ = _live(room_loop, sub, cfg, use_odom=False)
+    np.testing.assert_array_equal(poses, off.poses)
+    assert np.ptp(poses[:, 0]) > 0.3  # the robot moved: the check compares real registrations
+
+
+def test_odom_buffer_interpolates_like_odom_at(room_loop):
+    odom = room_loop.odom()
+    t = np.sort(np.random.default_rng(3).uniform(odom.stamps[0] - 1, odom.stamps[-1] + 1, 200))
+    buf = OdomBuffer()
+    for ts, p in zip(odom.stamps, odom.poses):
+        buf.add(ts, p)
+    got = np.array([buf.at(x) for x in t])
+    np.testing.assert_array_equal(got, odom_at(odom, t))
+    assert not buf.add(odom.stamps[0], odom.poses[0])  # an older sample is refused
+
+
+def test_parameters_round_trip_and_validate():
+    cfg = OdometryConfig()
+    assert odometry_config(odometry_defaults(cfg)) == cfg
+    assert odometry_config({"max_distance": 0.2, "mode": "scan2scan"}).icp.max_distance == 0.2
+    with pytest.raises(ValueError, match="mode"):
+        odometry_config({"mode": "sideways"})
+    defaults = node_defaults("icp")
+    assert parse_param("voxel:=0", defaults) == ("voxel", 0.0)
+    assert parse_param("laser_mount:=[0.1, 0, 0]", defaults) == ("laser_mount", [0.1, 0.0, 0.0])
+    with pytest.raises(LegoSlamError, match="unknown parameter 'voxle'"):
+        parse_param("voxle:=0.1", defaults)
+    with pytest.raises(LegoSlamError, match="not a int"):
+        parse_param("max_iterations:=many", defaults)
+
+
+def test_cli_without_rclpy_says_how_to_install(tmp_path):
+    """rclpy hidden (sys.modules entry None): `lego-slam ros icp` prints one line and exits 2."""
+    code = "import sys; sys.modules['rclpy'] = None; from lego_slam.cli import main; sys.exit(main(['ros', 'icp']))"
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=tmp_path
+    )
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "pip install -e .[ros]" in lines[0] and "/opt/ros/jazzy" in lines[0]
