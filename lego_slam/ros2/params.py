@@ -8,8 +8,8 @@ Examples
 --------
 >>> from lego_slam.icp.odometry import OdometryConfig
 >>> flat = odometry_defaults(OdometryConfig())
->>> flat["mode"], flat["method"], flat["voxel"]
-('scan2map', 'p2l', 0.05)
+>>> flat["mode"], flat["method"], flat["voxel"] == OdometryConfig().voxel
+('scan2map', 'p2l', True)
 >>> odometry_config(dict(flat, method="p2p")).icp.method
 'p2p'
 """
