@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -59,16 +57,10 @@ def test_posegraph_slam_on_odometry_edges(two_laps):
     )
     res = posegraph_slam(scans, odo, stamps, config=cfg)
     k = res.keyframes
-    assert res.icp_failures == 0 and res.n_loops >= 20 and res.n_local_links == 0
+    assert res.icp_failures == 0 and res.n_loops >= 20
     np.testing.assert_allclose(res.initial, odo[k], atol=1e-9)  # the chain is the odometry itself
     err_odo = np.abs(odo[k, :2] - truth[k, :2]).max()
-    err = np.abs(res.poses[:, :2] - truth[k, :2]).max()
-    assert err < err_odo / 10
-    # registering each keyframe onto the two before it as well adds robust local edges
-    local = posegraph_slam(scans, odo, stamps, config=replace(cfg, local_links=2))
-    n_loop_edges = sum(e.kind == "loop" for e in local.graph.edges)
-    assert local.n_local_links >= len(k) and n_loop_edges == local.n_loops + local.n_local_links
-    assert np.abs(local.poses[:, :2] - truth[k, :2]).max() < err_odo / 10
+    assert np.abs(res.poses[:, :2] - truth[k, :2]).max() < err_odo / 10
 
 
 def test_posegraph_slam_checks_its_input(two_laps):

@@ -77,10 +77,6 @@ class SlamConfig:
         Standard deviations added (in quadrature) to loop-closure ICP covariances.
     optimize_every : int
         Keyframes between loop searches (and optimisations, when loops were found).
-    local_links : int
-        Also register each keyframe onto the ``local_links`` keyframes before it
-        (with the loop-closure matcher and fitness test, as robust edges): several
-        overlapping constraints average out the error of a single registration.
     icp : ICPConfig or None
         Registration parameters for odometry edges...
     loop_icp : ICPConfig or None
@@ -105,7 +101,6 @@ class SlamConfig:
     loop_max_correction: tuple[float, float] | None = (1.5, 0.6)
     loop_sigma_floor: tuple[float, float, float] = (0.0, 0.0, 0.0)
     optimize_every: int = 10
-    local_links: int = 0
     icp: ICPConfig | None = None
     loop_icp: ICPConfig | None = None
     optimizer: OptimizerParams = field(default_factory=lambda: OptimizerParams(kernel="dcs"))
@@ -130,8 +125,6 @@ class SlamResult:
     icp_failures : int
         Odometry edges that fell back to the odometry increment.
     config : SlamConfig
-    n_local_links : int
-        Accepted ``local_links`` registrations (robust edges, not in ``closures``).
     """
 
     graph: PoseGraph
@@ -141,7 +134,6 @@ class SlamResult:
     closures: list[LoopClosure]
     icp_failures: int
     config: SlamConfig
-    n_local_links: int = 0
 
     @property
     def poses(self) -> FloatArray:
@@ -224,7 +216,7 @@ def posegraph_slam(
     initial = [p[keys[0]].copy()]
     closures: list[LoopClosure] = []
     linked: set[tuple[int, int]] = set()
-    failures, last_search, n_local = 0, 0, 0
+    failures, last_search = 0, 0
     opt_params = replace(cfg.optimizer, max_iterations=max(cfg.optimizer.max_iterations, 50))
     result = None
     steps = range(1, len(keys))
@@ -249,11 +241,6 @@ def posegraph_slam(
         graph.add_node(compose(graph.poses_list[-1], z), stamp=t[keys[k]], scan_index=int(keys[k]))
         initial.append(compose(initial[-1], z))
         graph.add_odometry_edge(k - 1, k, z, covariance=cov)
-        for back in range(2 if cfg.odometry_edges == "icp" else 1, cfg.local_links + 1):
-            if k - back < 0:
-                break
-            local = add_loop_closures(graph, [[k - back, k]], matcher, max_correction=cfg.loop_max_correction)
-            n_local += local[0].accepted
         if k - last_search >= cfg.optimize_every or k == len(keys) - 1:
             new = np.arange(last_search + 1, k + 1)
             last_search = k
@@ -276,4 +263,4 @@ def posegraph_slam(
                     graph.set_poses(result.poses)
     result = optimize(graph, opt_params)
     graph.set_poses(result.poses)
-    return SlamResult(graph, keys, np.array(initial), result, closures, failures, cfg, n_local)
+    return SlamResult(graph, keys, np.array(initial), result, closures, failures, cfg)
