@@ -180,3 +180,12 @@ def test_scenarios_need_what_they_use(tmp_path):
         make_scenario(w, "dance", rng)
     spin = make_scenario(w, "spin", rng)  # no spin_at: the free spot nearest the centre
     assert np.allclose(spin.start[:2], [1.5, 1.0], atol=0.1)
+
+
+def test_dictionary_sizes_match_opencv():
+    import cv2
+
+    from lego_slam.sim.world import DICTIONARY_SIZES
+
+    for name, n in DICTIONARY_SIZES.items():
+        assert cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name)).bytesList.shape[0] == n, name

@@ -63,7 +63,12 @@ from .params import LidarParams, RobotParams
 
 #: number of ids of each cv2.aruco predefined dictionary
 DICTIONARY_SIZES = {f"DICT_{b}X{b}_{n}": n for b in (4, 5, 6, 7) for n in (50, 100, 250, 1000)} | {
-    "DICT_ARUCO_ORIGINAL": 1024
+    "DICT_ARUCO_ORIGINAL": 1024,
+    "DICT_ARUCO_MIP_36h12": 250,
+    "DICT_APRILTAG_16h5": 30,
+    "DICT_APRILTAG_25h9": 35,
+    "DICT_APRILTAG_36h10": 2320,
+    "DICT_APRILTAG_36h11": 587,
 }
 
 
