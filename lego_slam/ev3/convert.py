@@ -106,6 +106,11 @@ class StateConverter:
         self._offset: float | None = None
         self._last_stamp = -np.inf
 
+    @property
+    def offset(self) -> float:
+        """Current ``laptop − brick`` clock offset, seconds (0 before the first STATE)."""
+        return 0.0 if self._offset is None else float(self._offset)
+
     def update(self, s: BrickState) -> Sample:
         ticks = np.array(s.ticks, dtype=np.int64)
         if s.connection != self._conn:  # first state or a reconnect: re-base counters

@@ -186,6 +186,8 @@ class SimBrick:
     robot : RobotParams or None
     seed : int
         Seeds the slip and the gyro.
+    host : str
+        Address to listen on (the default keeps it on this machine).
     port : int
         0 picks a free port (see :attr:`port`).
     start : (3,) float
@@ -206,6 +208,7 @@ class SimBrick:
         robot: RobotParams | None = None,
         *,
         seed: int = 0,
+        host: str = "127.0.0.1",
         port: int = 0,
         start=(0.0, 0.0, 0.0),
         **server_kw,
@@ -220,7 +223,7 @@ class SimBrick:
         }
         server_kw.setdefault("name", "sim-ev3")
         self.server = BrickServer(
-            _TimedHardware(self.hardware, time.monotonic), geometry, "127.0.0.1", port,
+            _TimedHardware(self.hardware, time.monotonic), geometry, host, port,
             on_state=self.states.append, **server_kw,
         )  # fmt: skip
         self.port = self.server.port

@@ -1,0 +1,142 @@
+"""``lego-slam ev3``: the robot side — simulated brick, ROS 2 driver, recordings, brick program files.
+
+::
+
+    lego-slam ev3 files                          # the two files to copy to the brick
+    lego-slam ev3 sim-brick [--port 8757]        # a simulated EV3 on 127.0.0.1 (Ctrl-C stops it)
+    lego-slam ev3 drive --host ev3dev.local      # the lego_driver ROS 2 node (needs rclpy)
+    lego-slam ev3 record --sim --out BAG         # scripted drive through the driver chain → bag
+    lego-slam ev3 record --host ev3dev.local --out BAG --script square.txt
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import shlex
+
+COMMAND = "ev3"
+HELP = "the EV3 robot: simulated brick, lego_driver ROS 2 node, recordings through the driver"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from ..ev3.protocol import DEFAULT_PORT
+
+    sub = parser.add_subparsers(dest="ev3_command", metavar="ACTION", required=True)
+    sub.add_parser("files", help="print the paths of protocol.py and brick.py (scp them to the brick)")
+
+    p = sub.add_parser("sim-brick", help="run a simulated EV3 brick on this machine (the kit's robot model)")
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=DEFAULT_PORT, help="TCP port (default %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the slip and gyro noise")
+    p.add_argument("--rate", type=float, default=50.0, help="STATE frames per second")
+    p.add_argument("--watchdog", type=float, default=0.5, help="motors stop after this silence, s")
+    p.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+
+    p = sub.add_parser(
+        "drive", help="run the lego_driver ROS 2 node (/cmd_vel in; /odom, /joint_states, /imu out)"
+    )
+    p.add_argument("--host", default="ev3dev.local", help="the brick's address (default ev3dev.local)")
+    p.add_argument("--port", type=int, default=DEFAULT_PORT)
+    p.add_argument(
+        "-p", "--param", action="append", default=[], metavar="NAME:=VALUE",
+        help="ROS parameter of lego_driver (repeatable), e.g. -p max_speed:=0.2",
+    )  # fmt: skip
+
+    p = sub.add_parser("record", help="drive a script through the driver chain and write a ROS 2 bag")
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument(
+        "--sim", action="store_true", help="start a simulated brick (adds /scan and /ground_truth)"
+    )
+    where.add_argument("--host", help="record from the brick at this address")
+    p.add_argument("--port", type=int, default=DEFAULT_PORT)
+    p.add_argument("--out", required=True, help="output bag folder (truth.yaml inside with --sim)")
+    p.add_argument(
+        "--script", default=None, help="text file of 'duration v w' lines (default: a 0.5 m square)"
+    )
+    p.add_argument("--world", default=None, help="world YAML for --sim (default data/worlds/room.yaml)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-scan", action="store_true", help="leave out the simulated /scan")
+    p.add_argument("--storage", default="mcap", choices=["mcap", "sqlite3"])
+    p.add_argument("--quiet", action="store_true")
+
+
+def run(args: argparse.Namespace) -> int:
+    return {"files": _files, "sim-brick": _sim_brick, "drive": _drive, "record": _record}[args.ev3_command](
+        args
+    )
+
+
+def _files(args: argparse.Namespace) -> int:
+    from ..ev3 import brick, protocol
+
+    print(protocol.__file__, brick.__file__)
+    return 0
+
+
+def _sim_brick(args: argparse.Namespace) -> int:
+    import threading
+
+    from ..ev3.sim_brick import SimBrick
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+    brick = SimBrick(seed=args.seed, host=args.host, port=args.port, rate=args.rate, watchdog_s=args.watchdog)
+    print(f"simulated EV3 brick listening on {args.host}:{brick.server.port} (Ctrl-C stops it)", flush=True)
+    done = threading.Event()
+    brick.start()
+    try:
+        done.wait(args.duration)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        brick.stop()
+    return 0
+
+
+def _drive(args: argparse.Namespace) -> int:
+    from ..ev3.driver_node import main
+
+    ros_args = ["lego_driver", "--ros-args", "-p", f"host:={args.host}", "-p", f"port:={args.port}"]
+    for p in args.param:
+        ros_args += ["-p", p]
+    return main(ros_args)
+
+
+def _record(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ..ev3.record import DEFAULT_SCRIPT, parse_script, record_brick, record_sim
+
+    if args.script:
+        path = Path(args.script)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            from ..errors import LegoSlamError
+
+            raise LegoSlamError(f"{path}: cannot read the script ({exc.strerror or exc})") from None
+        segments = parse_script(text, str(path))
+    else:
+        segments = parse_script(DEFAULT_SCRIPT, "the default script")
+    if args.sim:
+        world = None
+        if args.world:
+            from ..sim.world import load_world
+
+            world = load_world(args.world)
+        parts = ["lego-slam", "ev3", "record", "--sim", "--out", str(args.out), "--seed", str(args.seed)]
+        parts += ["--script", args.script] if args.script else []
+        parts += ["--world", args.world] if args.world else []
+        parts += ["--no-scan"] if args.no_scan else []
+        out, drive = record_sim(
+            args.out, segments, world=world, seed=args.seed, storage=args.storage, scans=not args.no_scan,
+            command=" ".join(shlex.quote(p) for p in parts),
+        )  # fmt: skip
+    else:
+        out, drive = record_brick(args.out, args.host, args.port, segments, storage=args.storage)
+    if not args.quiet:
+        dur = drive.samples[-1].stamp - drive.samples[0].stamp
+        print(
+            f"wrote {out}: {dur:.1f} s, {len(drive.states)} brick states, link drops {drive.client['link_drops']}"
+        )
+    return 0
