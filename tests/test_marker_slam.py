@@ -108,7 +108,8 @@ def test_analytic_jacobian_matches_finite_differences(circle, truth):
     T_m = invert_transform(truth.pose(int(ids[0]))) @ np.array([truth.pose(int(i)) for i in ids])
     P = circle_cameras()[:8]
     T_cam_map = invert_transform(invert_transform(truth.pose(int(ids[0]))) @ P)
-    for opts in (BundleOptions(), BundleOptions(common_height=True, vertical=True)):
+    walls = ((tuple(truth.pose(int(ids[1]))[:3, 2]), 0.1, tuple(int(i) for i in ids[:3])),)
+    for opts in (BundleOptions(), BundleOptions(common_height=True, vertical=True, planes=walls)):
         prob = _Problem(sub, np.arange(8), T_cam_map, ids, T_m, int(ids[0]), opts)
         x = prob.x0 + np.random.default_rng(3).normal(0, 0.01, len(prob.x0))
         J = prob.jacobian(x).toarray()

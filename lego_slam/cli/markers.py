@@ -4,7 +4,7 @@ Writes into ``--out DIR``: ``markers.csv`` (id, x, y, z, qx, qy, qz, qw),
 ``markers.yaml`` (the same with dictionary, size, frame and run settings),
 ``camera.tum`` (optical frame in the map) and ``base.tum`` (base_link, via
 the recording's static camera mount), and ``bag/`` — a ROS 2 bag with the
-markers on ``/tf``/``/tf_static``, a ``/markers`` MarkerArray and the camera
+markers on ``/tf``, a ``/markers`` MarkerArray and the camera
 pose, for RViz2 or Foxglove.  ``--baseline`` runs the report's ``updateMap``
 (Listing 3) instead of the bundle-adjusted mapper.  The map's frame is the
 first marker seen.
@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--keyframe-step", type=int, help="bundle-adjust every n-th frame (default: ≤150 frames)"
     )
     parser.add_argument("--constrain", action="store_true",
-                        help="markers at one height, upright on vertical walls (priors in the optimisation)")  # fmt: skip
+                        help="markers at one height, upright, on flat vertical walls (priors in the optimisation)")  # fmt: skip
     parser.add_argument("--drop-inconsistent", action="store_true",
                         help="leave out ids seen at two places instead of stopping")  # fmt: skip
     parser.add_argument("--no-bag", action="store_true", help="do not write the bag")
@@ -61,7 +61,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         opts = BundleOptions(common_height=args.constrain, vertical=args.constrain)
         on_bad = "drop" if args.drop_inconsistent else "raise"
-        res = build_map(obs, opts, keyframe_step=args.keyframe_step, on_inconsistent=on_bad)
+        res = build_map(
+            obs, opts, keyframe_step=args.keyframe_step, on_inconsistent=on_bad, walls=args.constrain
+        )
         mm = res.map
         run_info.update(rms_px=res.bundle.rms_final, keyframes=len(res.keyframes),
                         dropped=res.dropped, inconsistent=list(res.inconsistent.values()))  # fmt: skip

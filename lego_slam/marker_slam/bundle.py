@@ -23,7 +23,9 @@ Optional priors for worlds known to look like that, as extra residuals
 
 * ``common_height``: ``(up · t_m − h0) / σ_h`` — all markers at one height;
 * ``vertical``: ``(up · R_m e_z, up · R_m e_x) / σ_v`` — markers on vertical
-  walls, upright (their normal and their x axis horizontal).
+  walls, upright (their normal and their x axis horizontal);
+* ``planes``: ``(R_m e_z − n) / σ_p`` and ``(n · t_m − d) / σ_p`` — markers
+  stuck on a known (or fitted, :mod:`.walls`) wall plane ``n · p = d``.
 """
 
 from __future__ import annotations
@@ -60,6 +62,10 @@ class BundleOptions:
     sigma_vertical : float, radians — strength of the vertical prior
     ftol, xtol : float — ``least_squares`` tolerances
     lsmr_maxiter : int — LSMR iterations per trust-region step (the cost per step)
+    planes : tuple of (normal (3,), offset, ids) — walls: the markers ``ids`` lie in the
+        plane ``normal · p = offset`` (map frame, metres) facing ``normal``
+        (see :func:`.walls.fit_walls`)
+    sigma_plane : float — strength of the wall prior (metres; radians for the normal)
     """
 
     loss: str = "soft_l1"
@@ -74,6 +80,8 @@ class BundleOptions:
     ftol: float = 1e-4
     xtol: float = 1e-8
     lsmr_maxiter: int = 100
+    planes: tuple = ()
+    sigma_plane: float = 0.002
 
 
 @dataclass
@@ -163,12 +171,20 @@ class _Problem:
         self.t_root = T_map_m0[self.root, :3, 3].copy()
         self.up = np.asarray(opts.up, float) / np.linalg.norm(opts.up)
         self.h0 = float(self.up @ self.t_root)
+        # wall planes: normal n0 turned by θ about ``up``, offset d — both optimised
+        self.n0 = np.array([np.asarray(pl[0], float) / np.linalg.norm(pl[0]) for pl in opts.planes]).reshape(
+            -1, 3
+        )
+        self.pcol0 = 6 * self.C + 6 * len(self.free)
+        self.x0 = np.concatenate(
+            [self.x0, np.column_stack([np.zeros(len(self.n0)), [pl[1] for pl in opts.planes]]).ravel()]
+        )
         self._pattern()
 
     # ---- parameters -> poses
     def unpack(self, x):
         pc = x[: 6 * self.C].reshape(self.C, 6)
-        pm = x[6 * self.C :].reshape(-1, 6)
+        pm = x[6 * self.C : self.pcol0].reshape(-1, 6)
         Rc = Rotation.from_rotvec(pc[:, :3]).as_matrix() @ self.Rc0
         Rm = self.Rm0.copy()
         tm = np.zeros((self.K, 3))
@@ -179,9 +195,6 @@ class _Problem:
             tm[self.free] = pm[:, 3:]
             phim[self.free] = pm[:, :3]
         return pc[:, :3], Rc, pc[:, 3:], phim, Rm, tm
-
-    def _n_prior(self):
-        return len(self.free) * (int(self.opts.common_height) + 2 * int(self.opts.vertical))
 
     def _pattern(self):
         S = len(self.use)
@@ -209,6 +222,25 @@ class _Problem:
                     pr += [row] * 3
                     pcol += list(c0 + np.arange(3))
                     row += 1
+        node = {int(i): k for k, i in enumerate(self.ids)}
+        self.plane_members = []  # (node, plane)
+        for p, (_, _, members) in enumerate(self.opts.planes):
+            th, dc = self.pcol0 + 2 * p, self.pcol0 + 2 * p + 1
+            for i in members:
+                k = node.get(int(i))
+                if k is None:
+                    continue
+                self.plane_members.append((k, p))
+                c0 = self.mcol[k]
+                mine = list(c0 + np.arange(3)) if c0 >= 0 else []
+                for _ in range(3):
+                    pr += [row] * (len(mine) + 1)
+                    pcol += mine + [th]
+                    row += 1
+                mine = list(c0 + 3 + np.arange(3)) if c0 >= 0 else []
+                pr += [row] * (len(mine) + 2)
+                pcol += mine + [th, dc]
+                row += 1
         self.prow, self.pcol = np.array(pr, int), np.array(pcol, int)
         self.n_res = row
         self.n_par = len(self.x0)
@@ -230,9 +262,16 @@ class _Problem:
         _, _, _, Rm, tm, _, _, Xc = self._points(x)
         uv = Xc[..., :2] / Xc[..., 2:3]
         r = ((uv - self.x_obs) * self.f).ravel()
-        return np.concatenate([r, self._prior_res(Rm, tm)])
+        return np.concatenate([r, self._prior_res(Rm, tm, x)])
 
-    def _prior_res(self, Rm, tm):
+    def _planes(self, x):
+        q = x[self.pcol0 :].reshape(-1, 2)
+        u = self.up
+        c, sn = np.cos(q[:, :1]), np.sin(q[:, :1])
+        n = c * self.n0 + sn * np.cross(u, self.n0) + (1 - c) * (self.n0 @ u)[:, None] * u
+        return n, q[:, 1]
+
+    def _prior_res(self, Rm, tm, x):
         out = []
         fr = self.free
         if self.opts.common_height:
@@ -241,6 +280,13 @@ class _Problem:
             ez = Rm[fr, :, 2] @ self.up
             ex = Rm[fr, :, 0] @ self.up
             out.append((np.column_stack([ez, ex]) / self.opts.sigma_vertical).ravel())
+        if self.plane_members:
+            n, d = self._planes(x)
+            k = np.array([m[0] for m in self.plane_members])
+            p = np.array([m[1] for m in self.plane_members])
+            rn = Rm[k, :, 2] - n[p]
+            rd = (n[p] * tm[k]).sum(1) - d[p]
+            out.append((np.column_stack([rn, rd]) / self.opts.sigma_plane).ravel())
         return np.concatenate(out) if out else np.zeros(0)
 
     def jacobian(self, x):
@@ -270,6 +316,17 @@ class _Problem:
                 for col in (2, 0):
                     e = Rm[fr[k], :, col]
                     vals.append(self.up @ (-_skew(e) @ Jl[k]) / self.opts.sigma_vertical)
+        if self.plane_members:
+            n, _ = self._planes(x)
+            sg = self.opts.sigma_plane
+            for k, p in self.plane_members:
+                dn = np.cross(self.up, n[p])  # ∂n/∂θ
+                free = self.mcol[k] >= 0
+                Jl = left_jacobian(phim[k][None])[0]
+                dphi = (-_skew(Rm[k, :, 2]) @ Jl) / sg
+                for a in range(3):
+                    vals.append(np.concatenate([dphi[a] if free else [], [-dn[a] / sg]]))
+                vals.append(np.concatenate([n[p] / sg if free else [], [dn @ tm[k] / sg, -1.0 / sg]]))
         v = np.concatenate([np.ravel(a) for a in vals])
         r = np.concatenate([self.rows, self.prow])
         c = np.concatenate([self.cols, self.pcol])

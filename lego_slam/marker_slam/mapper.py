@@ -30,6 +30,7 @@ from .incremental import tracking_map
 from .localize import Localization, localize
 from .markermap import MarkerMap
 from .observe import Observations
+from .walls import fit_walls
 
 
 @dataclass
@@ -98,6 +99,7 @@ def build_map(
     on_inconsistent: str = "raise",
     threshold: float = 3.0,
     inconsistent_px: float = 20.0,
+    walls: bool = False,
 ) -> MapperResult:
     """Map the markers of ``obs`` (see the module docstring).
 
@@ -110,6 +112,8 @@ def build_map(
     init : {"tracking", "tree"} — initial map
     on_inconsistent : {"raise", "drop"} — what to do with an id seen at two places
     threshold : float, pixels — marker inlier threshold of the PnP steps
+    walls : bool — fit vertical wall planes to the first optimised map
+        (:func:`.walls.fit_walls`) and make the final pass keep each marker on its wall
     inconsistent_px : float, pixels — a sighting the optimised map misses by more
         than this (corner RMS) contradicts its frame; many such → an id at two places
 
@@ -168,6 +172,9 @@ def build_map(
     opts = options or BundleOptions()
     wide = replace(opts, f_scale=max(opts.f_scale, 30.0))
     ba = bundle_adjust(work, start, cams, root, wide)
+    if walls:
+        first = MarkerMap(ba.marker_ids, ba.T_map_m, obs.size)
+        opts = replace(opts, planes=fit_walls(first, np.asarray(opts.up)))
     ba = bundle_adjust(work, dict(zip(ba.marker_ids.tolist(), ba.T_map_m)),
                        dict(zip(ba.frames.tolist(), ba.T_map_cam)), root, opts)  # fmt: skip
     # check: markers the optimised map cannot explain in many frames; a second pass without them
@@ -180,12 +187,14 @@ def build_map(
             raise MarkerError(f"{obs.source}: " + "; ".join(bad.values()))
         # start again without them: the first solution was pulled by their wrong sightings
         sub = build_map(work.without(bad), options, keyframe_step=keyframe_step, init=init,
-                        on_inconsistent="drop", threshold=threshold, inconsistent_px=inconsistent_px)  # fmt: skip
+                        on_inconsistent="drop", threshold=threshold, inconsistent_px=inconsistent_px,
+                        walls=walls)  # fmt: skip
         sub.dropped[:0] = sorted(set(dropped) | set(bad))
         sub.inconsistent.update(inconsistent)
         return sub
     mm = MarkerMap(ba.marker_ids, ba.T_map_m, obs.size, obs.dictionary, root, "first_marker",
-                   "bundle adjustment", {"rms_px": ba.rms_final, "keyframes": len(keys)})  # fmt: skip
+                   "bundle adjustment", {"rms_px": ba.rms_final, "keyframes": len(keys),
+                                         "walls": len(opts.planes)})  # fmt: skip
     return MapperResult(mm, init_map.sorted(), ba, keys, dropped, inconsistent)
 
 

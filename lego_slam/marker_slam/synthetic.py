@@ -44,7 +44,9 @@ def synthetic_observations(
     stamps = np.arange(F, dtype=float) if stamps is None else np.asarray(stamps, float)
     obj = marker_object_points(layout.size)
     K = camera.K
-    half_fov = np.array([max(K[0, 2], camera.width - K[0, 2]) / K[0, 0], max(K[1, 2], camera.height - K[1, 2]) / K[1, 1]])
+    half_fov = np.array(
+        [max(K[0, 2], camera.width - K[0, 2]) / K[0, 0], max(K[1, 2], camera.height - K[1, 2]) / K[1, 1]]
+    )
     fr, ids, cor, T, err, amb = [], [], [], [], [], []
     for f in range(F):
         Tcm_all = invert_transform(T_map_cam[f]) @ layout.T
@@ -90,11 +92,11 @@ def synthetic_observations(
     )
 
 
-def look_at(position: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+def look_at(position: np.ndarray, target: np.ndarray, up: np.ndarray | None = None) -> np.ndarray:
     """(4, 4) ``T_map_cam`` of an optical frame at ``position`` looking at ``target`` (y down)."""
     z = np.asarray(target, float) - np.asarray(position, float)
     z /= np.linalg.norm(z)
-    x = np.cross(z, up)
+    x = np.cross(z, np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, float))
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     T = np.eye(4)

@@ -1,0 +1,96 @@
+"""Marker SLAM on the bundled simulated recordings (ground truth in data/worlds/room.yaml)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lego_slam import data
+from lego_slam.cli import main
+from lego_slam.io import open_recording
+from lego_slam.marker_slam import (
+    BundleOptions,
+    baseline_map,
+    build_map,
+    localize,
+    map_error,
+    observe_recording,
+    true_map,
+)
+from lego_slam.sim.world import load_world
+
+ROOM = BundleOptions(common_height=True, vertical=True)
+
+
+@pytest.fixture(scope="module")
+def spin():
+    rec = open_recording(data.path("bags/room_spin"))
+    obs = observe_recording(rec, 0.12, "DICT_4X4_100")
+    truth = true_map(load_world(data.path("worlds/room.yaml")))
+    return rec, obs, truth, baseline_map(obs)
+
+
+@pytest.fixture(scope="module")
+def spin_walls(spin):
+    return build_map(spin[1], ROOM, walls=True)
+
+
+def test_spin_unconstrained_map_beats_the_report(spin):
+    rec, obs, truth, base = spin
+    res = build_map(obs)
+    eb, eo = map_error(base.map, truth), map_error(res.map, truth)
+    assert len(eo.ids) == 48  # of the 60 markers, the 380° turn sees 48
+    assert eb.position_rmse > 0.3  # the report's spiral: tens of centimetres
+    assert eo.position_rmse < 0.02, eo.to_dict()
+    assert eb.position_rmse > 5 * eo.position_rmse
+    assert res.bundle.rms_final < 0.4  # pixels
+
+
+def test_spin_wall_constrained_map_within_1cm_1deg(spin, spin_walls):
+    _, _, truth, base = spin
+    eb, eo = map_error(base.map, truth), map_error(spin_walls.map, truth)
+    assert spin_walls.map.info["walls"] == 4  # the outer walls (the partition holds 2 + 2: too few)
+    assert eo.position_rmse < 0.01 and eo.rotation_rmse < 1.0, eo.to_dict()
+    assert eb.position_rmse > 5 * eo.position_rmse and eb.rotation_rmse > 5 * eo.rotation_rmse
+
+
+def _camera_errors(rec, obs, mm, truth):
+    loc = localize(obs, mm)
+    A = map_error(mm, truth).T_true_est
+    gt = rec.ground_truth.interpolate(obs.stamps).matrices @ obs.T_base_cam
+    ok = loc.located
+    d = np.linalg.norm((A @ loc.T_map_cam[ok])[:, :3, 3] - gt[ok][:, :3, 3], axis=1)
+    return loc, d
+
+
+def test_spin_camera_localisation(spin, spin_walls):
+    rec, obs, truth, _ = spin
+    loc, d = _camera_errors(rec, obs, spin_walls.map, truth)
+    assert loc.located.all()
+    assert np.median(d) < 0.025, np.median(d)
+    assert np.sqrt(np.mean(d**2)) < 0.06
+
+
+@pytest.mark.xfail(strict=True, reason="markers on one horizontal line: camera pitch/height weakly observed")
+def test_spin_camera_ate_2cm(spin, spin_walls):
+    rec, obs, truth, _ = spin
+    _, d = _camera_errors(rec, obs, spin_walls.map, truth)
+    assert np.sqrt(np.mean(d**2)) <= 0.02
+
+
+def test_cli_markers(tmp_path):
+    out = tmp_path / "m"
+    assert main(["markers", str(data.path("bags/room_spin")), "--out", str(out), "--constrain"]) == 0
+    lines = (out / "markers.csv").read_text().splitlines()
+    assert lines[0] == "id,x,y,z,qx,qy,qz,qw" and len(lines) == 49
+    assert (out / "base.tum").exists() and (out / "bag" / "metadata.yaml").exists()
+
+
+def test_cli_wrong_dictionary_exits_2(tmp_path, capsys):
+    bag = str(data.path("bags/room_spin"))
+    code = main(["markers", bag, "--out", str(tmp_path / "x"), "--dictionary", "DICT_6X6_50", "--step", "24"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "no DICT_6X6_50 marker detected in any of 12 frames" in err and err.count("\n") == 1
+    assert main(["markers", bag, "--out", str(tmp_path / "y"), "--dictionary", "DICT_NOPE"]) == 2
+    assert "unknown ArUco dictionary" in capsys.readouterr().err
