@@ -91,7 +91,7 @@ class IcpOdometryNode(Node):
         self.static_tf = StaticTransforms(self)
         self.tf_out = TransformSink(self) if p["publish_tf"] else None
         self.odom = OdomBuffer()
-        self.pending: deque = deque()
+        self.pending: deque = deque(maxlen=2000)  # scans waiting for odometry / the mount
         self.odometry: LiveLidarOdometry | None = None
         self.path = Path()
         self.path.header.frame_id = p["frame_id"]
