@@ -74,6 +74,10 @@ class OdometryConfig:
     max_correction : float
         A registration that moves the prediction by more than this (metres)
         is rejected in favour of the prediction (``inf``: never).
+    multi_start : bool
+        When the wheel-odometry and constant-velocity predictions disagree
+        (by 2 cm or 1°), register from both and keep the result with more
+        inliers (guards against a wheel prior that lags a fast turn).
     """
 
     mode: str = "scan2map"
@@ -100,6 +104,7 @@ class OdometryConfig:
     submap_radius: float = 0.0
     map_voxel: float = 0.04
     max_correction: float = 0.5
+    multi_start: bool = False
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -133,6 +138,8 @@ class LidarOdometryResult:
     n_keyframes : int
     elapsed : float
         Wall-clock seconds spent.
+    cpu_elapsed : float
+        CPU seconds spent by this process (not inflated by other processes).
     config : OdometryConfig
     """
 
@@ -144,12 +151,18 @@ class LidarOdometryResult:
     reasons: dict
     n_keyframes: int
     elapsed: float
+    cpu_elapsed: float
     config: OdometryConfig
 
     @property
     def realtime_factor(self) -> float:
-        """Recording duration over processing time."""
+        """Recording duration over wall-clock processing time."""
         return self.trajectory.duration / self.elapsed if self.elapsed > 0 else float("inf")
+
+    @property
+    def cpu_realtime_factor(self) -> float:
+        """Recording duration over CPU processing time."""
+        return self.trajectory.duration / self.cpu_elapsed if self.cpu_elapsed > 0 else float("inf")
 
 
 def odom_at(odom: OdometryStream, stamps: ArrayLike) -> np.ndarray:
@@ -254,6 +267,7 @@ def lidar_odometry(
         return to_base(pts, mnt)
 
     t0 = time.perf_counter()
+    c0 = time.process_time()
     poses = np.zeros((n, 3))
     poses[0] = odom_poses[0] if use_odom else 0.0
     rmse = np.full(n, np.nan)
@@ -283,16 +297,28 @@ def lidar_odometry(
         else:
             delta = velocity
         guess = geo.compose(poses[k - 1], delta)
+        # a second start from the constant-velocity prediction when it disagrees with the wheels
+        starts = [delta]
+        if use_odom and cfg.multi_start:
+            gap = geo.relative(delta, velocity)
+            if np.hypot(gap[0], gap[1]) > 0.02 or abs(gap[2]) > np.radians(1.0):
+                starts.append(velocity)
         pts = points(k)
         try:
-            if cfg.mode == "scan2scan":
-                if prev_target is None or len(prev_target) < cfg.icp.min_points:
-                    raise RegistrationError(f"previous scan has {len(prev_pts)} usable points")
-                res = icp(pts, prev_target, delta, cfg.icp)
-                est = geo.compose(poses[k - 1], res.pose)
-            else:
-                res = icp(pts, local.target, guess, cfg.icp)
-                est = res.pose
+            if cfg.mode == "scan2scan" and (prev_target is None or len(prev_target) < cfg.icp.min_points):
+                raise RegistrationError(f"previous scan has {len(prev_pts)} usable points")
+            best = None
+            for d0 in starts:
+                if cfg.mode == "scan2scan":
+                    r = icp(pts, prev_target, d0, cfg.icp)
+                    e = geo.compose(poses[k - 1], r.pose)
+                else:
+                    r = icp(pts, local.target, geo.compose(poses[k - 1], d0), cfg.icp)
+                    e = r.pose
+                # more inliers wins; the RMSE breaks ties
+                if best is None or (r.n_inliers, -r.rmse) > (best[0].n_inliers, -best[0].rmse):
+                    best = (r, e)
+            res, est = best
             if res.degenerate or (not res.converged and res.reason):
                 raise RegistrationError(res.reason or "did not converge")
             if np.hypot(*(est[:2] - guess[:2])) > cfg.max_correction:
@@ -318,9 +344,10 @@ def lidar_odometry(
                     key_pose = poses[k].copy()
                     n_key += 1
     elapsed = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     traj = Trajectory.from_se2(scans.stamps, poses, frame_id=frame_id, name=name)
     traj.meta.update({"config": cfg.to_dict(), "fallbacks": int(fallback.sum())})
-    return LidarOdometryResult(traj, poses, rmse, iters, fallback, reasons, n_key, elapsed, cfg)
+    return LidarOdometryResult(traj, poses, rmse, iters, fallback, reasons, n_key, elapsed, cpu, cfg)
 
 
 def odometry_from_recording(
