@@ -182,9 +182,9 @@ def test_lego_driver_reports_a_dropped_link_and_the_brick_stops(ros, caplog):
         listener.send(0.1, 0.0)
         assert _wait(lambda: brick.hardware.v > 0.05, 3.0)
         proxy.freeze()
-        t0 = time.monotonic()
-        assert _wait(lambda: brick.server.watchdog_trips == 1, 1.0)
-        assert time.monotonic() - t0 < 0.3 + 0.1
+        assert _wait(lambda: brick.server.watchdog_trips == 1, 2.0)
+        t_trip, t_last = brick.server.last_trip  # brick clock: within the timeout + one 50 Hz tick
+        assert 0.3 < t_trip - t_last <= 0.3 + 0.025
         assert _wait(lambda: not driver.link_up, 2.0)
         assert driver.client.command == (0.0, 0.0)
         proxy.thaw()
@@ -192,3 +192,20 @@ def test_lego_driver_reports_a_dropped_link_and_the_brick_stops(ros, caplog):
         assert not brick.server.driving  # back online, but it does not drive off by itself
     assert any("brick silent for" in r.getMessage() for r in caplog.records)
     assert any("watchdog: no frame from the laptop" in r.getMessage() for r in caplog.records)
+
+
+def test_cmd_timeout_stops_the_robot_when_cmd_vel_goes_silent(ros):
+    from lego_slam.ev3.driver_node import make_driver
+
+    ctx, add = ros
+    with SimBrick(seed=13) as brick:
+        listener = Listener(ctx)
+        add(listener.node)
+        driver = add(make_driver(context=ctx, host="127.0.0.1", port=brick.port, cmd_timeout=0.4))
+        assert _wait(lambda: driver.link_up and listener.node.count_subscribers("/cmd_vel") > 0, 10.0)
+        listener.send(0.1, 0.0)  # one message, then nothing
+        assert _wait(lambda: brick.server.driving, 2.0)
+        t0 = time.monotonic()
+        assert _wait(lambda: driver.client.command == (0.0, 0.0) and not brick.server.driving, 3.0)
+        assert 0.4 < time.monotonic() - t0 + 0.05 < 1.5  # timeout + the ramp down at 0.5 m/s^2
+        assert brick.server.watchdog_trips == 0  # the link stayed up: a clean stop, not the watchdog

@@ -220,19 +220,23 @@ def test_a_brick_that_stops_answering_is_reported_and_its_watchdog_stops_the_whe
             client.set_twist(0.15, 0.0)
             assert wait_until(lambda: brick.hardware.v > 0.14, 2.0)
             proxy.freeze()  # the Wi-Fi drops: silence both ways
-            t_freeze = time.monotonic()
-            assert wait_until(lambda: brick.server.watchdog_trips == 1, 1.0)
-            t_trip = time.monotonic() - t_freeze
-            assert wait_until(lambda: np.all(brick.hardware.wheel_speeds() == 0), 0.3)
-            t_still = time.monotonic() - t_freeze
-            assert wait_until(lambda: client.link_drops == 1, 1.0)
+            assert wait_until(lambda: brick.server.watchdog_trips == 1, 2.0)
+            assert wait_until(lambda: np.all(brick.hardware.wheel_speeds() == 0), 1.0)
+            assert wait_until(lambda: client.link_drops == 1, 2.0)
             assert client.command == (0.0, 0.0)  # the laptop forgets the command too
             proxy.thaw()  # the link is back: the client calls again, the brick replaces the stale link
             assert wait_until(lambda: client.connections == 2 and client.connected.is_set(), 3.0)
         finally:
             client.stop()
-    assert t_trip < 0.3 + 0.1  # watchdog timeout + two ticks of the 50 Hz loop
-    assert t_still < 0.3 + 0.1 + 0.15  # ... + braking from 0.15 m/s
+    # on the brick's clock: the trip came within the 0.3 s timeout + one 50 Hz tick of the last frame,
+    # and the wheels stood still within the braking time (0.15 m/s at 4 x 0.4 m/s^2: 0.094 s) after it
+    t_trip, t_last = brick.server.last_trip
+    assert 0.3 < t_trip - t_last <= 0.3 + 0.02 + 0.005
+    log = brick.hardware.drive_log()
+    t = log.t + brick.hardware.t0
+    moving = np.any(log.wheel_speeds != 0, axis=1) & (t < t_trip + 1.0)
+    t_still = t[np.flatnonzero(moving)[-1] + 1]
+    assert t_trip < t_still <= t_trip + 0.1
     assert logged(caplog_info, "watchdog: no frame from the laptop for")
     assert logged(caplog_info, "brick silent for")
     assert logged(caplog_info, "replaced by 127.0.0.1")

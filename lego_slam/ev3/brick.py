@@ -168,6 +168,7 @@ class BrickServer:
         self.driving = False
         self.watchdog_tripped = False
         self.watchdog_trips = 0
+        self.last_trip = None  # (time of the trip, time of the last frame before it), brick clock
         self.dropped = 0
         self.connections = 0
         self.seq = 0
@@ -198,6 +199,14 @@ class BrickServer:
                 self.conn.sendall(P.encode_error(code, text or reason))
             except OSError:
                 pass
+        try:  # read what the laptop already sent, so that closing sends FIN, not a reset that
+            # would destroy our last frame (ERROR or BYE) in the laptop's receive buffer
+            self.conn.setblocking(False)
+            for _ in range(16):
+                if not self.conn.recv(4096):
+                    break
+        except OSError:
+            pass
         try:
             self.conn.close()
         except OSError:
@@ -315,6 +324,7 @@ class BrickServer:
             self._stop_motors()
             self.watchdog_tripped = True
             self.watchdog_trips += 1
+            self.last_trip = (now, self.watchdog.last)
             LOG.warning(
                 "watchdog: no frame from the laptop for %.2f s (timeout %.2f s); motors stopped",
                 self.watchdog.silence(now),

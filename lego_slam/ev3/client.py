@@ -336,12 +336,28 @@ class EV3Client:
             except P.ProtocolError as exc:
                 raise LinkLost(f"protocol error: {exc}") from None
             except OSError as exc:
-                raise LinkLost(f"connection broken ({exc})") from None
+                raise LinkLost(self._last_words(sock, dec) or f"connection broken ({exc})") from None
         # orderly end
         try:
             sock.sendall(P.encode_cmd(cmd_seq, 0.0, 0.0) + P.encode_bye())
         except OSError:
             pass
+
+    @staticmethod
+    def _last_words(sock: socket.socket, dec: P.FrameDecoder) -> str | None:
+        """The reason in a BYE or ERROR still unread when the connection broke (a send can fail first)."""
+        try:
+            sock.setblocking(False)
+            frames = dec.feed(sock.recv(65536))
+        except (OSError, P.ProtocolError):
+            return None
+        for f in frames:
+            if f.type == P.MSG_BYE:
+                return "brick said BYE (brick program stopped)"
+            if f.type == P.MSG_ERROR:
+                code, text = P.decode_error(f.payload)
+                return f"brick sent ERROR {code}: {text}"
+        return None
 
     def _next_wheel_command(self, g: dict) -> tuple[float, float]:
         lim = self.limits
