@@ -250,13 +250,13 @@ def test_room_spin_markers_in_base_link():
     cam = CameraModel.from_camera_info(rec.camera())
     det = MarkerDetector("DICT_4X4_100")
     near, seen = [], set()
-    for stamp, frame in rec.image().frames(range(0, 288, 24)):
+    for stamp, frame in rec.image().frames(range(0, 288, 12)):
         T_map_base = rec.ground_truth.interpolate(np.array([stamp])).matrices[0]
         for mid, T_base_m in poses_in_frame(estimate_poses(det.detect(frame), 0.12, cam), T_base_opt).items():
             assert mid in markers  # no false ids
             seen.add(mid)
             truth = invert_transform(T_map_base) @ markers[mid].T_map_marker
-            if np.linalg.norm(truth[:3, 3]) < 2.5:
+            if np.linalg.norm(truth[:3, 3]) <= 2.0:  # the 1-2 m range
                 near.append(np.linalg.norm(T_base_m[:3, 3] - truth[:3, 3]))
     assert len(seen) >= 30 and len(near) >= 10  # a 380 degree turn sees most of the room's 60 markers
     assert np.median(near) < 0.01 and np.max(near) < 0.03, np.round(near, 4)

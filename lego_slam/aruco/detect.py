@@ -126,7 +126,22 @@ class MarkerDetector:
         c = np.array(corners, dtype=np.float32).reshape(n, 4, 2)
         r = np.array(rejected, dtype=np.float32).reshape(len(rejected), 4, 2)
         if self.refinement == "lines" and n:
-            c = refine_corners_lines(gray, c, cells=self.dictionary.markerSize + 2, gamma=self.gamma)
+            refined = refine_corners_lines(gray, c, cells=self.dictionary.markerSize + 2, gamma=self.gamma)
+            failed = np.all(refined == c, axis=(1, 2))
+            if failed.any():
+                # the edge-line fit was refused (blur, a neighbour's edge): fall back to
+                # OpenCV's sub-pixel corners rather than keeping whole-pixel ones
+                refined[failed] = _subpix(gray, c[failed], self.dictionary.markerSize + 2)
+            c = refined
         return MarkerDetection(
             np.zeros(0, np.int32) if ids is None else ids.ravel().astype(np.int32), c, len(rejected), r
         )
+
+
+def _subpix(gray: np.ndarray, quads: np.ndarray, cells: int) -> np.ndarray:
+    """``cv2.cornerSubPix`` on (M, 4, 2) corners, window a third of a cell (2–5 px)."""
+    side = float(np.linalg.norm(np.diff(quads, axis=1, append=quads[:, :1]), axis=2).mean())
+    win = int(np.clip(side / cells / 3.0, 2, 5))
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 0.01)
+    pts = np.ascontiguousarray(quads.reshape(-1, 1, 2), dtype=np.float32)
+    return cv2.cornerSubPix(gray, pts, (win, win), (-1, -1), criteria).reshape(-1, 4, 2)
