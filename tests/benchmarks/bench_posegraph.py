@@ -152,7 +152,7 @@ def test_bench_aces_slam(shared_data):
     """ACES (real): lidar odometry, then keyframe pose-graph SLAM; relations metric vs the published table."""
     from lego_slam.evaluation import Trajectory, read_relations, relations_error
     from lego_slam.icp import ICPConfig
-    from lego_slam.icp.odometry import odometry_from_recording
+    from lego_slam.icp.odometry import OdometryConfig, odometry_from_recording
     from lego_slam.io import open_recording
     from lego_slam.posegraph.slam import SlamConfig, posegraph_slam
     from lego_slam.scan import ranges_to_points, voxel_downsample
@@ -160,8 +160,23 @@ def test_bench_aces_slam(shared_data):
     rec = open_recording(shared_data("carmen/aces.clf.bz2"))
     rel = read_relations(shared_data("carmen/aces.relations"))
     scans = rec.scan("FLASER")
+    # scan-to-map point-to-line lidar odometry, spelled out so that this figure does not move
+    # when the odometry defaults do (its newer defaults score 0.72 m / 0.21 m on these relations)
+    lo_cfg = OdometryConfig(
+        voxel=0.05,
+        multi_start=False,
+        icp=ICPConfig(
+            method="p2l",
+            correspondence="unique",
+            max_distance=0.3,
+            max_iterations=30,
+            normal_k=15,
+            eps_translation=1e-4,
+            eps_rotation=1e-4,
+        ),
+    )
     t0 = time.perf_counter()
-    lo = odometry_from_recording(rec, topic="FLASER")
+    lo = odometry_from_recording(rec, topic="FLASER", config=lo_cfg)
     t_lo = time.perf_counter() - t0
     t0 = time.perf_counter()
     rmax = min(scans.range_max, 30.0)
@@ -176,6 +191,7 @@ def test_bench_aces_slam(shared_data):
         loop_icp=ICPConfig(max_distance=1.0),
         loop_max_rmse=0.06,
         loop_max_correction=(4.0, 0.6),
+        loop_min_gap=10,
     )
     res = posegraph_slam(pts, lo.poses, scans.stamps, config=cfg)
     t_slam = time.perf_counter() - t0
