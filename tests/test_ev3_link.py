@@ -211,6 +211,53 @@ def test_the_client_gives_up_on_a_brick_of_another_version(caplog_info):
     assert logged(caplog_info, "giving up on the brick")
 
 
+def test_a_brick_that_sends_garbage_is_dropped_and_called_again(caplog_info):
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(2)
+    geom = dict(
+        wheel_radius=0.028,
+        track_width=0.125,
+        ticks_per_rev=360,
+        state_rate_hz=50,
+        watchdog_s=0.5,
+        max_wheel_speed=900,
+    )
+    calls = []
+
+    def bad_brick():
+        server.settimeout(3.0)
+        for _ in range(2):  # answer twice, with garbage after the WELCOME
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                return
+            with conn:
+                conn.recv(100)
+                calls.append(time.monotonic())
+                conn.sendall(P.encode_welcome(geom))
+                time.sleep(0.1)  # the client is streaming commands by now
+                conn.sendall(b"\x00\xffnot a frame")
+                conn.settimeout(1.0)
+                try:
+                    while conn.recv(100):
+                        pass
+                except OSError:
+                    pass
+
+    t = threading.Thread(target=bad_brick, daemon=True)
+    t.start()
+    client = EV3Client("127.0.0.1", server.getsockname()[1], reconnect_delay=0.1).start()
+    try:
+        assert wait_until(lambda: client.link_drops >= 2, 4.0)
+    finally:
+        client.stop()
+        server.close()
+        t.join(5.0)
+    assert len(calls) == 2 and client.fatal is None and client.command == (0.0, 0.0)
+    assert logged(caplog_info, "lost: protocol error: bad magic b'\\x00\\xff' at stream byte 55")
+
+
 def test_a_brick_that_stops_answering_is_reported_and_its_watchdog_stops_the_wheels(brick, caplog_info):
     with LinkProxy(brick.port) as proxy:
         client = EV3Client("127.0.0.1", proxy.port, silence_timeout=0.4, reconnect_delay=0.1)

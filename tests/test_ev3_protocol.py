@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -123,3 +124,5 @@ def test_brick_side_files_use_only_python_3_5_syntax(module):
     found += ["dataclasses" for n in ast.walk(tree) if isinstance(n, ast.Import | ast.ImportFrom)
               and "dataclasses" in ([a.name for a in n.names] if isinstance(n, ast.Import) else [n.module])]  # fmt: skip
     assert found == []
+    # a trailing comma after *args / **kwargs (which a formatter may add) is a SyntaxError before 3.6
+    assert re.search(r"\*\w+,\s*\)", Path(module.__file__).read_text()) is None
