@@ -87,9 +87,10 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
+        keyframes = f"{res.n_keyframes} keyframes, " if args.mode == "scan2map" else ""
         print(
             f"{summary['scans']} scans -> {args.out}: {traj.path_length:.2f} m in {traj.duration:.1f} s, "
-            f"{res.n_keyframes} keyframes, {summary['fallbacks']} fallbacks to the prior, "
+            f"{keyframes}{summary['fallbacks']} fallbacks to the prior, "
             f"{res.elapsed:.1f} s ({res.realtime_factor:.0f}x real time)"
         )
     return 0
