@@ -24,9 +24,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..errors import MarkerError
+from ..geometry import invert_transform
 from .bundle import BundleOptions, BundleResult, bundle_adjust
 from .graph import covisibility_graph, spanning_tree_map
-from .incremental import tracking_map
+from .incremental import map_from_cameras, tracking_map
 from .localize import Localization, localize
 from .markermap import MarkerMap
 from .observe import Observations
@@ -95,7 +96,7 @@ def build_map(
     options: BundleOptions | None = None,
     *,
     keyframe_step: int | None = None,
-    init: str = "tracking",
+    init: str | np.ndarray = "tracking",
     on_inconsistent: str = "raise",
     threshold: float = 3.0,
     inconsistent_px: float = 20.0,
@@ -109,7 +110,9 @@ def build_map(
     keyframe_step : int — bundle-adjust every n-th located frame only (the
         others are localised afterwards with :func:`localize`); default: a
         step giving at most 150 keyframes
-    init : {"tracking", "tree"} — initial map
+    init : {"tracking", "tree"} or (F, 4, 4) array — initial map; an array gives
+        approximate camera poses ``T_X_cam`` of every frame (NaN: unknown), e.g.
+        wheel odometry composed with the camera mount, from which the markers start
     on_inconsistent : {"raise", "drop"} — what to do with an id seen at two places
     threshold : float, pixels — marker inlier threshold of the PnP steps
     walls : bool — fit vertical wall planes to the first optimised map
@@ -148,7 +151,15 @@ def build_map(
     if len(main) < 2:
         root = int(comps[0][0])
         main = comps[0]
-    if init == "tree":
+    if not isinstance(init, str):
+        Tc0 = np.asarray(init, dtype=float).reshape(obs.n_frames, 4, 4)
+        start = map_from_cameras(work, Tc0)
+        T0 = invert_transform(start[root])  # express everything in the root marker's frame
+        start = {i: T0 @ T for i, T in start.items()}
+        cam0 = {int(f): T0 @ Tc0[f] for f in np.unique(work.frame) if np.isfinite(Tc0[f, 0, 0])}
+        init_map = MarkerMap(list(start), np.array(list(start.values())), obs.size, obs.dictionary, root,
+                             "first_marker", "from camera poses")  # fmt: skip
+    elif init == "tree":
         start = spanning_tree_map(graph, root)
         init_map = MarkerMap(list(start), np.array(list(start.values())), obs.size, obs.dictionary, root,
                              "first_marker", "spanning tree")  # fmt: skip

@@ -1,0 +1,108 @@
+"""Pictures for the marker-SLAM chapters: marker maps seen from above, their errors, camera paths.
+
+Every function returns a matplotlib ``Figure`` (never shows it).  Maps are
+drawn in the true ``map`` frame: pass estimated maps already aligned
+(``mm.transformed(map_error(mm, truth).T_true_est)``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+
+def _axes(ax, figsize=(6.4, 5.2)):
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=figsize)
+    return ax.figure, ax
+
+
+def plot_marker_maps(maps: Mapping, world=None, *, ax=None, normals: float = 0.15, labels: bool = False):
+    """Top view (x, y) of marker maps: a dot per marker centre and a tick along its normal.
+
+    Parameters
+    ----------
+    maps : mapping name → MarkerMap (in the true map frame)
+    world : World, optional — walls and obstacles drawn in grey
+    normals : float, metres — length of the normal ticks (0: none)
+    labels : bool — write the ids of the first map
+    """
+    fig, ax = _axes(ax)
+    if world is not None:
+        for wall in world.walls:
+            ax.plot(wall[:, 0], wall[:, 1], color="0.6", lw=2, zorder=0)
+        for ob in world.obstacles:
+            p = np.vstack([ob, ob[:1]])
+            ax.plot(p[:, 0], p[:, 1], color="0.75", lw=1, zorder=0)
+    for k, (name, mm) in enumerate(maps.items()):
+        c = mm.centres
+        (line,) = ax.plot(c[:, 0], c[:, 1], "o", ms=4, label=f"{name} ({len(mm)})", zorder=2 + k)
+        if normals > 0:
+            tip = c + normals * mm.T[:, :3, 2]
+            seg = np.stack([c[:, :2], tip[:, :2]], 1)
+            for s in seg:
+                ax.plot(s[:, 0], s[:, 1], color=line.get_color(), lw=1, zorder=2 + k)
+        if labels and k == 0:
+            for i, p in zip(mm.ids, c):
+                ax.annotate(str(int(i)), p[:2], fontsize=6, xytext=(2, 2), textcoords="offset points")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(loc="best", fontsize=8)
+    return fig
+
+
+def plot_map_errors(errors: Mapping, *, ax=None, rotation: bool = False):
+    """Per-marker error of several maps (bars per marker id, log scale).
+
+    ``errors``: name → :class:`~lego_slam.marker_slam.MapError`; ``rotation``
+    plots the orientation error (degrees) instead of the position error (metres).
+    """
+    fig, ax = _axes(ax, (7.5, 3.6))
+    n = len(errors)
+    for k, (name, e) in enumerate(errors.items()):
+        v = e.rotation if rotation else e.position
+        rms = e.rotation_rmse if rotation else e.position_rmse
+        unit = "°" if rotation else " m"
+        ax.bar(e.ids + (k - (n - 1) / 2) * 0.8 / n, v, width=0.8 / n, label=f"{name}: RMS {rms:.3g}{unit}")
+    ax.set_yscale("log")
+    ax.set_xlabel("marker id")
+    ax.set_ylabel("orientation error [°]" if rotation else "position error [m]")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def plot_camera_paths(trajectories: Mapping, *, world=None, ax=None, every: int = 1):
+    """Top view of trajectories (name → Trajectory, in the true map frame), with heading ticks."""
+    fig, ax = _axes(ax)
+    if world is not None:
+        for wall in world.walls:
+            ax.plot(wall[:, 0], wall[:, 1], color="0.6", lw=2, zorder=0)
+    for name, tr in trajectories.items():
+        p = tr.positions[::every]
+        (line,) = ax.plot(p[:, 0], p[:, 1], ".-", ms=2, lw=0.8, label=name)
+        R = tr.matrices[::every, :3, :3]
+        fwd = R[:, :, 2] if "camera" in (tr.child_frame_id or "") else R[:, :, 0]
+        for a, b in zip(p[::10], (p + 0.1 * fwd)[::10]):
+            ax.plot([a[0], b[0]], [a[1], b[1]], color=line.get_color(), lw=0.6)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def plot_markers_per_frame(counts: Mapping, *, ax=None):
+    """Histogram of markers visible per frame for several capture strategies (name → (F,) int)."""
+    fig, ax = _axes(ax, (6.4, 3.4))
+    top = max(int(np.max(c)) for c in counts.values()) + 1
+    bins = np.arange(top + 1) - 0.5
+    for name, c in counts.items():
+        ax.hist(c, bins=bins, histtype="step", lw=1.5, density=True, label=f"{name} (mean {np.mean(c):.1f})")
+    ax.set_xlabel("markers in the frame")
+    ax.set_ylabel("fraction of frames")
+    ax.legend(fontsize=8)
+    return fig
