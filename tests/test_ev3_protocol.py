@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from lego_slam.ev3 import brick
+from lego_slam.ev3 import brick, brick_server
 from lego_slam.ev3 import protocol as P
 
 
@@ -103,16 +103,16 @@ def test_half_a_frame_is_held_back_not_decoded():
 
 
 def test_watchdog_and_command_limits():
-    w = brick.Watchdog(0.5)
+    w = brick_server.Watchdog(0.5)
     assert w.expired(0.0)  # never fed: expired
     w.feed(1.0)
     assert not w.expired(1.5) and w.expired(1.5001)
-    assert brick.limit_command(-1800.0, 900.0, 900.0) == (-900.0, 450.0)  # ratio (the curve) kept
+    assert brick_server.limit_command(-1800.0, 900.0, 900.0) == (-900.0, 450.0)  # ratio (the curve) kept
     with pytest.raises(ValueError, match="positive"):
-        brick.Watchdog(0.0)
+        brick_server.Watchdog(0.0)
 
 
-@pytest.mark.parametrize("module", [P, brick])
+@pytest.mark.parametrize("module", [P, brick_server, brick])
 def test_brick_side_files_use_only_python_3_5_syntax(module):
     """ev3dev-stretch ships Python 3.5: no f-strings, variable annotations, walrus, future annotations."""
     tree = ast.parse(Path(module.__file__).read_text())
@@ -126,3 +126,24 @@ def test_brick_side_files_use_only_python_3_5_syntax(module):
     assert found == []
     # a trailing comma after *args / **kwargs (which a formatter may add) is a SyntaxError before 3.6
     assert re.search(r"\*\w+,\s*\)", Path(module.__file__).read_text()) is None
+
+
+def test_the_brick_program_runs_as_a_plain_script_from_the_three_copied_files(tmp_path):
+    """As on the EV3: the files side by side in a folder, no kit installed, ev3dev2 not needed for --help."""
+    import shutil
+    import subprocess
+    import sys
+
+    for m in (P, brick_server, brick):
+        shutil.copy(m.__file__, tmp_path)
+    env = {"PATH": "/usr/bin:/bin", "PYTHONNOUSERSITE": "1"}
+    res = subprocess.run(
+        [sys.executable, "-S", "brick.py", "--help"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert res.returncode == 0, res.stderr
+    assert "lego-slam EV3 brick program (protocol v1)" in res.stdout and "--watchdog" in res.stdout

@@ -2,7 +2,7 @@
 
 ::
 
-    lego-slam ev3 files                          # the two files to copy to the brick
+    lego-slam ev3 files                          # the three files to copy to the brick
     lego-slam ev3 sim-brick [--port 8757]        # a simulated EV3 on 127.0.0.1 (Ctrl-C stops it)
     lego-slam ev3 drive --host ev3dev.local      # the lego_driver ROS 2 node (needs rclpy)
     lego-slam ev3 record --sim --out BAG         # scripted drive through the driver chain → bag
@@ -23,7 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..ev3.protocol import DEFAULT_PORT
 
     sub = parser.add_subparsers(dest="ev3_command", metavar="ACTION", required=True)
-    sub.add_parser("files", help="print the paths of protocol.py and brick.py (scp them to the brick)")
+    sub.add_parser(
+        "files", help="print the paths of protocol.py, brick_server.py and brick.py (scp them to the brick)"
+    )
 
     p = sub.add_parser("sim-brick", help="run a simulated EV3 brick on this machine (the kit's robot model)")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
@@ -68,9 +70,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _files(args: argparse.Namespace) -> int:
-    from ..ev3 import brick, protocol
+    from ..ev3 import brick, brick_server, protocol
 
-    print(protocol.__file__, brick.__file__)
+    print(protocol.__file__, brick_server.__file__, brick.__file__)
     return 0
 
 

@@ -1,7 +1,7 @@
 """A simulated EV3 brick: the brick program's own loop over the kit's robot model, on 127.0.0.1.
 
 :class:`SimulatedEV3` is a ``hardware`` object for
-:class:`lego_slam.ev3.brick.BrickServer`: the wheels follow the set-points
+:class:`lego_slam.ev3.brick_server.BrickServer`: the wheels follow the set-points
 through the motor ramps of :class:`~lego_slam.sim.params.RobotParams`
 (``accel``, ``turn_accel``), move the robot with the **true** geometry and
 the Ornstein–Uhlenbeck wheel slip of :func:`lego_slam.sim.robot.simulate_drive`
@@ -31,7 +31,7 @@ import numpy as np
 
 from ..sim.params import RobotParams
 from ..sim.robot import DriveLog
-from .brick import BrickServer
+from .brick_server import BrickServer
 
 DEG = np.pi / 180.0
 
