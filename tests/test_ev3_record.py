@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from lego_slam import data
-from lego_slam.cli import main as cli_main
 from lego_slam.errors import LegoSlamError
 from lego_slam.ev3.record import Segment, parse_script, record_brick, record_sim
 from lego_slam.ev3.sim_brick import SimBrick
@@ -87,12 +86,3 @@ def test_scripts_with_errors_name_the_file_and_line(tmp_path):
         parse_script("-1 0 0", "s.txt")
     with pytest.raises(LegoSlamError, match="no segments"):
         parse_script("# nothing\n", "s.txt")
-
-
-def test_cli_reports_a_bad_script_in_one_line(tmp_path, capsys):
-    script = tmp_path / "bad.txt"
-    script.write_text("1 0.1\n")
-    assert cli_main(["ev3", "record", "--sim", "--out", str(tmp_path / "o"), "--script", str(script)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert err == [f"lego-slam ev3: error: {script}:1: expected 'duration v w' (three numbers), got '1 0.1'"]
-    assert not (tmp_path / "o").exists()

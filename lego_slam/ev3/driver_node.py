@@ -235,7 +235,12 @@ def make_driver(*, context=None, **overrides):
 
 def main(argv: list[str] | None = None, **overrides) -> int:
     """Run ``lego_driver`` until Ctrl-C (``argv``: ROS arguments, e.g. ``--ros-args -p host:=ev3dev``)."""
-    import rclpy
+    try:
+        import rclpy
+    except ImportError as exc:
+        raise LegoSlamError(
+            f"lego_driver needs rclpy ({exc}): pip install -r environment-ros.txt, or source /opt/ros/jazzy"
+        ) from None
 
     rclpy.init(args=argv)
     node = None
