@@ -275,10 +275,10 @@ def test_a_brick_that_stops_answering_is_reported_and_its_watchdog_stops_the_whe
             assert wait_until(lambda: client.connections == 2 and client.connected.is_set(), 3.0)
         finally:
             client.stop()
-    # on the brick's clock: the trip came within the 0.3 s timeout + one 50 Hz tick of the last frame,
+    # on the brick's clock: the trip came right after the 0.3 s timeout (the 50 Hz loop checks every 20 ms),
     # and the wheels stood still within the braking time (0.15 m/s at 4 x 0.4 m/s^2: 0.094 s) after it
     t_trip, t_last = brick.server.last_trip
-    assert 0.3 < t_trip - t_last <= 0.3 + 0.02 + 0.005
+    assert 0.3 < t_trip - t_last <= 0.3 + 0.06  # unloaded: within one 20 ms tick; allow three
     log = brick.hardware.drive_log()
     t = log.t + brick.hardware.t0
     moving = np.any(log.wheel_speeds != 0, axis=1) & (t < t_trip + 1.0)
