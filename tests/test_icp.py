@@ -245,3 +245,17 @@ def test_config_validation():
     with pytest.raises(ValueError, match="trim_fraction"):
         ICPConfig(trim_fraction=0.0)
     assert ICPConfig().with_(method="p2p").method == "p2p"
+
+
+def test_prior_fills_the_direction_a_corridor_leaves_open():
+    a = corridor_scan([0.0, 0.0, 0.0])
+    b = corridor_scan([0.4, 0.05, 0.02])  # truth: 0.4 m along, 5 cm across, 0.02 rad
+    truth = np.array([0.4, 0.05, 0.02])
+    odo = np.array([0.37, 0.0, 0.0])  # the wheels: 3 cm short, no sideways motion, no turn
+    info = 0.02**2 * np.diag([1 / 0.05**2, 1 / 0.05**2, 1 / 0.2**2])
+    plain = icp(b, a, odo, ICPConfig(method="p2l"))
+    with_prior = icp(b, a, odo, ICPConfig(method="p2l"), prior=(odo, info))
+    assert plain.degenerate and with_prior.degenerate  # the scan alone still cannot fix x
+    # across the corridor and in heading the scan wins; along it the prior does
+    assert abs(with_prior.dy - truth[1]) < 2e-3 and abs(with_prior.yaw - truth[2]) < 2e-3
+    assert abs(with_prior.dx - odo[0]) < 0.01

@@ -166,7 +166,7 @@ def _p2p_hessian(p: np.ndarray, w: np.ndarray, centre: np.ndarray) -> np.ndarray
 
 
 # --------------------------------------------------------------------------- the loop
-def _iterate(src, tgt, R, t, cfg, normals, normal_ok, eps_t, eps_r, max_it, states, stride):
+def _iterate(src, tgt, R, t, cfg, normals, normal_ok, eps_t, eps_r, max_it, states, stride, prior=None):
     """ICP iterations on ``src`` from ``(R, t)``; returns the estimate, counts and the last matches."""
     converged = False
     reason = ""
@@ -201,6 +201,8 @@ def _iterate(src, tgt, R, t, cfg, normals, normal_ok, eps_t, eps_r, max_it, stat
         else:
             centre = p.mean(0)
             H, g = _p2l_system(p, n, r, w, centre)
+            if prior is not None:
+                H, g = _add_prior(H, g, prior, tx, ty, yaw, centre)
             dx, dy, theta = _solve(H, g)
             cs, sn = math.cos(theta), math.sin(theta)
             Rs = np.array([[cs, -sn], [sn, cs]])
@@ -222,6 +224,16 @@ def _iterate(src, tgt, R, t, cfg, normals, normal_ok, eps_t, eps_r, max_it, stat
     return np.array([[c, -s], [s, c]]), np.array([tx, ty]), iterations, converged, reason, last, step
 
 
+def _add_prior(H, g, prior, tx, ty, yaw, centre):
+    """Add a Gaussian prior on the pose ``[x, y, yaw]`` to point-to-line normal equations about ``centre``."""
+    pose, info = prior
+    e = np.array([tx - pose[0], ty - pose[1], (yaw - pose[2] + math.pi) % (2 * math.pi) - math.pi])
+    # d pose / d (dx, dy, theta) of the update about the centre
+    A = np.array([[1.0, 0.0, -(ty - centre[1])], [0.0, 1.0, tx - centre[0]], [0.0, 0.0, 1.0]])
+    AtI = A.T @ info
+    return H + AtI @ A, g + AtI @ e
+
+
 def icp(
     source: ArrayLike,
     target: ArrayLike | ICPTarget,
@@ -229,6 +241,7 @@ def icp(
     config: ICPConfig | None = None,
     *,
     history: bool = False,
+    prior: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> ICPResult:
     """Register ``source`` onto ``target``.
 
@@ -247,6 +260,12 @@ def icp(
     config : ICPConfig, optional
     history : bool
         Record every iteration's transform and correspondences.
+    prior : (pose (3,), information (3, 3)), optional
+        Point-to-line only: a Gaussian prior on the result ``[dx, dy, yaw]``
+        (e.g. the wheel-odometry prediction) added to every Gauss–Newton step.
+        The information matrix is in units of the point-to-line cost, i.e.
+        ``σ_scan² · Σ_prior⁻¹``.  The reported covariance and degeneracy test
+        use the scan alone.
 
     Returns
     -------
@@ -273,14 +292,33 @@ def icp(
         normals, normal_ok = tgt.normals(cfg.normal_k, cfg.normal_radius, cfg.normal_flatness)
     states: list[IterationState] | None = [] if history else None
     iterations = 0
+    if prior is not None:
+        prior = (
+            np.asarray(prior[0], dtype=float).reshape(3),
+            np.asarray(prior[1], dtype=float).reshape(3, 3),
+        )
     stride = cfg.coarse_stride
+    # the coarse stage sees 1/stride of the points: scale the prior with it
+    pr = None if prior is None else (prior[0], prior[1] / stride)
     coarse = stride > 1 and len(src) >= 4 * stride * cfg.min_points
     remaining = cfg.max_iterations
     if coarse:
         eps = max(cfg.coarse_eps, cfg.eps_translation)
         epsr = max(cfg.coarse_eps, cfg.eps_rotation)
         R, t, iterations, _, _, _, _ = _iterate(
-            src[::stride], tgt, R, t, cfg, normals, normal_ok, eps, epsr, cfg.max_iterations, states, stride
+            src[::stride],
+            tgt,
+            R,
+            t,
+            cfg,
+            normals,
+            normal_ok,
+            eps,
+            epsr,
+            cfg.max_iterations,
+            states,
+            stride,
+            pr,
         )
         remaining = max(cfg.max_iterations - iterations, 1)
         if cfg.fine_iterations > 0:
@@ -298,6 +336,7 @@ def icp(
         remaining,
         states,
         1,
+        prior,
     )
     iterations += n_fine
     if coarse and cfg.fine_iterations > 0 and not converged and not reason and n_fine == remaining:

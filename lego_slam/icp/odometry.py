@@ -74,6 +74,13 @@ class OdometryConfig:
     max_correction : float
         A registration that moves the prediction by more than this (metres)
         is rejected in favour of the prediction (``inf``: never).
+    prior_sigma : (float, float) or None
+        Standard deviations (metres, radians) of the prediction per scan; when
+        given (point-to-line only), each registration is a MAP estimate with the
+        prediction as a Gaussian prior, so directions the scan does not fix
+        (a corridor) follow the wheels instead of failing.
+    scan_sigma : float
+        Point-to-line residual standard deviation (metres) that scales that prior.
     multi_start : bool
         When the wheel-odometry and constant-velocity predictions disagree
         (by 2 cm or 1°), register from both and keep the result with more
@@ -105,6 +112,8 @@ class OdometryConfig:
     map_voxel: float = 0.04
     max_correction: float = 0.5
     multi_start: bool = False
+    prior_sigma: tuple[float, float] | None = None
+    scan_sigma: float = 0.02
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -275,6 +284,10 @@ def lidar_odometry(
     fallback = np.zeros(n, dtype=bool)
     reasons: dict[int, str] = {}
     velocity = np.zeros(3)  # last increment, base frame of the previous pose
+    info = None
+    if cfg.prior_sigma is not None and cfg.icp.method == "p2l":
+        sxy, syaw = cfg.prior_sigma
+        info = cfg.scan_sigma**2 * np.diag([1 / sxy**2, 1 / sxy**2, 1 / syaw**2])
 
     prev_pts = points(0)
     prev_target = ICPTarget(prev_pts, ordered=True) if cfg.mode == "scan2scan" else None
@@ -310,16 +323,18 @@ def lidar_odometry(
             best = None
             for d0 in starts:
                 if cfg.mode == "scan2scan":
-                    r = icp(pts, prev_target, d0, cfg.icp)
+                    pri = None if info is None else (delta, info)
+                    r = icp(pts, prev_target, d0, cfg.icp, prior=pri)
                     e = geo.compose(poses[k - 1], r.pose)
                 else:
-                    r = icp(pts, local.target, geo.compose(poses[k - 1], d0), cfg.icp)
+                    pri = None if info is None else (guess, info)
+                    r = icp(pts, local.target, geo.compose(poses[k - 1], d0), cfg.icp, prior=pri)
                     e = r.pose
                 # more inliers wins; the RMSE breaks ties
                 if best is None or (r.n_inliers, -r.rmse) > (best[0].n_inliers, -best[0].rmse):
                     best = (r, e)
             res, est = best
-            if res.degenerate or (not res.converged and res.reason):
+            if (res.degenerate and info is None) or (not res.converged and res.reason and not res.degenerate):
                 raise RegistrationError(res.reason or "did not converge")
             if np.hypot(*(est[:2] - guess[:2])) > cfg.max_correction:
                 raise RegistrationError(
