@@ -16,30 +16,14 @@ import time
 
 import numpy as np
 import pytest
+from ros2_support import require_ros
 
 from lego_slam.ev3.linkproxy import LinkProxy
 from lego_slam.ev3.sim_brick import SimBrick
 from lego_slam.sim.params import RobotParams
 from lego_slam.sim.robot import driver_odometry
 
-
-def _rclpy_or_skip():
-    try:
-        import geometry_msgs.msg  # noqa: F401
-        import nav_msgs.msg  # noqa: F401
-        import rclpy  # noqa: F401
-        import sensor_msgs.msg  # noqa: F401
-    except ImportError as exc:
-        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
-            pytest.fail(
-                f"CI=true but rclpy is not importable ({exc}); install environment-ros.txt", pytrace=False
-            )
-        pytest.skip(
-            f"rclpy not importable ({exc}): pip install -r environment-ros.txt", allow_module_level=True
-        )
-
-
-_rclpy_or_skip()
+require_ros()  # skip without rclpy; under CI=true a failure
 
 
 @pytest.fixture
@@ -84,13 +68,16 @@ def ros(monkeypatch):
 
 class Listener:
     def __init__(self, ctx):
-        from geometry_msgs.msg import Twist
+        from geometry_msgs.msg import TransformStamped, Twist
         from nav_msgs.msg import Odometry
         from rclpy.node import Node
         from sensor_msgs.msg import Imu, JointState
 
+        from lego_slam.ros2.tf import FALLBACK_TF
+
         self.node = Node("ev3_test_listener", context=ctx)
-        self.odom, self.joints, self.imu = [], [], []
+        self.odom, self.joints, self.imu, self.tf = [], [], [], []
+        self.node.create_subscription(TransformStamped, FALLBACK_TF, self.tf.append, 100)
         self.node.create_subscription(Odometry, "/odom", self.odom.append, 100)
         self.node.create_subscription(JointState, "/joint_states", self.joints.append, 100)
         self.node.create_subscription(Imu, "/imu", self.imu.append, 100)
@@ -160,6 +147,14 @@ def test_scripted_cmd_vel_through_lego_driver_gives_the_simulators_odometry(ros)
     imu = listener.imu[-1]
     gyro_yaw = 2 * np.arctan2(imu.orientation.z, imu.orientation.w)
     assert imu.header.frame_id == "imu_link" and abs(gyro_yaw - truth[2]) < np.radians(2.5)
+    # TF: tf2_ros is not in the PyPI wheels, so odom -> base_link goes to the fallback topic
+    assert abs(len(listener.tf) - len(odom)) <= 3  # one per /odom (the last ones may still be in flight)
+    tf = listener.tf[len(odom) - 1]
+    assert (tf.header.frame_id, tf.child_frame_id) == ("odom", "base_link")
+    assert (
+        abs(tf.transform.translation.x - odom[-1, 0]) < 1e-12
+        and tf.header.stamp == listener.odom[len(odom) - 1].header.stamp
+    )
     stamps = [mm.header.stamp.sec + 1e-9 * mm.header.stamp.nanosec for mm in listener.odom]
     assert np.all(np.diff(stamps) > 0) and abs(stamps[-1] - time.time()) < 5.0
 

@@ -13,9 +13,10 @@ simulated bags (:mod:`lego_slam.sim.record`):
 TF                 odom → base_link          ``tf2_ros`` when importable, else ``/lego_slam/tf``
 =================  ========================  ============================================
 
-The PyPI rclpy has no ``tf2_msgs``/``tf2_ros``; there the transform goes out
-as ``geometry_msgs/TransformStamped`` on ``/lego_slam/tf`` (the fallback of
-:mod:`lego_slam.ros2.tf`); on a native ROS 2 install it is a normal ``/tf``.
+TF goes through :class:`lego_slam.ros2.tf.TransformSink`, like the kit's other
+nodes: a normal ``/tf`` on a native ROS 2 install; with the PyPI rclpy (no
+``tf2_msgs``/``tf2_ros``) one ``geometry_msgs/TransformStamped`` per message
+on ``/lego_slam/tf``.
 
 Parameters (ROS parameters, ``-p name:=value``): see :data:`DRIVER_DEFAULTS`.
 ``cmd_timeout`` > 0 zeroes the command when ``/cmd_vel`` has been silent that
@@ -31,10 +32,8 @@ import functools
 import logging
 import time
 
-import numpy as np
-
 from .. import geometry as geo
-from ..errors import LegoSlamError
+from ..ros2.runtime import INSTALL_HINT, ROSUnavailableError
 from .client import EV3Client, Limits
 from .convert import (
     IMU_ANGULAR_VELOCITY_COV,
@@ -49,7 +48,6 @@ from .protocol import DEFAULT_PORT
 
 LOG = logging.getLogger("lego_slam.ev3.driver")
 JOINT_NAMES = ["left_wheel_joint", "right_wheel_joint"]
-FALLBACK_TF = "/lego_slam/tf"
 
 DRIVER_DEFAULTS = {
     "host": "ev3dev.local",  # the brick's address
@@ -71,21 +69,15 @@ DRIVER_DEFAULTS = {
 }
 
 
-def _time_msg(t: float):
-    from builtin_interfaces.msg import Time
-
-    sec = int(np.floor(t))
-    return Time(sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
-
-
 @functools.cache
 def _make_node_class():
     try:
         from rclpy.node import Node
+
+        from ..ros2.convert import to_stamp
+        from ..ros2.tf import TransformSink
     except ImportError as exc:
-        raise LegoSlamError(
-            f"lego_driver needs rclpy ({exc}): pip install -r environment-ros.txt, or source /opt/ros/jazzy"
-        ) from None
+        raise ROSUnavailableError(f"lego_driver needs rclpy ({exc}): {INSTALL_HINT}") from None
 
     class LegoDriver(Node):
         """The ``lego_driver`` node; ``overrides`` replace :data:`DRIVER_DEFAULTS` (before ROS parameters)."""
@@ -120,21 +112,11 @@ def _make_node_class():
             self.pub_joints = self.create_publisher(JointState, "/joint_states", 50)
             self.pub_odom = self.create_publisher(Odometry, "/odom", 50)
             self.pub_imu = self.create_publisher(Imu, "/imu", 50)
-            self._tf = self._make_tf() if p["publish_tf"] else None
+            self._tf = TransformSink(self) if p["publish_tf"] else None
             self.sub = self.create_subscription(Twist, "/cmd_vel", self._on_cmd_vel, 10)
             self.timer = self.create_timer(0.01, self._pump)
             self.client.start()
             self.get_logger().info(f"lego_driver: connecting to the brick at {p['host']}:{int(p['port'])}")
-
-        def _make_tf(self):
-            try:
-                import tf2_ros
-
-                return ("tf2", tf2_ros.TransformBroadcaster(self))
-            except ImportError:
-                from geometry_msgs.msg import TransformStamped
-
-                return ("topic", self.create_publisher(TransformStamped, FALLBACK_TF, 100))
 
         def _on_cmd_vel(self, msg) -> None:
             self._last_cmd = time.monotonic()
@@ -170,12 +152,11 @@ def _make_node_class():
                 self.publish(self.converter.update(state))
 
         def publish(self, s: Sample) -> None:
-            from geometry_msgs.msg import TransformStamped
             from nav_msgs.msg import Odometry
             from sensor_msgs.msg import Imu, JointState
 
             p = self.params
-            stamp = _time_msg(s.stamp)
+            stamp = to_stamp(s.stamp)
             js = JointState()
             js.header.stamp = stamp
             js.name = list(JOINT_NAMES)
@@ -208,14 +189,7 @@ def _make_node_class():
             self.pub_imu.publish(imu)
 
             if self._tf is not None:
-                t = TransformStamped()
-                t.header.stamp = stamp
-                t.header.frame_id, t.child_frame_id = p["odom_frame"], p["base_frame"]
-                t.transform.translation.x, t.transform.translation.y = float(s.pose[0]), float(s.pose[1])
-                r = t.transform.rotation
-                r.x, r.y, r.z, r.w = (float(v) for v in q)
-                kind, pub = self._tf
-                pub.sendTransform(t) if kind == "tf2" else pub.publish(t)
+                self._tf.send(stamp, p["odom_frame"], p["base_frame"], geo.transform_from_se2(s.pose))
             if s.watchdog and not self._watchdog:
                 self.get_logger().warning("the brick's watchdog stopped the motors (the link was silent)")
             self._watchdog = s.watchdog
@@ -238,9 +212,7 @@ def main(argv: list[str] | None = None, **overrides) -> int:
     try:
         import rclpy
     except ImportError as exc:
-        raise LegoSlamError(
-            f"lego_driver needs rclpy ({exc}): pip install -r environment-ros.txt, or source /opt/ros/jazzy"
-        ) from None
+        raise ROSUnavailableError(f"lego_driver needs rclpy ({exc}): {INSTALL_HINT}") from None
 
     rclpy.init(args=argv)
     node = None

@@ -91,6 +91,11 @@ class SimulatedEV3:
         """Time of the current physics state (server clock)."""
         return (self.t0 or 0.0) + self.n * self.dt
 
+    def advance(self, t: float) -> None:
+        """Step the physics up to time ``t`` (server clock) with the set-point in force."""
+        with self.lock:
+            self._advance(t)
+
     def _advance(self, t: float) -> None:
         if self.t0 is None:
             self.t0 = t
@@ -273,7 +278,7 @@ class _TimedHardware:
         self.hw.drive(left, right, self.clock())
 
     def stop(self) -> None:
-        self.hw.read(self.clock())  # physics up to now with the old set-point
+        self.hw.advance(self.clock())  # physics up to now with the old set-point
         self.hw.stop()
 
     def close(self) -> None:
