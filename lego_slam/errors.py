@@ -37,3 +37,7 @@ class MapError(LegoSlamError):
 
 class MarkerError(LegoSlamError):
     """ArUco detection or marker-map input is unusable (no markers, duplicate ids)."""
+
+
+class PoseGraphError(LegoSlamError):
+    """A pose graph, g2o file or loop-closure input is invalid."""

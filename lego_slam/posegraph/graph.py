@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lego_slam.errors import LegoSlamError
+from lego_slam.errors import PoseGraphError
 from lego_slam.geometry import compose, relative, wrap_angle
 
 __all__ = [
@@ -37,10 +37,6 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 EDGE_KINDS = ("odometry", "loop")
-
-
-class PoseGraphError(LegoSlamError):
-    """A pose graph, g2o file or loop-closure input is invalid."""
 
 
 def information_from_covariance(
