@@ -2,13 +2,16 @@
 
 A scripted ``/cmd_vel`` sequence drives the simulated EV3 through the node;
 ``/odom`` must be the simulator's own dead reckoning of the encoder counts
-the brick sent, ``/joint_states`` and ``/imu`` the brick's counts and gyro.
+the brick sent, and the same as an offline run of
+:func:`lego_slam.sim.robot.simulate_drive` for the same commands;
+``/joint_states`` and ``/imu`` are the brick's counts and gyro.
 Without rclpy these tests skip (or fail under ``CI=true``, where the ROS
 extra is installed).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import threading
@@ -21,7 +24,7 @@ from ros2_support import require_ros
 from lego_slam.ev3.linkproxy import LinkProxy
 from lego_slam.ev3.sim_brick import SimBrick
 from lego_slam.sim.params import RobotParams
-from lego_slam.sim.robot import driver_odometry
+from lego_slam.sim.robot import driver_odometry, simulate_drive
 
 require_ros()  # skip without rclpy; under CI=true a failure
 
@@ -107,7 +110,7 @@ def test_scripted_cmd_vel_through_lego_driver_gives_the_simulators_odometry(ros)
     from lego_slam.ev3.driver_node import make_driver
 
     ctx, add = ros
-    robot = RobotParams()
+    robot = dataclasses.replace(RobotParams(), slip_std=0.0)  # deterministic: replayable offline below
     with SimBrick(robot, seed=11, watchdog_s=0.5) as brick:
         listener = Listener(ctx)
         add(listener.node)
@@ -135,6 +138,29 @@ def test_scripted_cmd_vel_through_lego_driver_gives_the_simulators_odometry(ros)
     dyaw = np.angle(np.exp(1j * (odom[:, 2] - ref[:, 2])))
     np.testing.assert_allclose(odom[:, :2], ref[:, :2], atol=1e-9)
     assert np.max(np.abs(dyaw)) < 1e-9
+    # the simulator on its own, offline, for the same commands (as the brick applied them, step by step):
+    # the same motion, the same encoder counts, hence the same odometry
+    hw = brick.hardware
+    online = hw.drive_log()
+    assert brick.server.watchdog_trips == 0
+
+    def replay(t, pose):
+        k = int(round(t / hw.dt))
+        return (*online.commands[k], False) if k < len(online.commands) else (0.0, 0.0, True)
+
+    offline = simulate_drive(
+        robot, replay, np.zeros(3), np.random.default_rng(0), dt=hw.dt, max_duration=60.0
+    )
+    n = len(online.t)
+    np.testing.assert_allclose(offline.poses[:n], online.poses, atol=1e-12)
+    step_of = dict(hw.reads)
+    steps = np.minimum([step_of[t] for t in sent[: len(odom), 1]], len(offline.t) - 1)
+    ticks_offline = np.floor(offline.wheel_angles[steps] / (2 * np.pi / robot.ticks_per_rev) + 1e-9).astype(
+        int
+    )
+    np.testing.assert_array_equal(ticks_offline, sent[: len(odom), 2:4].astype(int))
+    ref_offline, _ = driver_odometry(sent[: len(odom), 1], ticks_offline, robot)
+    np.testing.assert_allclose(odom[:, :2], ref_offline[:, :2], atol=1e-9)
     # the script really moved the robot (0.12 m/s for 1 s, an arc of 0.7 rad/s, a spin back)
     assert 0.15 < odom[-1, 0] < 0.22 and 0.0 < odom[-1, 2] < 0.45  # nominal: 0.18 rad (ramps, timing)
     assert np.linalg.norm(odom[-1, :2] - truth[:2]) < 0.01  # drift of the nominal geometry only

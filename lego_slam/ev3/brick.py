@@ -73,6 +73,9 @@ class EV3Hardware:
         )
 
     def drive(self, left, right):
+        if left == 0.0 and right == 0.0:  # hold still with the brake, without the speed regulator
+            self.stop()
+            return
         self.left.run_forever(speed_sp=int(round(left)))
         self.right.run_forever(speed_sp=int(round(right)))
 

@@ -163,6 +163,7 @@ class BrickServer:
         self.conn = None
         self.peer = None
         self.driving = False
+        self.setpoint = (0.0, 0.0)
         self.watchdog_tripped = False
         self.watchdog_trips = 0
         self.last_trip = None  # (time of the trip, time of the last frame before it), brick clock
@@ -182,6 +183,7 @@ class BrickServer:
     def _stop_motors(self):
         self.hw.stop()
         self.driving = False
+        self.setpoint = (0.0, 0.0)
 
     def _drop(self, reason, level=logging.WARNING, code=None, text=None):
         """Close the laptop's connection (after an ERROR frame if ``code``) and stop the motors."""
@@ -293,12 +295,12 @@ class BrickServer:
             _, left, right = P.decode_cmd(frame.payload)
             left, right = limit_command(left, right, self.max_wheel_speed)
             self.watchdog.feed(now)
-            if left == 0.0 and right == 0.0:
-                if self.driving:
-                    self._stop_motors()
-            else:
+            if (left, right) != self.setpoint:
+                # a zero command is an ordinary set-point (the hardware ramps or holds);
+                # only the safety stops (watchdog, link lost) brake
                 self.hw.drive(left, right)
-                self.driving = True
+            self.setpoint = (left, right)
+            self.driving = (left, right) != (0.0, 0.0)
             self.watchdog_tripped = False
         elif t == P.MSG_PING:
             seq, t_sent = P.decode_ping(frame.payload)

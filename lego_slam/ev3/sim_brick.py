@@ -11,7 +11,8 @@ gyro has the bias, bias walk, noise, scale error and 1° quantisation of
 the EV3 sensor.  Time is the server's clock (real time), so a laptop program
 cannot tell it from the robot.
 
-``stop()`` (watchdog, disconnect, zero command) brakes: the ramp limits are
+A zero set-point ramps down like any other; ``stop()`` (the brick's safety
+stops: watchdog, link lost, program end) brakes: the ramp limits are
 multiplied by ``brake_factor`` (the EV3's ``brake`` stop action halts a wheel
 within a few hundredths of a second).
 
@@ -79,6 +80,7 @@ class SimulatedEV3:
         self.t0: float | None = None
         self.n = 0
         self._log: list[tuple] = []
+        self.reads: list[tuple[float, int]] = []  # (time, physics step whose state was read)
         self._gyro_t: float | None = None
         self._gyro_yaw = 0.0
         self._gyro_internal = 0.0
@@ -151,6 +153,7 @@ class SimulatedEV3:
             ticks = np.floor(self.phi / tick + 1e-9).astype(int)
             speeds = np.round(self.wheel_speeds() / tick)
             angle, rate = self._gyro(t)
+            self.reads.append((t, self.n))
             return int(ticks[0]), int(ticks[1]), float(speeds[0]), float(speeds[1]), angle, rate, 0
 
     def _gyro(self, t: float) -> tuple[int, int]:
