@@ -11,7 +11,7 @@ from lego_slam import data
 from lego_slam import geometry as geo
 from lego_slam.errors import RecordingError
 from lego_slam.icp.odometry import OdometryConfig, lidar_odometry, odom_at, odometry_from_recording
-from lego_slam.icp.synthetic import room_scan
+from lego_slam.icp.synthetic import CORRIDOR_SEGMENTS, cast_rays, room_scan
 from lego_slam.io.types import OdometryStream, ScanStream
 
 
@@ -64,6 +64,30 @@ def test_wheel_prior_is_used_and_bad_registrations_fall_back():
         lidar_odometry(_synthetic_stream(truth[:1]))
     with pytest.raises(RecordingError, match="no wheel odometry"):
         lidar_odometry(scans, config=OdometryConfig(prior="odom"))
+
+
+def test_corridor_needs_the_wheel_prior():
+    """In a featureless corridor every registration is degenerate: without a prior each scan falls
+    back to the wheels; with ``prior_sigma`` the scan fixes y and yaw and the wheels only x."""
+    k = np.arange(15)
+    truth = np.column_stack([0.1 * k, 0.2 + 0.01 * k, 0.01 * np.sin(k)])
+    angles = np.linspace(-np.pi, np.pi, 360, endpoint=False)
+    full = np.empty((len(k), 360), dtype=np.float32)
+    for i, p in enumerate(truth):
+        dirs = np.column_stack([np.cos(angles + p[2]), np.sin(angles + p[2])])
+        full[i] = cast_rays(CORRIDOR_SEGMENTS, p[:2], dirs)  # inf along the corridor: no return
+    scans = ScanStream(stamps=0.1 * k, ranges=full, angles=angles, range_min=0.05, range_max=8.0)
+    wheels = truth.copy()
+    wheels[:, 1:] = truth[0, 1:]  # the wheels: straight ahead, no drift sideways or in heading
+    base = OdometryConfig(mode="scan2scan", voxel=0.0)
+    without = lidar_odometry(scans, odom_poses=wheels, config=base)
+    assert without.fallback[1:].all() and "degenerate" in without.reasons[1]
+    with_prior = lidar_odometry(scans, odom_poses=wheels, config=replace(base, prior_sigma=(0.05, 0.2)))
+    assert not with_prior.fallback.any()
+    np.testing.assert_allclose(with_prior.poses[:, 1], truth[:, 1], atol=5e-3)  # sideways from the scan
+    np.testing.assert_allclose(
+        with_prior.poses[:, 0], truth[:, 0], atol=5e-3
+    )  # along: the wheels (exact here)
 
 
 def test_odom_at_interpolates_yaw_across_the_wrap():

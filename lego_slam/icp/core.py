@@ -134,15 +134,17 @@ def _p2l_system(p: np.ndarray, n: np.ndarray, r: np.ndarray, w: np.ndarray | Non
 
 
 def _solve(H: np.ndarray, g: np.ndarray) -> tuple[float, float, float]:
-    """``−H⁻¹ g`` for a symmetric 3×3 ``H`` (Cramer's rule; least squares when singular)."""
+    """``−H⁻¹ g`` for a symmetric 3×3 ``H`` (Cramer's rule; minimum-norm least squares when singular)."""
     (a, b, c), (_, e, f), (_, _, i) = H.tolist()
     g0, g1, g2 = g.tolist()
     A = e * i - f * f
     B = c * f - b * i
     C = b * f - c * e
     det = a * A + b * B + c * C
-    if abs(det) <= 1e-12 * max(abs(a * e * i), 1e-300):
-        x = -np.linalg.lstsq(H, g, rcond=None)[0]
+    scale = max(abs(a), abs(e), abs(i), 1e-300)
+    if abs(det) <= 1e-9 * scale**3:
+        # (nearly) singular, e.g. a corridor: no step along the unconstrained direction
+        x = -np.linalg.lstsq(H, g, rcond=1e-6)[0]
         return float(x[0]), float(x[1]), float(x[2])
     E = a * i - c * c
     F = b * c - a * f

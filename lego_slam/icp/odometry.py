@@ -74,9 +74,9 @@ class OdometryConfig:
     max_correction : float
         A registration that moves the prediction by more than this (metres)
         is rejected in favour of the prediction (``inf``: never).
-    prior_sigma : (float, float) or None
+    prior_sigma : (float, float)
         Standard deviations (metres, radians) of the prediction per scan; when
-        given (point-to-line only), each registration is a MAP estimate with the
+        positive (point-to-line only; ``(0, 0)`` switches it off), each registration is a MAP estimate with the
         prediction as a Gaussian prior, so directions the scan does not fix
         (a corridor) follow the wheels instead of failing.
     scan_sigma : float
@@ -112,7 +112,7 @@ class OdometryConfig:
     map_voxel: float = 0.04
     max_correction: float = 0.5
     multi_start: bool = False
-    prior_sigma: tuple[float, float] | None = None
+    prior_sigma: tuple[float, float] = (0.0, 0.0)
     scan_sigma: float = 0.02
 
     def __post_init__(self) -> None:
@@ -285,7 +285,7 @@ def lidar_odometry(
     reasons: dict[int, str] = {}
     velocity = np.zeros(3)  # last increment, base frame of the previous pose
     info = None
-    if cfg.prior_sigma is not None and cfg.icp.method == "p2l":
+    if min(cfg.prior_sigma) > 0 and cfg.icp.method == "p2l":
         sxy, syaw = cfg.prior_sigma
         info = cfg.scan_sigma**2 * np.diag([1 / sxy**2, 1 / sxy**2, 1 / syaw**2])
 

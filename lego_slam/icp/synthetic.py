@@ -119,9 +119,10 @@ def corridor_scan(
     range_max: float = 8.0,
     noise: float = 0.0,
     rng: np.random.Generator | None = None,
+    angles: ArrayLike | None = None,
 ) -> np.ndarray:
     """Like :func:`room_scan` in the featureless :data:`CORRIDOR_SEGMENTS` (both ends out of range)."""
-    return _scan(CORRIDOR_SEGMENTS, pose, n_beams, fov, range_max, noise, rng)
+    return _scan(CORRIDOR_SEGMENTS, pose, n_beams, fov, range_max, noise, rng, angles)
 
 
 def world_points(pose: ArrayLike, points: ArrayLike) -> np.ndarray:
