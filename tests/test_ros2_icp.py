@@ -59,6 +59,7 @@ def test_odom_icp_equals_offline_cli(offline):
         counts = _play(s)
         assert counts["/scan"] == offline["n10"] and counts["/odom"] > 250
         assert s.wait_for(lambda: len(got) >= offline["n10"], timeout=10)
+        assert s.wait_for(lambda: paths and len(paths[-1].poses) == offline["n10"], timeout=5)
     n, dpos, dyaw = _match(got, offline["odom"])
     assert n == offline["n10"] == 100
     assert dpos < 1e-9 and dyaw < 1e-9  # the same computation: equal up to the quaternion round trip

@@ -4,13 +4,16 @@
 ``ROS_DOMAIN_ID`` (default: from the process id) *before* initialising its
 own rclpy context, spins every node it creates with a
 ``MultiThreadedExecutor`` in a background thread, and on exit shuts the
-executor down and destroys the nodes — also when the block raised.
+executor down, destroys the nodes and restores the environment — also when
+the block raised.
 
->>> # with LiveSession() as s:
->>> #     icp = s.node(IcpOdometryNode, scan_qos="reliable")
->>> #     odom = s.collect("/odom_icp", Odometry)
->>> #     s.node(BagPlayer, bag=path, rate=5.0).play()
->>> #     s.wait_for(lambda: len(odom) >= 100, timeout=10)
+Example (as in ``tests/test_ros2_icp.py``)::
+
+    with LiveSession() as s:
+        icp = s.node(IcpOdometryNode, scan_qos="reliable")
+        odom = s.collect("/odom_icp", Odometry)
+        s.node(BagPlayer, spin=False, bag=path, rate=5.0).play()
+        s.wait_for(lambda: len(odom) >= 100, timeout=10)
 """
 
 from __future__ import annotations
@@ -49,14 +52,18 @@ class LiveSession:
         self.executor = None
         self._thread: threading.Thread | None = None
         self._n = 0
+        self._saved_env: dict = {}
 
     def __enter__(self) -> LiveSession:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import MultiThreadedExecutor
 
-        os.environ.update(loopback_env(self.domain_id))
+        keys = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID", "ROS_LOCALHOST_ONLY")
+        self._saved_env = {k: os.environ.get(k) for k in keys}
+        env = loopback_env(self.domain_id)
         os.environ.pop("ROS_LOCALHOST_ONLY", None)
+        os.environ.update({k: env[k] for k in keys[:2]})  # read by rclpy.init below
         self.context = Context()
         rclpy.init(context=self.context)
         self.executor = MultiThreadedExecutor(num_threads=self.num_threads, context=self.context)
@@ -130,3 +137,8 @@ class LiveSession:
                 except Exception:  # a node already torn down must not hide the test's own error
                     pass
             rclpy.try_shutdown(context=self.context)
+            for k, v in self._saved_env.items():  # the process environment as it was
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v

@@ -96,6 +96,8 @@ class IcpOdometryNode(Node):
         self.path = Path()
         self.path.header.frame_id = p["frame_id"]
         self.step_seconds: list[float] = []  # processing time of every scan (benchmark)
+        self.latency_seconds: list[float] = []  # scan received → its pose published (incl. waiting for /odom)
+        self.n_scans_received = 0
         self.n_published = 0
         self._prev: tuple[float, np.ndarray] | None = None
         self._started = time.monotonic()
@@ -105,6 +107,7 @@ class IcpOdometryNode(Node):
 
     # ------------------------------------------------------------ callbacks
     def _on_scan(self, msg) -> None:
+        self.n_scans_received += 1
         self.pending.append((scan_from_msg(msg), msg.header.stamp, time.monotonic()))
         self._process()
 
@@ -173,6 +176,7 @@ class IcpOdometryNode(Node):
             self.pending.popleft()
             res = self.odometry.step(scan.ranges, scan.angles, scan.range_min, scan.range_max, odom_pose)
             self.step_seconds.append(res.seconds)
+            self.latency_seconds.append(time.monotonic() - received)
             if res.fallback:
                 self.get_logger().debug(f"scan at {scan.stamp:.3f} s: fallback to the prior ({res.reason})")
             self._publish(header_stamp, res.pose)

@@ -36,8 +36,16 @@ ICP_KEYS = (
 
 
 def odometry_defaults(cfg: OdometryConfig) -> dict:
-    """Flat parameter dict: the scalar fields of ``cfg`` and :data:`ICP_KEYS` of ``cfg.icp``."""
-    out = {f.name: getattr(cfg, f.name) for f in fields(cfg) if f.name != "icp"}
+    """Flat parameter dict: the scalar fields of ``cfg`` and :data:`ICP_KEYS` of ``cfg.icp``.
+
+    Fields whose default is None (e.g. ``prior_sigma``) are left out: a ROS
+    parameter needs a typed default, and the node then keeps the library's.
+    """
+    out = {
+        f.name: getattr(cfg, f.name)
+        for f in fields(cfg)
+        if f.name != "icp" and getattr(cfg, f.name) is not None
+    }
     out.update({k: getattr(cfg.icp, k) for k in ICP_KEYS})
     return out
 
