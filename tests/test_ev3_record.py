@@ -86,3 +86,47 @@ def test_scripts_with_errors_name_the_file_and_line(tmp_path):
         parse_script("-1 0 0", "s.txt")
     with pytest.raises(LegoSlamError, match="no segments"):
         parse_script("# nothing\n", "s.txt")
+
+
+def test_stamps_follow_each_connections_clock_after_a_brick_restart():
+    """A restarted brick starts a new clock: every connection gets its own laptop - brick offset."""
+    from lego_slam.ev3.client import BrickState
+    from lego_slam.ev3.record import drive_script
+
+    class FakeClient:
+        host, port = "fake", 0
+        geometry = {"wheel_radius": 0.028, "track_width": 0.125, "ticks_per_rev": 360}
+        connections, link_drops, dropped_states = 2, 1, 0
+
+        def __init__(self):
+            # 1 s on a brick whose clock reads 500 s, then 1 s after a restart (clock near 3 s);
+            # the laptop receives each frame 2-5 ms late
+            delay = np.random.default_rng(0).uniform(0.002, 0.005, 100)
+            self.pending = [
+                BrickState(k, 500.0 + 0.02 * k, 1000.0 + 0.02 * k + delay[k], (k, k), (0.0, 0.0), 0, 0, 0, 1)
+                for k in range(50)
+            ] + [
+                BrickState(
+                    k, 3.0 + 0.02 * k, 1001.5 + 0.02 * k + delay[50 + k], (k, k), (0.0, 0.0), 0, 0, 0, 2
+                )
+                for k in range(50)
+            ]
+
+        def wait_connected(self, timeout):
+            return True
+
+        def set_twist(self, v, w):
+            pass
+
+        def states(self):
+            out, self.pending = self.pending, []
+            return out
+
+    drive = drive_script(FakeClient(), [Segment(0.05, 0.0, 0.0)], settle=0.0)
+    stamps = np.array([s.stamp for s in drive.samples])
+    received = np.array([s.received for s in drive.states])
+    assert np.all(np.diff(stamps) > 0)
+    assert np.all((received - stamps >= 0) & (received - stamps < 0.0031))  # minus the smallest delay
+    assert abs(drive.offset - (1001.5 - 3.0 + 0.002)) < 0.001
+    # the pose continues across the restart (the counters are re-based): 49 + 49 ticks forward
+    assert abs(drive.samples[-1].pose[0] - 98 * np.pi / 180 * 0.028) < 1e-12

@@ -118,7 +118,7 @@ class Drive:
     samples : list of Sample
         Converted, stamps on the laptop clock.
     offset : float
-        Final ``laptop − brick`` clock offset, seconds.
+        ``laptop − brick`` clock offset of the last connection, seconds.
     client : dict
         Link statistics (connections, link drops, dropped states).
     """
@@ -154,11 +154,16 @@ def drive_script(
         pump(time.monotonic() + seg.duration)
     client.set_twist(0.0, 0.0)
     pump(time.monotonic() + settle)
-    # one clock mapping for the whole recording: the least-delayed frame's offset
-    out.offset = conv.offset
-    out.samples = [
-        dataclasses.replace(x, stamp=st.t_brick + out.offset) for x, st in zip(out.samples, out.states)
-    ]
+    # one clock mapping per connection (a restarted brick has a new clock): the least-delayed frame's
+    # offset, applied afterwards to every frame of that connection; stamps kept strictly increasing
+    offsets: dict[int, float] = {}
+    for st in out.states:
+        offsets[st.connection] = min(offsets.get(st.connection, np.inf), st.received - st.t_brick)
+    last = -np.inf
+    for i, st in enumerate(out.states):
+        last = max(st.t_brick + offsets[st.connection], last + 1e-6)
+        out.samples[i] = dataclasses.replace(out.samples[i], stamp=float(last))
+    out.offset = offsets[out.states[-1].connection] if out.states else 0.0
     out.client = {
         "connections": client.connections,
         "link_drops": client.link_drops,
