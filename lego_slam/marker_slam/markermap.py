@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import MarkerError
+from ..errors import MarkerError, TrajectoryError
 from ..evaluation import umeyama
 from ..geometry import make_transform, rotation_angle
 
@@ -156,7 +156,13 @@ def map_error(estimate: MarkerMap, truth: MarkerMap) -> MapError:
             f"(estimate ids {estimate.ids.tolist()})"
         )
     Te, Tt = estimate.T[ie], truth.T[it]
-    R, t, _ = umeyama(Te[:, :3, 3], Tt[:, :3, 3])
+    try:
+        R, t, _ = umeyama(Te[:, :3, 3], Tt[:, :3, 3])
+    except TrajectoryError:  # centres on one line (one wall): add a point in front of each marker
+        front = np.array([0.0, 0.0, estimate.size, 1.0])
+        pe = np.vstack([Te[:, :3, 3], (Te @ front)[:, :3]])
+        pt = np.vstack([Tt[:, :3, 3], (Tt @ front)[:, :3]])
+        R, t, _ = umeyama(pe, pt)
     A = make_transform(R, t)
     Ta = A @ Te
     pos = np.linalg.norm(Ta[:, :3, 3] - Tt[:, :3, 3], axis=1)
