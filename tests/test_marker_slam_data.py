@@ -7,17 +7,20 @@ import pytest
 
 from lego_slam import data
 from lego_slam.cli import main
+from lego_slam.evaluation import ate
 from lego_slam.io import open_recording
 from lego_slam.marker_slam import (
     BundleOptions,
     baseline_map,
     build_map,
     localize,
+    localize_planar,
     map_error,
     observe_recording,
     true_map,
 )
 from lego_slam.sim.world import load_world
+from lego_slam.trajectory import Trajectory
 
 ROOM = BundleOptions(common_height=True, vertical=True)
 
@@ -71,16 +74,25 @@ def test_spin_camera_localisation(spin, spin_walls):
     assert np.sqrt(np.mean(d**2)) < 0.06
 
 
-@pytest.mark.xfail(strict=True, reason="markers on one horizontal line: camera pitch/height weakly observed")
-def test_spin_camera_ate_2cm(spin, spin_walls):
+def test_spin_planar_camera_ate_2cm(spin, spin_walls):
     rec, obs, truth, _ = spin
+    loc = localize_planar(obs, spin_walls.map, localize(obs, spin_walls.map))
+    gt = rec.ground_truth
+    gtc = Trajectory.from_matrices(gt.stamps, gt.matrices @ obs.T_base_cam, frame_id="map")
+    a_cam = ate(loc.camera_trajectory(), gtc)
+    a_base = ate(loc.base_trajectory(), gt)
+    assert loc.located.all()
+    assert a_cam.rmse <= 0.02 and a_base.rmse <= 0.02, (a_cam.rmse, a_base.rmse)
+    # the 6-DOF solution of the same frames is worse: pitch/height seen only through 12 cm markers
     _, d = _camera_errors(rec, obs, spin_walls.map, truth)
-    assert np.sqrt(np.mean(d**2)) <= 0.02
+    assert np.sqrt(np.mean(d**2)) > 1.5 * a_cam.rmse
 
 
 def test_cli_markers(tmp_path):
     out = tmp_path / "m"
-    assert main(["markers", str(data.path("bags/room_spin")), "--out", str(out), "--constrain"]) == 0
+    assert (
+        main(["markers", str(data.path("bags/room_spin")), "--out", str(out), "--constrain", "--planar"]) == 0
+    )
     lines = (out / "markers.csv").read_text().splitlines()
     assert lines[0] == "id,x,y,z,qx,qy,qz,qw" and len(lines) == 49
     assert (out / "base.tum").exists() and (out / "bag" / "metadata.yaml").exists()

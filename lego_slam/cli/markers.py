@@ -5,7 +5,8 @@ Writes into ``--out DIR``: ``markers.csv`` (id, x, y, z, qx, qy, qz, qw),
 ``camera.tum`` (optical frame in the map) and ``base.tum`` (base_link, via
 the recording's static camera mount), and ``bag/`` — a ROS 2 bag with the
 markers on ``/tf``, a ``/markers`` MarkerArray and the camera
-pose, for RViz2 or Foxglove.  ``--baseline`` runs the report's ``updateMap``
+pose, for RViz2 or Foxglove.  ``--planar`` localises the robot with three
+degrees of freedom on the floor (and a motion prior).  ``--baseline`` runs the report's ``updateMap``
 (Listing 3) instead of the bundle-adjusted mapper.  The map's frame is the
 first marker seen.
 """
@@ -35,6 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="markers at one height, upright, on flat vertical walls (priors in the optimisation)")  # fmt: skip
     parser.add_argument("--drop-inconsistent", action="store_true",
                         help="leave out ids seen at two places instead of stopping")  # fmt: skip
+    parser.add_argument("--planar", action="store_true",
+                        help="localise the robot on a flat floor: (x, y, yaw) per frame with a motion prior")  # fmt: skip
     parser.add_argument("--no-bag", action="store_true", help="do not write the bag")
     parser.add_argument("--progress", action="store_true", help="progress bar while detecting")
 
@@ -44,7 +47,14 @@ def run(args: argparse.Namespace) -> int:
 
     from ..errors import MarkerError
     from ..io import open_recording
-    from ..marker_slam import BundleOptions, baseline_map, build_map, localize, observe_recording
+    from ..marker_slam import (
+        BundleOptions,
+        baseline_map,
+        build_map,
+        localize,
+        localize_planar,
+        observe_recording,
+    )
     from ..marker_slam.io import write_map_bag, write_markers_csv, write_markers_yaml
     from ..trajectory import write_tum
 
@@ -68,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
         run_info.update(rms_px=res.bundle.rms_final, keyframes=len(res.keyframes),
                         dropped=res.dropped, inconsistent=list(res.inconsistent.values()))  # fmt: skip
     loc = localize(obs, mm)
+    if args.planar:
+        loc = localize_planar(obs, mm, loc)
     run_info["located_frames"] = int(loc.located.sum())
     write_markers_csv(out / "markers.csv", mm)
     write_markers_yaml(out / "markers.yaml", mm, run_info)

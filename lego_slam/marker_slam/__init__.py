@@ -6,6 +6,8 @@
 * :mod:`.bundle` — joint optimisation of markers and cameras on corner reprojection;
 * :mod:`.mapper` — the improved pipeline (:func:`build_map`);
 * :mod:`.localize` — robust multi-marker PnP against a fixed map, with tracking;
+* :mod:`.planar` — the same for a robot on a flat floor: (x, y, yaw) with a motion prior;
+* :mod:`.incremental`, :mod:`.walls`, :mod:`.synthetic` — tracking start, wall planes, test scenes;
 * :mod:`.markermap` — the map, the true layout, errors after rigid alignment;
 * :mod:`.io` — ``markers.csv`` / YAML, TUM trajectories, a ROS 2 bag for RViz/Foxglove.
 
@@ -20,6 +22,7 @@ from .localize import Localization, localize
 from .mapper import MapperResult, build_map
 from .markermap import MapError, MarkerMap, map_error, true_map
 from .observe import Observations, observe_frames, observe_recording
+from .planar import floor_frame, localize_planar
 
 __all__ = [
     "BaselineResult",
@@ -35,7 +38,9 @@ __all__ = [
     "build_map",
     "bundle_adjust",
     "covisibility_graph",
+    "floor_frame",
     "localize",
+    "localize_planar",
     "map_error",
     "observe_frames",
     "observe_recording",
