@@ -1,0 +1,122 @@
+"""``lego-slam slam SOURCE --out DIR``: lidar pose-graph SLAM over a recording.
+
+Writes into ``DIR``:
+
+* ``trajectory.tum`` — ``base_link`` in ``map`` at every scan;
+* ``map.yaml`` + ``map.pgm`` — the occupancy grid at those poses, as ``map_saver`` writes it;
+* ``slam/`` — a ROS 2 bag folder (``slam/slam.mcap`` + ``metadata.yaml``): ``/map``
+  (latched), ``/tf`` (``map → odom → base_link``), ``/tf_static``, ``/path`` and the
+  scans.  ``ros2 bag play DIR/slam`` replays it into RViz2; Foxglove opens
+  ``DIR/slam/slam.mcap``;
+* ``params.yaml`` — the source, every parameter used, and a summary (scans,
+  keyframes, loop closures, times).
+
+Every file is written atomically.  Works on the kit's bags, ROS 1 bags and
+CARMEN logs (ACES, Intel): the settings come from
+:func:`lego_slam.slam_pipeline.default_config`; the front end (wheels + gyro when
+the recording has joint states and an IMU, lidar odometry otherwise) can be forced
+with ``--front-end``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+COMMAND = "slam"
+HELP = "lidar pose-graph SLAM: trajectory (TUM), map (PGM + YAML), a ROS 2 bag and the parameters"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "source", metavar="SOURCE", help="recording: ROS 2 bag folder, ROS 1 .bag, CARMEN log"
+    )
+    parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--topic", help="scan topic (default: the recording's only/primary scan stream)")
+    parser.add_argument("--resolution", type=float, default=0.05, help="map metres per cell (default 0.05)")
+    parser.add_argument("--scans", type=int, metavar="N", help="use only the first N scans (a quick look)")
+    parser.add_argument("--front-end", choices=("auto", "lidar", "wheel+gyro"), default="auto",
+                        help="odometry under the pose graph (auto: wheels + gyro when present, else lidar)")  # fmt: skip
+    parser.add_argument("--no-bag", action="store_true", help="skip the ROS 2 bag")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    import yaml
+
+    from ..atomic import write_text
+    from ..errors import MapError
+    from ..grid import save_map
+    from ..io import open_recording
+    from ..slam_output import write_slam_bag
+    from ..slam_pipeline import run_slam, slam_map
+    from ..trajectory import write_tum
+
+    if not args.resolution > 0:
+        raise MapError(f"--resolution must be positive, got {args.resolution}")
+    if args.scans is not None and args.scans < 2:
+        raise MapError(f"--scans must be at least 2, got {args.scans}")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise MapError(f"{out}: --out must be a folder, and this is a file")
+    rec = open_recording(args.source)
+    progress = not args.quiet
+    from dataclasses import replace
+
+    from ..slam_pipeline import default_config
+
+    config = replace(default_config(rec), front_end=args.front_end)
+    slam = run_slam(rec, topic=args.topic, config=config, progress=progress, n_scans=args.scans)
+    mapped = slam_map(rec, slam, topic=args.topic, resolution=args.resolution, progress=progress)
+    occ = mapped.grid.to_occupancy()
+    spec = mapped.grid.spec
+    out.mkdir(parents=True, exist_ok=True)
+    write_tum(out / "trajectory.tum", slam.trajectory)
+    save_map(out / "map.yaml", occ, spec)
+    if not args.no_bag:
+        write_slam_bag(out / "slam", rec, slam, occ, spec, topic=args.topic, progress=progress)
+    scans = rec.scan(args.topic)
+    traj = slam.trajectory
+    n_used = min(len(scans), args.scans or len(scans))
+    summary = {
+        "scans": len(traj),
+        "scans_dropped_out_of_order": n_used - len(traj),
+        "keyframes": len(slam.slam.keyframes),
+        "loop_candidates": len(slam.slam.closures),
+        "loop_closures": slam.slam.n_loops,
+        "front_end": slam.front_end,
+        "lidar_odometry_fallbacks": None if slam.lidar is None else int(slam.lidar.fallback.sum()),
+        "duration_s": round(float(traj.duration), 3),
+        "path_length_m": round(float(traj.path_length), 3),
+        "wall_time_s": {k: round(v, 3) for k, v in slam.elapsed.items()},
+        "realtime_factor": round(float(traj.duration / max(slam.wall_time, 1e-9)), 2),
+        "map_scans_integrated": int(mapped.integrated.sum()),
+    }
+    params = {
+        "source": str(rec.path),
+        "format": rec.format,
+        "scan_topic": scans.topic,
+        "outputs": {
+            "trajectory": "trajectory.tum",
+            "map": "map.yaml",
+            "bag": None if args.no_bag else "slam/slam.mcap",
+        },
+        "pipeline": slam.config.to_dict(),
+        "map": {
+            "resolution": spec.resolution,
+            "width": spec.width,
+            "height": spec.height,
+            "origin": list(spec.origin),
+            "frame_id": spec.frame_id,
+            "sensor_model": "sick_lms" if rec.format == "carmen" else "urg",
+        },
+        "summary": summary,
+    }
+    write_text(out / "params.yaml", yaml.safe_dump(params, sort_keys=False))
+    print(
+        f"slam: {summary['scans']} scans, {summary['keyframes']} keyframes, {summary['loop_closures']} loop "
+        f"closures, {traj.path_length:.1f} m in {traj.duration:.0f} s, {slam.wall_time:.1f} s wall "
+        f"({summary['realtime_factor']:.0f}x real time) -> {out}"
+    )
+    return 0

@@ -1,0 +1,355 @@
+"""The whole lidar SLAM pipeline over a recording: lidar odometry → keyframe pose graph → map.
+
+:func:`run_slam` chains the kit's pieces the way ``lego-slam slam``, the
+comparison and the ACES benchmark use them:
+
+1. a front end: scan-to-map lidar odometry
+   (:func:`lego_slam.icp.odometry.odometry_from_recording`, seeded by wheel odometry
+   where the recording has it), or — on a robot with wheel encoders and a gyro —
+   the wheel odometry with the gyro's heading (:func:`lego_slam.odometry.gyro.fuse_heading`);
+2. keyframe pose-graph SLAM (:func:`lego_slam.posegraph.slam.posegraph_slam`) with the
+   front end's increments as edges and ICP-verified loop closures;
+3. every scan's pose from its keyframe (``SlamResult.dense_poses``), and the
+   occupancy grid of the scans at those poses (:func:`lego_slam.grid.build_map`).
+
+:func:`default_config` picks the settings for a recording: the CARMEN preset is
+the one measured on ACES (``tests/benchmarks/bench_slam.py``); the bag preset
+suits the URG in a small room (a 240° scan of a 5 × 4 m room shares only
+30–40 % of its points with a scan 1.5 m away, so the loop-closure inlier test
+asks for 30 %).
+
+Which front end: ``front_end="auto"`` takes wheels + gyro when the recording has
+joint states and an IMU (the kit's EV3 bags), lidar odometry otherwise (CARMEN
+logs, the ROS 1 demo bag).  On ``room_loop`` the gyro-fused odometry is the
+better local estimate (RPE over 1 m: 1.3 cm against the lidar odometry's 4.0 cm,
+see :mod:`lego_slam.comparison`), and the pose graph closes its loops with the
+lidar: ATE 1.3 cm, against 2.5 cm with the lidar odometry as front end.
+
+The SLAM trajectory is ``base_link`` in frame ``map``; ``map`` coincides with
+the lidar odometry's ``odom`` frame at the first scan, and ``map → odom`` at
+every scan is :meth:`SlamRun.map_to_odom`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from .geometry import compose, inverse
+from .icp import ICPConfig
+from .icp.odometry import LidarOdometryResult, OdometryConfig, odometry_from_recording
+from .posegraph.slam import SlamConfig, SlamResult, posegraph_slam
+from .scan import mount_pose, ranges_to_points, to_base, voxel_downsample
+from .trajectory import Trajectory
+
+FRONT_ENDS = ("auto", "lidar", "wheel+gyro")
+
+__all__ = ["PipelineConfig", "SlamRun", "default_config", "keyframe_points", "run_slam"]
+
+#: lidar odometry of the ACES benchmark, spelled out so the figure does not move with the defaults
+CARMEN_ODOMETRY = OdometryConfig(
+    voxel=0.05,
+    multi_start=False,
+    icp=ICPConfig(
+        method="p2l",
+        correspondence="unique",
+        max_distance=0.3,
+        max_iterations=30,
+        normal_k=15,
+        eps_translation=1e-4,
+        eps_rotation=1e-4,
+    ),
+)
+#: pose graph of the ACES benchmark (the pose-graph helper's settings, bench_posegraph.py)
+CARMEN_SLAM = SlamConfig(
+    odometry_edges="odometry",
+    odometry_sigma=(0.02, 0.02, float(np.deg2rad(0.5))),
+    loop_path_growth=0.01,
+    loop_max_radius=4.0,
+    loop_icp=ICPConfig(max_distance=1.0),
+    loop_max_rmse=0.06,
+    loop_max_correction=(4.0, 0.6),
+    loop_min_gap=10,
+)
+#: pose graph for the URG in a small room (the bundled bags): the gyro-fused odometry is trusted
+#: more in heading (0.2° per keyframe step) than a loop closure (floor 2 cm / 2°); on room_loop
+#: this keeps the map's heading the gyro's (map precision 0.85 -> 0.96, ATE 1.3 -> 1.2 cm)
+BAG_SLAM = SlamConfig(
+    odometry_edges="odometry",
+    odometry_sigma=(0.01, 0.01, float(np.deg2rad(0.2))),
+    loop_sigma_floor=(0.02, 0.02, float(np.deg2rad(2.0))),
+    loop_max_distance=2.0,
+    loop_min_gap=5,
+    loop_max_per_node=3,
+    loop_icp=ICPConfig(max_distance=1.0),
+    loop_min_inlier_fraction=0.3,
+    loop_max_rmse=0.04,
+)
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Parameters of :func:`run_slam`.
+
+    Attributes
+    ----------
+    front_end : {"auto", "lidar", "wheel+gyro"}
+        Source of the pose graph's odometry edges (see the module docstring).
+    odometry : OdometryConfig
+        Lidar odometry (``front_end="lidar"``).
+    slam : SlamConfig
+        Keyframe pose graph (back end).
+    voxel : float
+        Voxel filter of the keyframe scans given to the pose graph, metres.
+    max_range : float
+        Beams beyond this are not used by the pose graph, metres.
+    """
+
+    front_end: str = "auto"
+    odometry: OdometryConfig = field(default_factory=OdometryConfig)
+    slam: SlamConfig = BAG_SLAM
+    voxel: float = 0.03
+    max_range: float = 30.0
+
+    def to_dict(self) -> dict:
+        """Plain types only (YAML-safe): tuples become lists, nested configs dicts."""
+
+        def plain(v):
+            if isinstance(v, dict):
+                return {k: plain(x) for k, x in v.items()}
+            if isinstance(v, list | tuple):
+                return [plain(x) for x in v]
+            if isinstance(v, np.generic):
+                return v.item()
+            return v
+
+        return plain(asdict(self))
+
+    def __post_init__(self) -> None:
+        if self.front_end not in FRONT_ENDS:
+            raise ValueError(f"PipelineConfig.front_end must be one of {FRONT_ENDS}, got {self.front_end!r}")
+
+
+def default_config(rec) -> PipelineConfig:
+    """Settings for a recording: the ACES preset for CARMEN logs, the room preset otherwise."""
+    if rec.format == "carmen":
+        return PipelineConfig(odometry=CARMEN_ODOMETRY, slam=CARMEN_SLAM, voxel=0.05)
+    return PipelineConfig()
+
+
+@dataclass
+class SlamRun:
+    """What :func:`run_slam` returns.
+
+    Attributes
+    ----------
+    trajectory : Trajectory
+        ``base_link`` in ``map`` at every scan (optimised keyframes + odometry between).
+    odometry : Trajectory
+        The front end: ``base_link`` in ``odom`` at every scan.
+    front_end : str
+        ``"lidar"`` or ``"wheel+gyro"``.
+    lidar : LidarOdometryResult or None
+        The lidar odometry, when it was the front end.
+    slam : SlamResult
+        The pose graph.
+    config : PipelineConfig
+    elapsed : dict
+        Wall seconds of ``"odometry"`` (front end) and ``"posegraph"`` (points + graph + loops +
+        optimisation).
+    index : (N,) int
+        Which scans of the recording's stream were used (see :func:`usable_scans`).
+    """
+
+    trajectory: Trajectory
+    odometry: Trajectory
+    front_end: str
+    lidar: LidarOdometryResult | None
+    slam: SlamResult
+    config: PipelineConfig
+    elapsed: dict
+    index: np.ndarray
+
+    def scans(self, rec, topic: str | None = None):
+        """The recording's scan stream restricted to the scans of this run."""
+        s = rec.scan(topic)
+        return s if len(self.index) == len(s) else _ScanView(rec, s.topic, self.index).scan()
+
+    @property
+    def poses(self) -> np.ndarray:
+        """(N, 3) ``[x, y, yaw]`` of ``base_link`` in ``map``."""
+        return self.trajectory.se2
+
+    def map_to_odom(self) -> np.ndarray:
+        """(N, 3) pose of ``odom`` in ``map`` at every scan: ``T_map_base · inv(T_odom_base)``."""
+        return compose(self.poses, inverse(self.odometry.se2))
+
+    @property
+    def wall_time(self) -> float:
+        return float(sum(self.elapsed.values()))
+
+
+def keyframe_points(scans, mount, *, voxel: float, max_range: float) -> list[np.ndarray]:
+    """Every scan's usable points in ``base_link`` (voxel-filtered), metres.
+
+    Parameters
+    ----------
+    scans : ScanStream
+    mount : (4, 4), (3,) or None — ``T_base_laser``
+    voxel, max_range : float, metres
+    """
+    rmax = min(scans.range_max, max_range)
+    m = mount_pose(mount)
+    out = []
+    for r in scans.ranges:
+        p = to_base(ranges_to_points(r, scans.angles, scans.range_min, rmax), m)
+        out.append(voxel_downsample(p, voxel) if voxel > 0 else p)
+    return out
+
+
+def _mount(rec, scans):
+    from .errors import RecordingError
+
+    try:
+        if scans.frame_id and "base_link" in rec.tf.frames() and scans.frame_id != "base_link":
+            return rec.tf.lookup("base_link", scans.frame_id)
+    except RecordingError:
+        pass
+    return None
+
+
+def run_slam(
+    rec,
+    *,
+    topic: str | None = None,
+    config: PipelineConfig | None = None,
+    progress: bool = False,
+    n_scans: int | None = None,
+) -> SlamRun:
+    """Lidar odometry + pose-graph SLAM over a :class:`~lego_slam.io.Recording`.
+
+    Parameters
+    ----------
+    rec : Recording
+    topic : str, optional
+        Scan topic (default: the primary one).
+    config : PipelineConfig, optional
+        Default :func:`default_config` of ``rec``.
+    progress : bool
+        tqdm bars for the odometry and the pose graph.
+    n_scans : int, optional
+        Use only the first ``n_scans`` scans (quick runs).
+
+    Raises
+    ------
+    RecordingError
+        No scans; PoseGraphError / RegistrationError from the stages.
+    """
+    from .errors import RecordingError
+
+    cfg = config or default_config(rec)
+    scans = rec.scan(topic)
+    if len(scans) < 2:
+        raise RecordingError(f"{rec.path}: {scans.topic} has {len(scans)} scan(s); SLAM needs at least 2")
+    index = usable_scans(scans.stamps, n_scans)
+    if len(index) < len(scans):
+        rec = _ScanView(rec, scans.topic, index)
+        scans = rec.scan(scans.topic)
+    front = cfg.front_end
+    if front == "auto":
+        front = "wheel+gyro" if (rec.joint_states and rec.imu) else "lidar"
+    t0 = time.perf_counter()
+    lo = None
+    if front == "lidar":
+        lo = odometry_from_recording(rec, topic=scans.topic, config=cfg.odometry, progress=progress)
+        odo = lo.trajectory
+    else:
+        odo = wheel_gyro_odometry(rec, scans.stamps)
+    t1 = time.perf_counter()
+    pts = keyframe_points(scans, _mount(rec, scans), voxel=cfg.voxel, max_range=cfg.max_range)
+    res = posegraph_slam(pts, odo.se2, scans.stamps, config=cfg.slam, progress=progress)
+    dense = res.dense_poses(odo.se2)
+    t2 = time.perf_counter()
+    traj = Trajectory.from_se2(
+        scans.stamps, dense, frame_id="map", child_frame_id="base_link", name="pose-graph SLAM"
+    )
+    return SlamRun(traj, odo, front, lo, res, cfg, {"odometry": t1 - t0, "posegraph": t2 - t1}, index)
+
+
+def usable_scans(stamps: np.ndarray, n_scans: int | None = None) -> np.ndarray:
+    """Indices of the scans SLAM uses: the first ``n_scans``, without those stamped at or before an earlier one.
+
+    CARMEN's Intel log has 631 ``FLASER`` lines whose ``ipc_timestamp`` runs backwards
+    (by up to 0.6 s); a trajectory needs strictly increasing stamps.
+    """
+    t = np.asarray(stamps, dtype=float)[:n_scans]
+    prev = np.maximum.accumulate(np.concatenate([[-np.inf], t[:-1]]))
+    return np.flatnonzero(t > prev)
+
+
+def wheel_gyro_odometry(rec, stamps: np.ndarray | None = None, params=None) -> Trajectory:
+    """Wheel odometry with the gyro's heading (``base_link`` in ``odom``), at ``stamps`` if given.
+
+    Uses ``rec.joints()``, ``rec.imu_stream()`` and the robot's nominal
+    :class:`~lego_slam.odometry.DiffDriveParams` (or ``params``); stamps outside
+    the wheel readings take the first / last pose.
+
+    Raises
+    ------
+    RecordingError
+        No joint states or no IMU.
+    """
+    from .odometry import DiffDriveParams, wheel_positions
+    from .odometry.gyro import fuse_heading, imu_yaw
+
+    joints = rec.joints()
+    g_t, angle, rate = imu_yaw(rec.imu_stream())
+    fused = fuse_heading(
+        joints.stamps, wheel_positions(joints), params or DiffDriveParams(), g_t,
+        gyro_angle=angle, gyro_rate=rate, units=joints.units,
+    ).trajectory  # fmt: skip
+    if stamps is None:
+        return fused
+    t = np.clip(np.asarray(stamps, dtype=float), fused.stamps[0], fused.stamps[-1])
+    out = fused.interpolate(t)
+    return Trajectory(
+        np.asarray(stamps, dtype=float), out.positions, out.quaternions, "odom", "base_link",
+        "wheel + gyro odometry",
+    )  # fmt: skip
+
+
+class _ScanView:
+    """A view of a recording with only the scans ``index`` on one topic (odometry etc. kept)."""
+
+    def __init__(self, rec, topic: str, index: np.ndarray) -> None:
+        self._rec, self._topic = rec, topic
+        s = rec.scan(topic)
+        per_scan = {"stamps", "ranges", "intensities", "poses", "odom_poses"}
+        cut = {k: getattr(s, k)[index] for k in per_scan if getattr(s, k, None) is not None}
+        self._scans = replace(s, **cut)
+
+    def scan(self, topic: str | None = None):
+        return self._scans
+
+    def __getattr__(self, name):
+        return getattr(self._rec, name)
+
+
+def slam_map(
+    rec, run: SlamRun, *, topic: str | None = None, resolution: float = 0.05, progress: bool = False
+):
+    """The occupancy grid of the scans at the SLAM poses (de-skewed per beam), frame ``map``.
+
+    The grid covers the trajectory plus the sensor's reach (at most 10 m); CARMEN
+    logs use the SICK sensor model.  Returns the :class:`~lego_slam.grid.MapResult`.
+    """
+    from .grid import GridSpec, SensorModel, build_map, scan_poses
+
+    scans = run.scans(rec, topic)
+    model = SensorModel.sick_lms() if rec.format == "carmen" else SensorModel()
+    start, end = scan_poses(run.trajectory, scans, _mount(rec, scans))
+    reach = min(model.max_range or scans.range_max, scans.range_max, 10.0)
+    spec = GridSpec.covering(start[:, :2], resolution, margin=reach, frame_id="map")
+    return build_map(scans, start, poses_end=end, spec=spec, model=model, progress=progress)
