@@ -66,3 +66,17 @@ def test_live_marker_map_equals_offline():
     truth = rec.ground_truth.interpolate(st).positions
     d = np.linalg.norm(in_world[:, :2] - truth[:, :2], axis=1)
     assert np.median(d) < 0.05, np.median(d)
+
+
+def test_images_wait_for_a_camera_info_that_never_comes():
+    with LiveSession() as s:
+        node = s.node(ArucoSlamNode, camera_info_topic="/nobody_publishes_this", image_qos="reliable",
+                      qos_depth=100, map_period=0.2, warn_period=0.3)  # fmt: skip
+        arrays = s.collect("/aruco/markers", MarkerArray, qos=qos_profile("latched"))
+        counts = s.node(BagPlayer, spin=False, bag=str(BAG), rate=2.0, duration=1.0, reliable=True,
+                        wait_for_subscribers=1, topics=TOPICS[:1]).play()  # fmt: skip
+        n = counts[TOPICS[0]]
+        assert n == 15
+        assert s.wait_for(lambda: node.n_images == n, timeout=5)
+        s.wait_for(lambda: False, timeout=0.5)  # timers run: the node logs and keeps the images
+        assert node.log is None and len(node.pending) == n and node.n_maps == 0 and arrays == []

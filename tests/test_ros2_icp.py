@@ -84,3 +84,23 @@ def test_late_player_dropped_scan_and_no_odometry(offline):
     assert n == 40 and dpos < 1e-9 and dyaw < 1e-9
     n, dpos, _ = _match(got[40:], offline["cv"])
     assert n >= 15 and dpos < 0.02  # one missing scan changes the keyframes slightly, not the odometry
+
+
+def test_real_ros1_bag_with_a_broken_index(shared_data):
+    """The 2010 Hokuyo demo bag (ROS 1, index rosbags cannot read, no odometry, no TF) replayed live."""
+    bag = shared_data("rosbag1/laser_scan_matcher_demo.bag")
+    off = odometry_from_recording(
+        open_recording(bag)
+    ).trajectory  # constant velocity: the bag has no odometry
+    with LiveSession() as s:
+        node = s.node(IcpOdometryNode, mount_wait=0.3, **LOSSLESS)
+        got = s.collect("/odom_icp", Odometry, convert=odom_pose_from_msg)
+        counts = s.node(
+            BagPlayer, spin=False, bag=str(bag), rate=20.0, reliable=True, wait_for_subscribers=1
+        ).play()
+        assert counts == {"/scan": 360}
+        assert s.wait_for(lambda: len(got) >= 360, timeout=20)
+        assert node.odometry.n_fallbacks == 0
+    n, dpos, dyaw = _match(got, off)
+    assert n == 360 and dpos < 1e-9 and dyaw < 1e-9
+    assert off.path_length > 1.0  # the demo walks a few metres: real registrations were compared

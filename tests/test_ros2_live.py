@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+from ros2_support import require_ros
 
 from lego_slam import data
 from lego_slam.errors import LegoSlamError
@@ -96,3 +97,31 @@ def test_cli_without_rclpy_says_how_to_install(tmp_path):
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "pip install -e .[ros]" in lines[0] and "/opt/ros/jazzy" in lines[0]
+
+
+def test_rosbags_messages_become_rclpy_messages():
+    """ROS 1 objects (header with seq, images, nested arrays) → rclpy messages, field by field."""
+    require_ros()
+    from geometry_msgs.msg import PoseArray
+    from rosbags.typesys import Stores, get_typestore
+    from sensor_msgs.msg import CompressedImage, LaserScan
+
+    from lego_slam.ros2.convert import from_rosbags
+
+    ros1 = get_typestore(Stores.ROS1_NOETIC)
+    Header, Time = ros1.types["std_msgs/msg/Header"], ros1.types["builtin_interfaces/msg/Time"]
+    hdr = Header(seq=7, stamp=Time(sec=12, nanosec=345), frame_id="/laser")
+    ranges = np.array([1.5, np.inf, 0.25], dtype=np.float32)
+    scan = ros1.types["sensor_msgs/msg/LaserScan"](
+        hdr, -1.0, 1.0, 0.5, 0.0, 0.1, 0.02, 5.6, ranges, np.zeros(0, np.float32)
+    )
+    m = from_rosbags(scan, LaserScan)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id) == (12, 345, "/laser")
+    np.testing.assert_array_equal(np.asarray(m.ranges, np.float32), ranges)
+    assert m.angle_increment == 0.5 and m.range_max == pytest.approx(5.6)
+    jpeg = ros1.types["sensor_msgs/msg/CompressedImage"](hdr, "jpeg", np.arange(10, dtype=np.uint8))
+    assert bytes(from_rosbags(jpeg, CompressedImage).data) == bytes(range(10))
+    P = {k: ros1.types[f"geometry_msgs/msg/{k}"] for k in ("Pose", "Point", "Quaternion", "PoseArray")}
+    pa = P["PoseArray"](hdr, [P["Pose"](P["Point"](1.0, 2.0, 3.0), P["Quaternion"](0.0, 0.0, 0.6, 0.8))] * 2)
+    back = from_rosbags(pa, PoseArray)
+    assert len(back.poses) == 2 and back.poses[1].position.y == 2.0 and back.poses[0].orientation.w == 0.8

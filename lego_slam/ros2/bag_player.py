@@ -1,7 +1,8 @@
 """``bag_player``: play a recording onto its topics with its original timing, for students without ``ros2 bag``.
 
 Reads a ROS 2 bag (mcap or sqlite3 folder) or a ROS 1 ``.bag`` with rosbags
-and publishes every message, in log-time order, at ``t0_wall + (t - t0) /
+(a ROS 1 bag whose index rosbags cannot read is scanned record by record with
+the kit's :class:`~lego_slam.io.ros1.Ros1ScanSource`) and publishes every message, in log-time order, at ``t0_wall + (t - t0) /
 rate`` (``rate <= 0``: as fast as possible).  ROS 2 messages are published as
 their recorded CDR bytes, so header stamps and every field are exactly the
 recording's; ROS 1 messages are converted to CDR first.  Message types come
@@ -83,6 +84,7 @@ class BagPlayer(Node):
         self.published: dict[str, int] = {}
         self._pubs: dict[str, object] = {}
         self._fallback_tf = None
+        self._no_cdr: set[str] = set()  # ROS 1 topics rosbags cannot convert to CDR
 
     def _qos(self, topic: str, msgtype: str):
         if topic.endswith("tf_static"):
@@ -104,7 +106,15 @@ class BagPlayer(Node):
             reader = AnyReader([self.path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
             reader.open()
         except Exception as exc:  # rosbags raises its own error types for every bad input
-            raise RecordingError(f"bag_player: cannot open {self.path} as a ROS bag: {exc}") from None
+            if not ros1:
+                raise RecordingError(f"bag_player: cannot open {self.path} as a ROS bag: {exc}") from None
+            # a ROS 1 bag with a broken index: the kit's reader scans its records one by one
+            from ..io.ros1 import Ros1ScanSource
+
+            reader = Ros1ScanSource(self.path)
+            self.get_logger().warning(
+                f"{self.path.name}: rosbags cannot read its index; records scanned instead"
+            )
         return reader, ros1
 
     def _setup(self, reader) -> list:
@@ -146,6 +156,17 @@ class BagPlayer(Node):
                 f"{topic}: fewer than {want} subscribers after {self.p['wait_timeout']} s"
             )
 
+    def _ros2_message(self, reader, conn, raw):
+        """A ROS 1 message as CDR bytes, or (when rosbags cannot convert its definition) an rclpy message."""
+        if conn.topic not in self._no_cdr:
+            try:
+                return bytes(reader.typestore.ros1_to_cdr(raw, conn.msgtype))
+            except Exception:  # e.g. a 2010 bag whose header is roslib/Header: convert field by field
+                self._no_cdr.add(conn.topic)
+        from .convert import from_rosbags
+
+        return from_rosbags(reader.deserialize(raw, conn.msgtype), message_class(conn.msgtype))
+
     def play(self) -> dict[str, int]:
         """Publish the recording (blocking); returns the number of messages published per topic."""
         from .convert import transform_from_msg
@@ -156,15 +177,22 @@ class BagPlayer(Node):
             if not conns:
                 raise RecordingError(f"bag_player: nothing to play in {self.path}")
             self._wait_for_subscribers()
-            t_first = reader.start_time
-            start_ns = t_first + int(float(self.p["start"]) * 1e9)
-            dur = float(self.p["duration"])
-            stop_ns = start_ns + int(dur * 1e9) if dur > 0 else None
+            offset, dur = int(float(self.p["start"]) * 1e9), float(self.p["duration"])
+            t_first = getattr(reader, "start_time", None)  # the record scanner has none: the first message's
+            start_ns = None if t_first is None else t_first + offset
+            stop_ns = None if start_ns is None or dur <= 0 else start_ns + int(dur * 1e9)
             rate = float(self.p["rate"])
             drop = {d for d in self.p["drop"] if d}
             seen: dict[str, int] = {}
             wall0, t0 = time.monotonic(), None
             for conn, t_ns, raw in reader.messages(connections=conns, start=start_ns, stop=stop_ns):
+                if start_ns is None:
+                    start_ns = t_ns + offset
+                    stop_ns = start_ns + int(dur * 1e9) if dur > 0 else None
+                if t_ns < start_ns:
+                    continue
+                if stop_ns is not None and t_ns >= stop_ns:
+                    break
                 t0 = t_ns if t0 is None else t0
                 k = seen[conn.topic] = seen.get(conn.topic, -1) + 1
                 if f"{conn.topic}#{k}" in drop:
@@ -180,8 +208,9 @@ class BagPlayer(Node):
 
                     self.clock_pub.publish(Clock(clock=to_stamp(t_ns * 1e-9)))
                 if conn.topic in self._pubs:
-                    data = bytes(reader.typestore.ros1_to_cdr(raw, conn.msgtype)) if ros1 else bytes(raw)
-                    self._pubs[conn.topic].publish(data)
+                    self._pubs[conn.topic].publish(
+                        self._ros2_message(reader, conn, raw) if ros1 else bytes(raw)
+                    )
                 else:  # TFMessage without tf2_msgs: one TransformStamped per transform
                     msg = reader.deserialize(raw, conn.msgtype)
                     static = conn.topic.endswith("tf_static")

@@ -39,6 +39,7 @@ __all__ = [
     "marker_array_msg",
     "image_from_msg",
     "camera_info_from_ros",
+    "from_rosbags",
 ]
 
 
@@ -252,3 +253,38 @@ def camera_info_from_ros(msg, topic: str = "/camera/camera/color/camera_info"):
     from ..io.convert import camera_info_from_msg
 
     return camera_info_from_msg(msg, topic)
+
+
+def _element_class(slot):
+    """The rclpy class of a nested-message slot (or of its sequence elements); None for basic types."""
+    import importlib
+
+    t = getattr(slot, "value_type", slot)
+    if not hasattr(t, "namespaces"):
+        return None
+    return getattr(importlib.import_module(".".join(t.namespaces)), t.name)
+
+
+def from_rosbags(obj, cls):
+    """A rosbags message object (ROS 1 or ROS 2) → an rclpy message of class ``cls``, field by field.
+
+    Fields the rclpy type does not have (ROS 1's ``Header.seq``) are dropped;
+    ROS 1 times already come as ``sec``/``nanosec`` from rosbags.  Used by the
+    bag player for ROS 1 bags whose definitions rosbags cannot turn into CDR
+    directly (old ``roslib/Header``).
+    """
+    msg = cls()
+    for (name, _), slot in zip(cls.get_fields_and_field_types().items(), cls.SLOT_TYPES):
+        if not hasattr(obj, name):
+            continue
+        value = getattr(obj, name)
+        sub = _element_class(slot)
+        if sub is None:
+            if isinstance(value, np.ndarray) and value.dtype == np.uint8:
+                value = value.tobytes()  # uint8[] (image data): rclpy takes bytes
+            setattr(msg, name, value)
+        elif hasattr(slot, "value_type"):
+            setattr(msg, name, [from_rosbags(v, sub) for v in value])
+        else:
+            setattr(msg, name, from_rosbags(value, sub))
+    return msg

@@ -54,7 +54,7 @@ def rclpy_available() -> bool:
 def require_rclpy(what: str = "the ROS 2 nodes") -> None:
     """Raise :class:`ROSUnavailableError` naming ``what`` unless rclpy imports."""
     if not rclpy_available():
-        raise ROSUnavailableError(f"{what} need rclpy, which is not importable: {INSTALL_HINT}")
+        raise ROSUnavailableError(f"{what}: rclpy is not importable; {INSTALL_HINT}")
 
 
 def domain_id_for(seed: int) -> int:
