@@ -109,7 +109,12 @@ def test_analytic_jacobian_matches_finite_differences(circle, truth):
     P = circle_cameras()[:8]
     T_cam_map = invert_transform(invert_transform(truth.pose(int(ids[0]))) @ P)
     walls = ((tuple(truth.pose(int(ids[1]))[:3, 2]), 0.1, tuple(int(i) for i in ids[:3])),)
-    for opts in (BundleOptions(), BundleOptions(common_height=True, vertical=True, planes=walls)):
+    for opts in (
+        BundleOptions(),
+        BundleOptions(
+            common_height=True, vertical=True, planes=walls, distances=((0, 3, 0.2, 0.01), (3, 7, 0.3, 0.02))
+        ),
+    ):
         prob = _Problem(sub, np.arange(8), T_cam_map, ids, T_m, int(ids[0]), opts)
         x = prob.x0 + np.random.default_rng(3).normal(0, 0.01, len(prob.x0))
         J = prob.jacobian(x).toarray()

@@ -25,7 +25,9 @@ Optional priors for worlds known to look like that, as extra residuals
 * ``vertical``: ``(up · R_m e_z, up · R_m e_x) / σ_v`` — markers on vertical
   walls, upright (their normal and their x axis horizontal);
 * ``planes``: ``(R_m e_z − n) / σ_p`` and ``(n · t_m − d) / σ_p`` — markers
-  stuck on a known (or fitted, :mod:`.walls`) wall plane ``n · p = d``.
+  stuck on a known (or fitted, :mod:`.walls`) wall plane ``n · p = d``;
+* ``distances``: ``(|C_b − C_a| − d) / σ`` — how far the camera centre
+  ``C = −R_cᵀ t_c`` moved between two frames (odometry).
 """
 
 from __future__ import annotations
@@ -66,6 +68,9 @@ class BundleOptions:
         plane ``normal · p = offset`` (map frame, metres) facing ``normal``
         (see :func:`.walls.fit_walls`)
     sigma_plane : float — strength of the wall prior (metres; radians for the normal)
+    distances : tuple of (frame_a, frame_b, metres, sigma) — prior on the distance between
+        two camera centres (e.g. from wheel odometry: scale along a drive that never
+        closes its loop of co-visible markers); frames are indices of the observations
     """
 
     loss: str = "soft_l1"
@@ -82,6 +87,7 @@ class BundleOptions:
     lsmr_maxiter: int = 100
     planes: tuple = ()
     sigma_plane: float = 0.002
+    distances: tuple = ()
 
 
 @dataclass
@@ -149,6 +155,7 @@ class _Problem:
         node = {int(i): k for k, i in enumerate(self.ids)}
         cam_of = -np.ones(obs.n_frames, int)
         cam_of[cam_frames] = np.arange(self.C)
+        self.cam_of = cam_of
         use = np.isin(obs.ids, self.ids) & (cam_of[obs.frame] >= 0)
         self.use = np.flatnonzero(use)
         self.sc = cam_of[obs.frame[self.use]]
@@ -241,6 +248,15 @@ class _Problem:
                 pr += [row] * (len(mine) + 2)
                 pcol += mine + [th, dc]
                 row += 1
+        self.dist = []  # (camera a, camera b, d, sigma)
+        for fa, fb, d, sg in self.opts.distances:
+            ca, cb = self.cam_of[int(fa)], self.cam_of[int(fb)]
+            if ca < 0 or cb < 0 or ca == cb:
+                continue
+            self.dist.append((int(ca), int(cb), float(d), float(sg)))
+            pr += [row] * 12
+            pcol += list(6 * ca + np.arange(6)) + list(6 * cb + np.arange(6))
+            row += 1
         self.prow, self.pcol = np.array(pr, int), np.array(pcol, int)
         self.n_res = row
         self.n_par = len(self.x0)
@@ -287,6 +303,11 @@ class _Problem:
             rn = Rm[k, :, 2] - n[p]
             rd = (n[p] * tm[k]).sum(1) - d[p]
             out.append((np.column_stack([rn, rd]) / self.opts.sigma_plane).ravel())
+        if self.dist:
+            _, Rc, tc, _, _, _ = self.unpack(x)
+            C = -np.einsum("cji,cj->ci", Rc, tc)
+            a, b, d, sg = (np.array(v) for v in zip(*self.dist))
+            out.append((np.linalg.norm(C[b.astype(int)] - C[a.astype(int)], axis=1) - d) / sg)
         return np.concatenate(out) if out else np.zeros(0)
 
     def jacobian(self, x):
@@ -327,6 +348,19 @@ class _Problem:
                 for a in range(3):
                     vals.append(np.concatenate([dphi[a] if free else [], [-dn[a] / sg]]))
                 vals.append(np.concatenate([n[p] / sg if free else [], [dn @ tm[k] / sg, -1.0 / sg]]))
+        if self.dist:
+            _, Rc, tc, _, _, _ = self.unpack(x)
+            C = -np.einsum("cji,cj->ci", Rc, tc)
+            Jlc = left_jacobian(phic)
+            for a, b, _, sg in self.dist:
+                u = C[b] - C[a]
+                u = u / max(np.linalg.norm(u), 1e-12)
+                blocks_ab = []
+                for c, sign in ((a, -1.0), (b, 1.0)):
+                    dphi = -Rc[c].T @ _skew(tc[c]) @ Jlc[c]
+                    dt = -Rc[c].T
+                    blocks_ab.append(sign * np.concatenate([u @ dphi, u @ dt]) / sg)
+                vals.append(np.concatenate(blocks_ab))
         v = np.concatenate([np.ravel(a) for a in vals])
         r = np.concatenate([self.rows, self.prow])
         c = np.concatenate([self.cols, self.pcol])

@@ -101,6 +101,8 @@ def build_map(
     threshold: float = 3.0,
     inconsistent_px: float = 20.0,
     walls: bool = False,
+    odometry: np.ndarray | None = None,
+    odometry_sigma: tuple[float, float] = (0.02, 0.005),
 ) -> MapperResult:
     """Map the markers of ``obs`` (see the module docstring).
 
@@ -117,6 +119,11 @@ def build_map(
     threshold : float, pixels — marker inlier threshold of the PnP steps
     walls : bool — fit vertical wall planes to the first optimised map
         (:func:`.walls.fit_walls`) and make the final pass keep each marker on its wall
+    odometry : (F, 4, 4) array, optional — camera poses from another sensor (e.g. wheel
+        odometry · mount, NaN where unknown): the distance the camera moved between
+        consecutive keyframes becomes a prior (relative σ, absolute σ in metres:
+        ``odometry_sigma``); it fixes the scale along drives whose co-visible markers never
+        close a loop
     inconsistent_px : float, pixels — a sighting the optimised map misses by more
         than this (corner RMS) contradicts its frame; many such → an id at two places
 
@@ -181,6 +188,14 @@ def build_map(
     # graduated robustness: a wide loss first (a drifted loop is tens of pixels off
     # and must pull), then the narrow one
     opts = options or BundleOptions()
+    if odometry is not None:
+        Cod = np.asarray(odometry, dtype=float).reshape(obs.n_frames, 4, 4)[:, :3, 3]
+        dist = []
+        for fa, fb in zip(keys[:-1], keys[1:]):
+            d = float(np.linalg.norm(Cod[fb] - Cod[fa]))
+            if np.isfinite(d):
+                dist.append((int(fa), int(fb), d, odometry_sigma[0] * d + odometry_sigma[1]))
+        opts = replace(opts, distances=tuple(dist))
     wide = replace(opts, f_scale=max(opts.f_scale, 30.0))
     ba = bundle_adjust(work, start, cams, root, wide)
     if walls:
@@ -199,7 +214,7 @@ def build_map(
         # start again without them: the first solution was pulled by their wrong sightings
         sub = build_map(work.without(bad), options, keyframe_step=keyframe_step, init=init,
                         on_inconsistent="drop", threshold=threshold, inconsistent_px=inconsistent_px,
-                        walls=walls)  # fmt: skip
+                        walls=walls, odometry=odometry, odometry_sigma=odometry_sigma)  # fmt: skip
         sub.dropped[:0] = sorted(set(dropped) | set(bad))
         sub.inconsistent.update(inconsistent)
         return sub
