@@ -10,15 +10,17 @@ from ros2_support import require_ros
 
 require_ros()
 
+from geometry_msgs.msg import TransformStamped  # noqa: E402
 from nav_msgs.msg import Odometry, Path  # noqa: E402
 
 from lego_slam import data  # noqa: E402
 from lego_slam.icp.odometry import odometry_from_recording  # noqa: E402
 from lego_slam.io import open_recording  # noqa: E402
 from lego_slam.ros2.bag_player import BagPlayer  # noqa: E402
-from lego_slam.ros2.convert import odom_pose_from_msg  # noqa: E402
+from lego_slam.ros2.convert import odom_pose_from_msg, transform_from_msg  # noqa: E402
 from lego_slam.ros2.harness import LiveSession  # noqa: E402
 from lego_slam.ros2.icp_node import IcpOdometryNode  # noqa: E402
+from lego_slam.ros2.tf import FALLBACK_TF  # noqa: E402
 
 BAG = data.path("bags/room_loop")
 LOSSLESS = {"scan_qos": "reliable", "qos_depth": 2000}
@@ -53,17 +55,27 @@ def _play(session, **params):
 
 def test_odom_icp_equals_offline_cli(offline):
     with LiveSession() as s:
-        node = s.node(IcpOdometryNode, **LOSSLESS)
+        node = s.node(IcpOdometryNode, publish_tf=True, **LOSSLESS)
         got = s.collect("/odom_icp", Odometry, convert=odom_pose_from_msg)
         paths = s.collect("/odom_icp/path", Path)
-        counts = _play(s)
+        tfs = s.collect(FALLBACK_TF, TransformStamped, convert=transform_from_msg)
+        counts = _play(
+            s, topics=["/scan", "/odom", "/tf_static"]
+        )  # not /tf: its odom -> base_link is the wheels'
         assert counts["/scan"] == offline["n10"] and counts["/odom"] > 250
         assert s.wait_for(lambda: len(got) >= offline["n10"], timeout=10)
         assert s.wait_for(lambda: paths and len(paths[-1].poses) == offline["n10"], timeout=5)
+        assert s.wait_for(lambda: len(tfs) >= offline["n10"], timeout=5)
     n, dpos, dyaw = _match(got, offline["odom"])
     assert n == offline["n10"] == 100
     assert dpos < 1e-9 and dyaw < 1e-9  # the same computation: equal up to the quaternion round trip
     assert paths and len(paths[-1].poses) == 100 and paths[-1].header.frame_id == "odom"
+    # publish_tf without tf2_ros: odom -> base_link as TransformStamped on the fallback topic, = /odom_icp
+    assert s.wait_for(lambda: len(tfs) >= 100, timeout=0) and {(p, c) for _, p, c, _ in tfs} == {
+        ("odom", "base_link")
+    }
+    T = np.array([t[3] for t in tfs])
+    np.testing.assert_allclose(T[:, :2, 3], np.array([p for _, p in got])[:, :2], atol=1e-12)
     assert np.median(node.step_seconds) < 0.1  # keeps up with 10 Hz (the benchmark measures the headroom)
 
 

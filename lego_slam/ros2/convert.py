@@ -117,8 +117,10 @@ def pose_msg(pose_or_T):
     from geometry_msgs.msg import Pose
 
     a = np.asarray(pose_or_T, dtype=float)
-    T = geo.transform_from_se2(a) if a.shape == (3,) else a
-    pos, quat = geo.pos_quat_from_transform(T)
+    if a.shape == (3,):  # as Trajectory.from_se2 (a TUM file of the pose has the same quaternion)
+        pos, quat = np.array([a[0], a[1], 0.0]), geo.quat_from_yaw(a[2])
+    else:
+        pos, quat = geo.pos_quat_from_transform(a)
     m = Pose()
     m.position.x, m.position.y, m.position.z = (float(v) for v in pos)
     m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w = (float(v) for v in quat)
