@@ -91,6 +91,24 @@ def inconsistent_markers(
     return out
 
 
+def select_keyframes(obs: Observations, frames: np.ndarray, step: int, min_sightings: int = 3) -> np.ndarray:
+    """Every ``step``-th of ``frames``, plus frames until each marker has ``min_sightings`` in them.
+
+    A marker seen in few frames would otherwise be optimised from one or no
+    keyframe (or not at all).
+    """
+    frames = np.asarray(frames, dtype=int)
+    keys = set(frames[:: max(1, int(step))].tolist())
+    ok = np.isin(obs.frame, frames)
+    for i in np.unique(obs.ids[ok]):
+        fi = np.unique(obs.frame[ok & (obs.ids == i)])
+        have = np.isin(fi, list(keys)).sum()
+        if have < min_sightings:
+            extra = [f for f in fi if f not in keys][: min_sightings - have]
+            keys.update(int(f) for f in extra)
+    return np.array(sorted(keys), dtype=int)
+
+
 def build_map(
     obs: Observations,
     options: BundleOptions | None = None,
@@ -101,6 +119,7 @@ def build_map(
     threshold: float = 3.0,
     inconsistent_px: float = 20.0,
     walls: bool = False,
+    max_keyframes: int = 150,
     odometry: np.ndarray | None = None,
     odometry_sigma: tuple[float, float] = (0.02, 0.005),
 ) -> MapperResult:
@@ -111,7 +130,8 @@ def build_map(
     options : BundleOptions — robust loss, priors (common height, vertical walls)
     keyframe_step : int — bundle-adjust every n-th located frame only (the
         others are localised afterwards with :func:`localize`); default: a
-        step giving at most 150 keyframes
+        step giving about ``max_keyframes`` keyframes (plus the frames that rarely
+        seen markers need, see :func:`select_keyframes`)
     init : {"tracking", "tree"} or (F, 4, 4) array — initial map; an array gives
         approximate camera poses ``T_X_cam`` of every frame (NaN: unknown), e.g.
         wheel odometry composed with the camera mount, from which the markers start
@@ -182,8 +202,8 @@ def build_map(
         raise MarkerError(f"unknown initialisation {init!r}; use 'tracking' or 'tree'")
     dropped = sorted(int(i) for i in graph.ids if int(i) not in start)
     frames = np.array(sorted(cam0), dtype=int)
-    step = keyframe_step or max(1, int(np.ceil(len(frames) / 150)))
-    keys = frames[:: max(1, int(step))]
+    step = keyframe_step or max(1, int(np.ceil(len(frames) / max_keyframes)))
+    keys = select_keyframes(work, frames, step)
     cams = {int(f): cam0[int(f)] for f in keys}
     # graduated robustness: a wide loss first (a drifted loop is tens of pixels off
     # and must pull), then the narrow one

@@ -17,13 +17,13 @@ from lego_slam.marker_slam.synthetic import look_at, synthetic_observations
 from lego_slam.sim.world import load_world
 
 
-def _pipeline(keyframe_step):
+def _pipeline(max_keyframes):
     rec = open_recording(data.path("bags/room_spin"))
     t0 = time.perf_counter()
     obs = observe_recording(rec, 0.12, "DICT_4X4_100")
     t1 = time.perf_counter()
     res = build_map(
-        obs, BundleOptions(common_height=True, vertical=True), walls=True, keyframe_step=keyframe_step
+        obs, BundleOptions(common_height=True, vertical=True), walls=True, max_keyframes=max_keyframes
     )
     t2 = time.perf_counter()
     loc = localize(obs, res.map)
@@ -34,20 +34,20 @@ def _pipeline(keyframe_step):
 def test_pipeline_room_spin_frames_per_second():
     truth = true_map(load_world(data.path("worlds/room.yaml")))
     rows = []
-    for step in (None,):
+    for step in (150, 50):
         obs, res, loc, (td, tm, tl) = _pipeline(step)
         e = map_error(res.map, truth)
         fps = obs.n_frames / (td + tm + tl)
         rows.append((step, fps, e.position_rmse, e.rotation_rmse))
         print(
-            f"keyframe_step={step}: {obs.n_frames} frames, detection+pose {td:.2f} s, mapping {tm:.2f} s "
+            f"max_keyframes={step}: {obs.n_frames} frames, detection+pose {td:.2f} s, mapping {tm:.2f} s "
             f"({len(res.keyframes)} keyframes, {res.bundle.nfev} evaluations), localisation {tl:.2f} s "
             f"→ {fps:.1f} frames/s; map {1000 * e.position_rmse:.1f} mm / {e.rotation_rmse:.2f}°; "
             f"{int(loc.located.sum())} frames located"
         )
-    best = max(rows, key=lambda r: r[1])
-    assert best[2] < 0.01 and best[3] < 1.0
-    assert best[1] >= 30.0, f"{best[1]:.1f} frames/s"
+    default = rows[0]  # build_map's default (max_keyframes=150); 50 keyframes: faster, ~1 cm
+    assert default[2] < 0.01 and default[3] < 1.0
+    assert default[1] >= 30.0, f"{default[1]:.1f} frames/s"
 
 
 def test_bundle_cost_as_markers_and_frames_grow():
