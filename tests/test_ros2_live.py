@@ -62,6 +62,27 @@ def test_incremental_equals_offline_scan2scan_constant_velocity(room_loop):
     assert np.ptp(poses[:, 0]) > 0.3  # the robot moved: the check compares real registrations
 
 
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"multi_start": True},
+        {"prior_sigma": (0.05, 0.02)},
+        {"mode": "scan2scan", "prior_sigma": (0.05, 0.02)},
+    ],
+    ids=["multi_start", "prior_sigma", "scan2scan_prior_sigma"],
+)
+def test_incremental_equals_offline_with_options(room_loop, options):
+    """Every option of the offline loop is mirrored (a change there that is not shows up here)."""
+    from dataclasses import replace
+
+    sub = _head(room_loop.scan(), 150)
+    cfg = replace(OdometryConfig(), **options)
+    mount = room_loop.tf.lookup("base_link", "laser")
+    off = lidar_odometry(sub, odom_poses=odom_at(room_loop.odom(), sub.stamps), mount=mount, config=cfg)
+    poses, _ = _live(room_loop, sub, cfg)
+    np.testing.assert_array_equal(poses, off.poses)
+
+
 def test_odom_buffer_interpolates_like_odom_at(room_loop):
     odom = room_loop.odom()
     t = np.sort(np.random.default_rng(3).uniform(odom.stamps[0] - 1, odom.stamps[-1] + 1, 200))
@@ -76,12 +97,15 @@ def test_odom_buffer_interpolates_like_odom_at(room_loop):
 def test_parameters_round_trip_and_validate():
     cfg = OdometryConfig()
     assert odometry_config(odometry_defaults(cfg)) == cfg
+    as_ros = {k: list(v) if isinstance(v, tuple) else v for k, v in odometry_defaults(cfg).items()}
+    assert odometry_config(as_ros) == cfg  # array parameters come back as lists
     assert odometry_config({"max_distance": 0.2, "mode": "scan2scan"}).icp.max_distance == 0.2
     with pytest.raises(ValueError, match="mode"):
         odometry_config({"mode": "sideways"})
     defaults = node_defaults("icp")
     assert parse_param("voxel:=0", defaults) == ("voxel", 0.0)
     assert parse_param("laser_mount:=[0.1, 0, 0]", defaults) == ("laser_mount", [0.1, 0.0, 0.0])
+    assert parse_param("prior_sigma:=[1, 0.02]", defaults) == ("prior_sigma", [1.0, 0.02])
     with pytest.raises(LegoSlamError, match="unknown parameter 'voxle'"):
         parse_param("voxle:=0.1", defaults)
     with pytest.raises(LegoSlamError, match="not a int"):

@@ -88,7 +88,7 @@ def parse_param(text: str, defaults: dict) -> tuple[str, object]:
             value = int(value)
         elif isinstance(d, str):
             value = "" if value is None else str(value)
-        elif isinstance(d, list):
+        elif isinstance(d, (list, tuple)):
             value = value if isinstance(value, list) else [value]
             value = [type(d[0])(v) for v in value] if d else value
     except (TypeError, ValueError):

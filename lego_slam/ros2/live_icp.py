@@ -147,6 +147,10 @@ class LiveLidarOdometry:
         cfg = self.config
         self._local = _LocalMap(cfg.submap_keyframes, cfg.map_voxel, cfg.submap_radius)
         self._key_pose: np.ndarray | None = None
+        self._info = None  # Gaussian prior information of each registration (prior_sigma), as offline
+        if min(cfg.prior_sigma) > 0 and cfg.icp.method == "p2l":
+            sxy, syaw = cfg.prior_sigma
+            self._info = cfg.scan_sigma**2 * np.diag([1 / sxy**2, 1 / sxy**2, 1 / syaw**2])
 
     def _points(
         self, ranges: np.ndarray, angles: np.ndarray, range_min: float, range_max: float
@@ -205,17 +209,34 @@ class LiveLidarOdometry:
         else:
             delta = self._velocity
         guess = geo.compose(prev, delta)
+        # a second start from the constant-velocity prediction when it disagrees with the wheels
+        starts = [delta]
+        if odom is not None and self._prev_odom is not None and cfg.multi_start:
+            gap = geo.relative(delta, self._velocity)
+            if np.hypot(gap[0], gap[1]) > 0.02 or abs(gap[2]) > np.radians(1.0):
+                starts.append(self._velocity)
+        info = self._info
         rmse, iters, fallback, reason = np.nan, 0, False, ""
         try:
-            if cfg.mode == "scan2scan":
-                if self._prev_target is None or len(self._prev_target) < cfg.icp.min_points:
-                    raise RegistrationError(f"previous scan has {len(self._prev_pts)} usable points")
-                res = icp(pts, self._prev_target, delta, cfg.icp)
-                est = geo.compose(prev, res.pose)
-            else:
-                res = icp(pts, self._local.target, guess, cfg.icp)
-                est = res.pose
-            if res.degenerate or (not res.converged and res.reason):
+            if cfg.mode == "scan2scan" and (
+                self._prev_target is None or len(self._prev_target) < cfg.icp.min_points
+            ):
+                raise RegistrationError(f"previous scan has {len(self._prev_pts)} usable points")
+            best = None
+            for d0 in starts:
+                if cfg.mode == "scan2scan":
+                    pri = None if info is None else (delta, info)
+                    r = icp(pts, self._prev_target, d0, cfg.icp, prior=pri)
+                    e = geo.compose(prev, r.pose)
+                else:
+                    pri = None if info is None else (guess, info)
+                    r = icp(pts, self._local.target, geo.compose(prev, d0), cfg.icp, prior=pri)
+                    e = r.pose
+                # more inliers wins; the RMSE breaks ties
+                if best is None or (r.n_inliers, -r.rmse) > (best[0].n_inliers, -best[0].rmse):
+                    best = (r, e)
+            res, est = best
+            if (res.degenerate and info is None) or (not res.converged and res.reason and not res.degenerate):
                 raise RegistrationError(res.reason or "did not converge")
             if np.hypot(*(est[:2] - guess[:2])) > cfg.max_correction:
                 raise RegistrationError(

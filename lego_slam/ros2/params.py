@@ -56,7 +56,9 @@ def odometry_config(flat: dict, base: OdometryConfig | None = None) -> OdometryC
     own = {f.name for f in fields(base)} - {"icp"}
     icp_changes = {k: flat[k] for k in ICP_KEYS if k in flat}
     icp: ICPConfig = base.icp.with_(**icp_changes)
-    return replace(base, icp=icp, **{k: v for k, v in flat.items() if k in own})
+    # ROS array parameters come back as lists: tuple-valued fields (prior_sigma) get tuples again
+    mine = {k: tuple(v) if isinstance(getattr(base, k), tuple) else v for k, v in flat.items() if k in own}
+    return replace(base, icp=icp, **mine)
 
 
 def declare(node, defaults: dict) -> None:
