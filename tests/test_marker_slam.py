@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -172,3 +174,18 @@ def test_files_round_trip(tmp_path, circle, truth):
     rec = open_recording(tmp_path / "bag")
     i = int(mm.ids[5])
     np.testing.assert_allclose(rec.tf.lookup("first_marker", f"marker_{i}", 10.0), mm.pose(i), atol=1e-6)
+
+
+def test_same_id_twice_in_one_frame_is_reported(circle):
+    _, obs = circle
+    f = int(obs.frame[0])
+    s = np.flatnonzero(obs.frame == f)[:2]
+    ids = obs.ids.copy()
+    ids[s[1]] = ids[s[0]]  # two different physical markers, both decoded as the same id
+    twin = replace(obs, ids=ids)
+    with pytest.raises(
+        MarkerError, match=rf"marker {ids[s[0]]}: detected twice in the same frame, in 1 frame\(s\) \({f}\)"
+    ):
+        build_map(twin)
+    res = build_map(twin, on_inconsistent="drop")
+    assert int(ids[s[0]]) not in res.map and int(ids[s[0]]) in res.inconsistent

@@ -157,9 +157,10 @@ def build_map(
     inconsistent: dict[int, str] = {}
     dup = duplicate_in_frame(obs)
     for i, frames in dup.items():
+        shown = ", ".join(str(f) for f in frames[:5]) + (", …" if len(frames) > 5 else "")
         inconsistent[i] = (
-            f"marker {i}: detected {len(frames)}× twice in one frame (frames {frames[0]}"
-            f"{'…' + str(frames[-1]) if len(frames) > 1 else ''}): two markers share id {i}"
+            f"marker {i}: detected twice in the same frame, in {len(frames)} frame(s) ({shown}): "
+            f"two markers share id {i}"
         )
     if inconsistent and on_inconsistent == "raise":
         raise MarkerError(f"{obs.source}: " + "; ".join(inconsistent.values()))
