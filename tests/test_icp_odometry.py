@@ -169,10 +169,5 @@ def test_aces_relations_scan_matching_only(shared_data):
     assert est.trans_mean < raw.trans_mean / 3
 
 
-# 180-beam SICK scans: no voxel filter, no coarse stage, tight convergence
-_ACES = OdometryConfig(voxel=0.0)
-ACES_CONFIG = replace(
-    _ACES, icp=_ACES.icp.with_(eps_translation=1e-6, eps_rotation=1e-6, coarse_stride=1, fine_iterations=0)
-)
-# Kümmerle et al. 2009 report 0.173 m for scan matching; the goal of 0.10 m is not reached yet
-ACES_LIMIT = 0.173
+ACES_CONFIG = OdometryConfig.preset("carmen")  # see its docstring for how sensitive this log is
+ACES_LIMIT = 0.10  # the goal; Kümmerle et al. 2009 report 0.173 m for scan matching

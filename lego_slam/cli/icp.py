@@ -12,6 +12,12 @@ HELP = "lidar odometry by ICP scan matching (scan-to-scan or scan-to-map) into a
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("source", help="recording: ROS 2 bag folder, ROS 1 .bag, CARMEN .clf/.log[.gz|.bz2]")
     parser.add_argument("--out", required=True, help="output TUM file (written atomically)")
+    parser.add_argument(
+        "--preset",
+        choices=("auto", "default", "carmen"),
+        default="auto",
+        help="parameter set: 'carmen' for sparse 180-beam logs (auto: by the recording's format)",
+    )
     parser.add_argument("--method", choices=("p2p", "p2l"), default="p2l", help="point-to-point or PL-ICP")
     parser.add_argument(
         "--mode",
@@ -47,7 +53,11 @@ def run(args: argparse.Namespace) -> int:
     from ..io import open_recording
     from ..trajectory import write_tum
 
-    cfg = OdometryConfig(mode=args.mode, prior=args.prior)
+    rec = open_recording(args.source)
+    preset = args.preset
+    if preset == "auto":
+        preset = "carmen" if rec.format == "carmen" else "default"
+    cfg = replace(OdometryConfig.preset(preset), mode=args.mode, prior=args.prior)
     icp_changes = {"method": args.method}
     if args.correspondence is not None:
         icp_changes["correspondence"] = args.correspondence
@@ -59,7 +69,6 @@ def run(args: argparse.Namespace) -> int:
     if args.voxel is not None:
         cfg = replace(cfg, voxel=args.voxel)
 
-    rec = open_recording(args.source)
     res = odometry_from_recording(
         rec,
         topic=args.topic,
@@ -82,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
         "processing_s": res.elapsed,
         "realtime_factor": res.realtime_factor,
         "path_length_m": traj.path_length,
+        "preset": preset,
         "config": cfg.to_dict(),
     }
     if args.json:
