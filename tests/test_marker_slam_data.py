@@ -106,3 +106,4 @@ def test_cli_wrong_dictionary_exits_2(tmp_path, capsys):
     assert "no DICT_6X6_50 marker detected in any of 12 frames" in err and err.count("\n") == 1
     assert main(["markers", bag, "--out", str(tmp_path / "y"), "--dictionary", "DICT_NOPE"]) == 2
     assert "unknown ArUco dictionary" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()

@@ -63,7 +63,6 @@ def run(args: argparse.Namespace) -> int:
     rec = open_recording(args.source)
     obs = observe_recording(rec, args.size, args.dictionary, step=args.step, progress=args.progress)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     run_info = {"source": str(args.source), "frames": obs.n_frames, "sightings": len(obs), "step": args.step}
     if args.baseline:
         res = baseline_map(obs)
@@ -81,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
     if args.planar:
         loc = localize_planar(obs, mm, loc)
     run_info["located_frames"] = int(loc.located.sum())
+    out.mkdir(parents=True, exist_ok=True)  # only once there is something to write
     write_markers_csv(out / "markers.csv", mm)
     write_markers_yaml(out / "markers.yaml", mm, run_info)
     if loc.located.sum() >= 1:
