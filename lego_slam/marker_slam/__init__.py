@@ -8,6 +8,7 @@
 * :mod:`.localize` — robust multi-marker PnP against a fixed map, with tracking;
 * :mod:`.planar` — the same for a robot on a flat floor: (x, y, yaw) with a motion prior;
 * :mod:`.incremental`, :mod:`.walls`, :mod:`.synthetic` — tracking start, wall planes, test scenes;
+* :mod:`.priors`, :mod:`.lie` — prior terms of the bundle adjustment, SO(3) helpers;
 * :mod:`.markermap` — the map, the true layout, errors after rigid alignment;
 * :mod:`.io` — ``markers.csv`` / YAML, TUM trajectories, a ROS 2 bag for RViz/Foxglove.
 

@@ -43,7 +43,10 @@ from scipy.spatial.transform import Rotation
 from ..aruco import marker_object_points
 from ..errors import MarkerError
 from ..geometry import invert_transform
+from .lie import left_jacobian
+from .lie import skew as _skew
 from .observe import Observations
+from .priors import PriorTerms
 
 
 @dataclass
@@ -122,31 +125,7 @@ class BundleResult:
     info: dict = field(default_factory=dict)
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    """(..., 3) → (..., 3, 3) cross-product matrices."""
-    z = np.zeros(v.shape[:-1])
-    return np.stack(
-        [
-            np.stack([z, -v[..., 2], v[..., 1]], -1),
-            np.stack([v[..., 2], z, -v[..., 0]], -1),
-            np.stack([-v[..., 1], v[..., 0], z], -1),
-        ],
-        -2,
-    )
-
-
-def left_jacobian(phi: np.ndarray) -> np.ndarray:
-    """(N, 3) rotation vectors → (N, 3, 3) left Jacobians of SO(3)."""
-    th = np.linalg.norm(phi, axis=-1)[..., None, None]
-    K = _skew(phi)
-    small = th < 1e-6
-    ths = np.where(small, 1.0, th)
-    a = np.where(small, 0.5, (1 - np.cos(ths)) / ths**2)
-    b = np.where(small, 1.0 / 6.0, (ths - np.sin(ths)) / ths**3)
-    return np.eye(3) + a * K + b * (K @ K)
-
-
-class _Problem:
+class _Problem(PriorTerms):
     def __init__(self, obs, cam_frames, T_cam_map0, marker_ids, T_map_m0, root, opts):
         self.opts = opts
         self.C = len(cam_frames)
@@ -215,49 +194,7 @@ class _Problem:
             np.broadcast_to(np.arange(12) < 6, (S, 4, 2, 12)) | (self.mcol[self.sm] >= 0)[:, None, None, None]
         )
         self.rows, self.cols = r[self.valid], c[self.valid]
-        pr, pcol = [], []
-        row = 8 * S
-        mfree = self.mcol[self.free]
-        if self.opts.common_height:
-            for c0 in mfree:
-                pr += [row] * 3
-                pcol += list(c0 + 3 + np.arange(3))
-                row += 1
-        if self.opts.vertical:
-            for c0 in mfree:
-                for _ in range(2):
-                    pr += [row] * 3
-                    pcol += list(c0 + np.arange(3))
-                    row += 1
-        node = {int(i): k for k, i in enumerate(self.ids)}
-        self.plane_members = []  # (node, plane)
-        for p, (_, _, members) in enumerate(self.opts.planes):
-            th, dc = self.pcol0 + 2 * p, self.pcol0 + 2 * p + 1
-            for i in members:
-                k = node.get(int(i))
-                if k is None:
-                    continue
-                self.plane_members.append((k, p))
-                c0 = self.mcol[k]
-                mine = list(c0 + np.arange(3)) if c0 >= 0 else []
-                for _ in range(3):
-                    pr += [row] * (len(mine) + 1)
-                    pcol += mine + [th]
-                    row += 1
-                mine = list(c0 + 3 + np.arange(3)) if c0 >= 0 else []
-                pr += [row] * (len(mine) + 2)
-                pcol += mine + [th, dc]
-                row += 1
-        self.dist = []  # (camera a, camera b, d, sigma)
-        for fa, fb, d, sg in self.opts.distances:
-            ca, cb = self.cam_of[int(fa)], self.cam_of[int(fb)]
-            if ca < 0 or cb < 0 or ca == cb:
-                continue
-            self.dist.append((int(ca), int(cb), float(d), float(sg)))
-            pr += [row] * 12
-            pcol += list(6 * ca + np.arange(6)) + list(6 * cb + np.arange(6))
-            row += 1
-        self.prow, self.pcol = np.array(pr, int), np.array(pcol, int)
+        row = self._prior_pattern(8 * S)
         self.n_res = row
         self.n_par = len(self.x0)
 
@@ -280,36 +217,6 @@ class _Problem:
         r = ((uv - self.x_obs) * self.f).ravel()
         return np.concatenate([r, self._prior_res(Rm, tm, x)])
 
-    def _planes(self, x):
-        q = x[self.pcol0 :].reshape(-1, 2)
-        u = self.up
-        c, sn = np.cos(q[:, :1]), np.sin(q[:, :1])
-        n = c * self.n0 + sn * np.cross(u, self.n0) + (1 - c) * (self.n0 @ u)[:, None] * u
-        return n, q[:, 1]
-
-    def _prior_res(self, Rm, tm, x):
-        out = []
-        fr = self.free
-        if self.opts.common_height:
-            out.append((tm[fr] @ self.up - self.h0) / self.opts.sigma_height)
-        if self.opts.vertical:
-            ez = Rm[fr, :, 2] @ self.up
-            ex = Rm[fr, :, 0] @ self.up
-            out.append((np.column_stack([ez, ex]) / self.opts.sigma_vertical).ravel())
-        if self.plane_members:
-            n, d = self._planes(x)
-            k = np.array([m[0] for m in self.plane_members])
-            p = np.array([m[1] for m in self.plane_members])
-            rn = Rm[k, :, 2] - n[p]
-            rd = (n[p] * tm[k]).sum(1) - d[p]
-            out.append((np.column_stack([rn, rd]) / self.opts.sigma_plane).ravel())
-        if self.dist:
-            _, Rc, tc, _, _, _ = self.unpack(x)
-            C = -np.einsum("cji,cj->ci", Rc, tc)
-            a, b, d, sg = (np.array(v) for v in zip(*self.dist))
-            out.append((np.linalg.norm(C[b.astype(int)] - C[a.astype(int)], axis=1) - d) / sg)
-        return np.concatenate(out) if out else np.zeros(0)
-
     def jacobian(self, x):
         phic, Rc, phim, Rm, tm, RmX, RcXw, Xc = self._points(x)
         S = len(self.use)
@@ -328,39 +235,7 @@ class _Problem:
             [P @ d_phic, P, P @ d_phim, P @ np.broadcast_to(Rcs, (S, 4, 3, 3))], axis=-1
         )  # (S, 4, 2, 12)
         vals = [blocks[self.valid]]
-        fr = self.free
-        if self.opts.common_height:
-            vals.append(np.tile(self.up / self.opts.sigma_height, len(fr)))
-        if self.opts.vertical:
-            Jl = left_jacobian(phim[fr])
-            for k in range(len(fr)):
-                for col in (2, 0):
-                    e = Rm[fr[k], :, col]
-                    vals.append(self.up @ (-_skew(e) @ Jl[k]) / self.opts.sigma_vertical)
-        if self.plane_members:
-            n, _ = self._planes(x)
-            sg = self.opts.sigma_plane
-            for k, p in self.plane_members:
-                dn = np.cross(self.up, n[p])  # ∂n/∂θ
-                free = self.mcol[k] >= 0
-                Jl = left_jacobian(phim[k][None])[0]
-                dphi = (-_skew(Rm[k, :, 2]) @ Jl) / sg
-                for a in range(3):
-                    vals.append(np.concatenate([dphi[a] if free else [], [-dn[a] / sg]]))
-                vals.append(np.concatenate([n[p] / sg if free else [], [dn @ tm[k] / sg, -1.0 / sg]]))
-        if self.dist:
-            _, Rc, tc, _, _, _ = self.unpack(x)
-            C = -np.einsum("cji,cj->ci", Rc, tc)
-            Jlc = left_jacobian(phic)
-            for a, b, _, sg in self.dist:
-                u = C[b] - C[a]
-                u = u / max(np.linalg.norm(u), 1e-12)
-                blocks_ab = []
-                for c, sign in ((a, -1.0), (b, 1.0)):
-                    dphi = -Rc[c].T @ _skew(tc[c]) @ Jlc[c]
-                    dt = -Rc[c].T
-                    blocks_ab.append(sign * np.concatenate([u @ dphi, u @ dt]) / sg)
-                vals.append(np.concatenate(blocks_ab))
+        vals += self._prior_jac(x, phic, Rc, phim, Rm, tm)
         v = np.concatenate([np.ravel(a) for a in vals])
         r = np.concatenate([self.rows, self.prow])
         c = np.concatenate([self.cols, self.pcol])
