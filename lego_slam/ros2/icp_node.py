@@ -52,6 +52,7 @@ NODE_DEFAULTS = {
     "child_frame_id": "base_link",
     "base_frame": "base_link",
     "scan_qos": "sensor_data",
+    "odom_qos": "reliable",  # "sensor_data" also accepts a best-effort odometry driver
     "qos_depth": 10,
     "odom_wait": 0.5,
     "mount_wait": 2.0,
@@ -84,7 +85,7 @@ class IcpOdometryNode(Node):
         self.create_subscription(LaserScan, p["scan_topic"], self._on_scan, qos_profile(p["scan_qos"], depth))
         if self.use_odom:
             self.create_subscription(
-                Odometry, p["odom_topic"], self._on_odom, qos_profile("reliable", max(depth, 50))
+                Odometry, p["odom_topic"], self._on_odom, qos_profile(p["odom_qos"], max(depth, 50))
             )
         self.pub_odom = self.create_publisher(Odometry, p["output_topic"], qos_profile("reliable", 50))
         self.pub_path = self.create_publisher(Path, p["path_topic"], qos_profile("reliable", 5))
