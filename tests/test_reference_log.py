@@ -1,0 +1,58 @@
+"""Relations from a corrected log (lego_slam.reference_log): Intel raw log vs its GMapping-corrected version."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace as NS
+
+import numpy as np
+import pytest
+
+from lego_slam.errors import RecordingError
+from lego_slam.evaluation import relations_error
+from lego_slam.io import open_recording
+from lego_slam.reference_log import match_scans, reference_relations
+from lego_slam.slam_pipeline import usable_scans
+from lego_slam.trajectory import Trajectory
+
+
+@pytest.fixture(scope="module")
+def intel(shared_data):
+    raw = open_recording(shared_data("carmen/intel.clf.bz2")).scan()
+    ref = open_recording(shared_data("carmen/intel-corrected.log.gz")).scan()
+    return raw, ref
+
+
+def test_every_corrected_scan_is_found_once(intel):
+    raw, ref = intel
+    idx = match_scans(ref, raw)
+    assert (idx >= 0).all() and len(np.unique(idx)) == len(ref) == 910
+    assert (np.diff(idx) > 0).all()  # the corrected log keeps the raw order
+    # the corrected log's relative stamps are the raw ones from the first scan, to a few ms
+    np.testing.assert_allclose(raw.stamps[idx] - raw.stamps[0], ref.stamps, atol=0.01)
+
+
+def test_reference_scores_zero_on_its_own_relations(intel):
+    raw, ref = intel
+    idx = match_scans(ref, raw)
+    keep = usable_scans(raw.stamps[idx])  # a trajectory needs increasing stamps; Intel's run back at times
+    assert len(keep) > 0.85 * len(idx)
+    for step in (1, 50):
+        rel = reference_relations(ref, raw, step=step)
+        assert len(rel) == 910 - step
+        own = Trajectory.from_se2(raw.stamps[idx][keep], ref.poses[keep])
+        r = relations_error(own, rel, allow_missing=True)
+        assert r.n > 0.7 * len(rel) and r.trans_mean < 1e-9 and r.rot_mean_deg < 1e-6
+    # and the raw odometry (the FLASER pose fields) does not
+    odo = Trajectory.from_se2(raw.stamps[idx][keep], raw.poses[idx][keep])
+    assert relations_error(odo, reference_relations(ref, raw, step=50), allow_missing=True).trans_mean > 0.5
+
+
+def test_errors():
+    a = NS(ranges=np.ones((2, 3)), stamps=np.arange(2.0), poses=np.zeros((2, 3)))
+    with pytest.raises(RecordingError, match="beams"):
+        match_scans(a, NS(ranges=np.ones((2, 4))))
+    with pytest.raises(RecordingError, match="several"):
+        match_scans(a, NS(ranges=np.ones((3, 3))))
+    b = NS(ranges=np.full((1, 3), 5.0), stamps=np.zeros(1), poses=np.zeros((1, 3)))
+    with pytest.raises(RecordingError, match="only 0"):
+        reference_relations(b, NS(ranges=np.ones((3, 3)) * np.arange(3)[:, None], stamps=np.arange(3.0)))
