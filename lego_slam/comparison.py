@@ -30,7 +30,7 @@ camera images).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -90,7 +90,6 @@ class MethodComparison:
     aligned: dict
     reference: Trajectory
     slam: object
-    extra: dict = field(default_factory=dict)
 
     def rows(self) -> list[dict]:
         """One dict per method: the evaluation row + map scores + ms per frame."""
@@ -134,10 +133,10 @@ class MethodComparison:
 def map_score(rec, traj: Trajectory, spec, truth, *, model=None):
     """Occupancy grid of ``rec``'s scans at ``traj`` (world frame) and its score against ``truth``."""
     from .grid import build_map, scan_poses, score_map
-    from .slam_pipeline import _mount
+    from .slam_pipeline import laser_mount
 
     scans = rec.scan()
-    start, end = scan_poses(traj, scans, _mount(rec, scans))
+    start, end = scan_poses(traj, scans, laser_mount(rec, scans))
     occ = build_map(scans, start, poses_end=end, spec=spec, model=model).grid.to_occupancy()
     return occ, score_map(occ, truth)
 
@@ -214,9 +213,9 @@ def compare_methods(
     spec = GridSpec.covering(np.array(world.bounds()).reshape(-1, 2), 0.05, margin=0.5)
     scans = rec.scan()
     from .grid import scan_poses
-    from .slam_pipeline import _mount
+    from .slam_pipeline import laser_mount
 
-    gt_start, _ = scan_poses(gt, scans, _mount(rec, scans))
+    gt_start, _ = scan_poses(gt, scans, laser_mount(rec, scans))
     ok = np.isfinite(gt_start).all(axis=1)
     truth = visible_truth(world_map(world, spec), spec, gt_start[ok][::5], scans.range_max)
     maps, scores = {}, {}

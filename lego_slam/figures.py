@@ -118,12 +118,10 @@ def _icp_gif(ctx):
 
 
 def _first_map(ctx):
-    from dataclasses import replace
-
     from .grid import GridSpec, threshold_map
     from .icp import ICPConfig
     from .icp.odometry import OdometryConfig, odometry_from_recording
-    from .slam_pipeline import _mount
+    from .slam_pipeline import laser_mount
     from .viz.grid import plot_occupancy
 
     rec = ctx.loop
@@ -136,9 +134,9 @@ def _first_map(ctx):
     from .grid import anchor_start, scan_poses
 
     traj = anchor_start(lo.trajectory, rec.ground_truth)
-    start, _ = scan_poses(traj, scans, _mount(rec, scans))
+    start, _ = scan_poses(traj, scans, laser_mount(rec, scans))
     spec = GridSpec.centred((20.0, 20.0), 0.05)
-    occ = threshold_map(replace(scans), start, spec=spec, radius=4.0)
+    occ = threshold_map(scans, start, spec=spec, radius=4.0)
     fig = plot_occupancy(occ, spec, path=start[:, :2], box=(-3, 8, -3, 7), title="first lidar map")
     return (
         fig,

@@ -73,13 +73,13 @@ def write_slam_bag(
     path_every : int — scans between ``/path`` messages
     progress : bool — tqdm bar over the scans
     """
-    from .slam_pipeline import _mount
+    from .slam_pipeline import laser_mount
 
     scans = run.scans(rec, topic)
     traj = run.trajectory
     n = len(traj)
     stamps = traj.stamps
-    mount = _mount(rec, scans)
+    mount = laser_mount(rec, scans)
     T_base_laser = np.eye(4) if mount is None else np.asarray(mount, dtype=float)
     laser = scans.frame_id or "laser"
     m2o = run.map_to_odom()

@@ -23,7 +23,7 @@ joint states and an IMU (the kit's EV3 bags), lidar odometry otherwise (CARMEN
 logs, the ROS 1 demo bag).  On ``room_loop`` the gyro-fused odometry is the
 better local estimate (RPE over 1 m: 1.3 cm against the lidar odometry's 4.0 cm,
 see :mod:`lego_slam.comparison`), and the pose graph closes its loops with the
-lidar: ATE 1.3 cm, against 2.5 cm with the lidar odometry as front end.
+lidar: ATE 1.2 cm, against 2.7 cm with the lidar odometry as front end.
 
 The SLAM trajectory is ``base_link`` in frame ``map``; ``map`` coincides with
 the lidar odometry's ``odom`` frame at the first scan, and ``map → odom`` at
@@ -46,7 +46,17 @@ from .trajectory import Trajectory
 
 FRONT_ENDS = ("auto", "lidar", "wheel+gyro")
 
-__all__ = ["PipelineConfig", "SlamRun", "default_config", "keyframe_points", "run_slam"]
+__all__ = [
+    "PipelineConfig",
+    "SlamRun",
+    "default_config",
+    "keyframe_points",
+    "laser_mount",
+    "run_slam",
+    "slam_map",
+    "usable_scans",
+    "wheel_gyro_odometry",
+]
 
 #: lidar odometry of the ACES benchmark, spelled out so the figure does not move with the defaults
 CARMEN_ODOMETRY = OdometryConfig(
@@ -209,7 +219,8 @@ def keyframe_points(scans, mount, *, voxel: float, max_range: float) -> list[np.
     return out
 
 
-def _mount(rec, scans):
+def laser_mount(rec, scans) -> np.ndarray | None:
+    """``T_base_laser`` (4, 4) from the recording's TF, or None when it has no ``base_link``."""
     from .errors import RecordingError
 
     try:
@@ -268,7 +279,7 @@ def run_slam(
     else:
         odo = wheel_gyro_odometry(rec, scans.stamps)
     t1 = time.perf_counter()
-    pts = keyframe_points(scans, _mount(rec, scans), voxel=cfg.voxel, max_range=cfg.max_range)
+    pts = keyframe_points(scans, laser_mount(rec, scans), voxel=cfg.voxel, max_range=cfg.max_range)
     res = posegraph_slam(pts, odo.se2, scans.stamps, config=cfg.slam, progress=progress)
     dense = res.dense_poses(odo.se2)
     t2 = time.perf_counter()
@@ -349,7 +360,7 @@ def slam_map(
 
     scans = run.scans(rec, topic)
     model = SensorModel.sick_lms() if rec.format == "carmen" else SensorModel()
-    start, end = scan_poses(run.trajectory, scans, _mount(rec, scans))
+    start, end = scan_poses(run.trajectory, scans, laser_mount(rec, scans))
     reach = min(model.max_range or scans.range_max, scans.range_max, 10.0)
     spec = GridSpec.covering(start[:, :2], resolution, margin=reach, frame_id="map")
     return build_map(scans, start, poses_end=end, spec=spec, model=model, progress=progress)
