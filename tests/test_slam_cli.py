@@ -143,7 +143,7 @@ def test_carmen_and_ros1_sources(shared_data, tmp_path):
         ("ros1", shared_data("rosbag1/laser_scan_matcher_demo.bag"), None),
     ):
         out = tmp_path / name
-        args = [str(src), "--out", str(out), "--quiet", "--no-bag"] + (["--scans", str(n)] if n else [])
+        args = [str(src), "--out", str(out), "--quiet"] + (["--scans", str(n), "--no-bag"] if n else [])
         p = _run(*args)
         assert p.returncode == 0, p.stderr
         params = yaml.safe_load((out / "params.yaml").read_text())
@@ -154,8 +154,14 @@ def test_carmen_and_ros1_sources(shared_data, tmp_path):
         assert len(traj) == (n or 360) - dropped and traj.path_length > 1.0
         occ, _, _ = load_map(out / "map.yaml")
         assert (occ == 100).sum() > 100
-        assert not (out / "slam").exists()
     assert params["map"]["sensor_model"] == "urg"
+    assert not (tmp_path / "intel" / "slam").exists()  # --no-bag
+    # the ROS 1 bag's frame "/laser" becomes "laser" (tf2 refuses a leading slash)
+    bag = _read_bag(tmp_path / "ros1" / "slam")
+    (_, st), = bag["msgs"]["/tf_static"]  # fmt: skip
+    assert st.transforms[0].child_frame_id == "laser"
+    assert {m.header.frame_id for _, m in bag["msgs"]["/scan"]} == {"laser"}
+    assert len(bag["msgs"]["/scan"]) == 360
 
 
 @pytest.mark.parametrize(
