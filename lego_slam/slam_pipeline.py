@@ -60,20 +60,42 @@ __all__ = [
 
 #: lidar odometry of the ACES benchmark, spelled out so the figure does not move with the defaults
 CARMEN_ODOMETRY = OdometryConfig(
+    mode="scan2map",
+    prior="auto",
+    max_range=30.0,
+    stride=1,
     voxel=0.05,
+    keyframe_distance=0.3,
+    keyframe_angle=0.2,
+    submap_keyframes=10,
+    submap_radius=0.0,
+    map_voxel=0.04,
+    max_correction=0.5,
     multi_start=False,
+    prior_sigma=(0.0, 0.0),
     icp=ICPConfig(
         method="p2l",
         correspondence="unique",
         max_distance=0.3,
+        trim_fraction=1.0,
+        robust="none",
         max_iterations=30,
         normal_k=15,
         eps_translation=1e-4,
         eps_rotation=1e-4,
+        min_points=10,
+        coarse_stride=1,
+        fine_iterations=0,
     ),
 )
 #: pose graph of the ACES benchmark (the pose-graph helper's settings, bench_posegraph.py)
 CARMEN_SLAM = SlamConfig(
+    keyframe_distance=0.3,
+    keyframe_rotation=float(np.deg2rad(15.0)),
+    loop_max_distance=2.0,
+    loop_max_per_node=2,
+    loop_min_inlier_fraction=0.5,
+    optimize_every=10,
     odometry_edges="odometry",
     odometry_sigma=(0.02, 0.02, float(np.deg2rad(0.5))),
     loop_path_growth=0.01,
@@ -87,6 +109,9 @@ CARMEN_SLAM = SlamConfig(
 #: more in heading (0.2° per keyframe step) than a loop closure (floor 2 cm / 2°); on room_loop
 #: this keeps the map's heading the gyro's (map precision 0.85 -> 0.96, ATE 1.3 -> 1.2 cm)
 BAG_SLAM = SlamConfig(
+    keyframe_distance=0.3,
+    keyframe_rotation=float(np.deg2rad(15.0)),
+    optimize_every=10,
     odometry_edges="odometry",
     odometry_sigma=(0.01, 0.01, float(np.deg2rad(0.2))),
     loop_sigma_floor=(0.02, 0.02, float(np.deg2rad(2.0))),
