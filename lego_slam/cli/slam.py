@@ -41,6 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import time
     from pathlib import Path
 
     import yaml
@@ -68,14 +69,20 @@ def run(args: argparse.Namespace) -> int:
 
     config = replace(default_config(rec), front_end=args.front_end)
     slam = run_slam(rec, topic=args.topic, config=config, progress=progress, n_scans=args.scans)
+    t0 = time.perf_counter()
     mapped = slam_map(rec, slam, topic=args.topic, resolution=args.resolution, progress=progress)
+    t_map = time.perf_counter() - t0
     occ = mapped.grid.to_occupancy()
     spec = mapped.grid.spec
     out.mkdir(parents=True, exist_ok=True)
     write_tum(out / "trajectory.tum", slam.trajectory)
     save_map(out / "map.yaml", occ, spec)
     if not args.no_bag:
+        t0 = time.perf_counter()
         write_slam_bag(out / "slam", rec, slam, occ, spec, topic=args.topic, progress=progress)
+        t_bag = time.perf_counter() - t0
+    else:
+        t_bag = 0.0
     scans = rec.scan(args.topic)
     traj = slam.trajectory
     n_used = min(len(scans), args.scans or len(scans))
@@ -89,8 +96,14 @@ def run(args: argparse.Namespace) -> int:
         "lidar_odometry_fallbacks": None if slam.lidar is None else int(slam.lidar.fallback.sum()),
         "duration_s": round(float(traj.duration), 3),
         "path_length_m": round(float(traj.path_length), 3),
-        "wall_time_s": {k: round(v, 3) for k, v in slam.elapsed.items()},
-        "realtime_factor": round(float(traj.duration / max(slam.wall_time, 1e-9)), 2),
+        "wall_time_s": {
+            **{k: round(v, 3) for k, v in slam.elapsed.items()},
+            "map": round(t_map, 3),
+            "bag": round(t_bag, 3),
+        },
+        "realtime_factor": round(
+            float(traj.duration / max(slam.wall_time, 1e-9)), 2
+        ),  # odometry + pose graph
         "map_scans_integrated": int(mapped.integrated.sum()),
     }
     params = {
