@@ -13,7 +13,9 @@ HELP = "regenerate the report's figures and the comparison plots (PNG/GIF + figu
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument(
+        "--out", metavar="DIR", help="output folder (created if missing; required unless --list)"
+    )
     parser.add_argument("--only", nargs="+", metavar="NAME", help="only these figures (file names or stems)")
     parser.add_argument("--dpi", type=int, default=80, help="PNG resolution (default 80)")
     parser.add_argument("--list", action="store_true", help="list the figures and exit")
@@ -31,6 +33,8 @@ def run(args: argparse.Namespace) -> int:
         for f in FIGURES:
             print(f"{f.filename:32s} {f.caption}")
         return 0
+    if not args.out:
+        raise LegoSlamError("--out DIR is required (or --list)")
     if args.dpi < 20:
         raise LegoSlamError(f"--dpi must be at least 20, got {args.dpi}")
     try:
