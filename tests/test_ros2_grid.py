@@ -45,15 +45,16 @@ def offline():
 
 def test_map_equals_offline_and_scores_the_same(offline):
     with LiveSession() as s:
+        # pose_wait: a reliable DDS topic stalls for up to a second when a sample is resent
         node = s.node(GridMapperNode, pose_topic="/ground_truth", pose_type="pose", scan_qos="reliable",
-                      qos_depth=2000, publish_rate=5.0)  # fmt: skip
+                      qos_depth=2000, publish_rate=5.0, pose_wait=5.0)  # fmt: skip
         maps = s.collect("/map", OccupancyGrid, qos=qos_profile("latched"))
         player = s.node(BagPlayer, spin=False, bag=str(BAG), rate=6.0, duration=SECONDS, reliable=True,
                         wait_for_subscribers=1, topics=["/scan", "/ground_truth", "/tf_static"])  # fmt: skip
         player.play()
         last = offline["last"]
-        assert s.wait_for(lambda: maps and stamp_to_sec(maps[-1].header.stamp) == last, timeout=15)
-        assert node.mapper.n_integrated == offline["n"]
+        assert s.wait_for(lambda: maps and stamp_to_sec(maps[-1].header.stamp) == last, timeout=30)
+        assert node.mapper.n_integrated == offline["n"], node.mapper.skipped
     msg = maps[-1]
     occ, res, origin = occupancy_from_msg(msg)
     assert msg.header.frame_id == "map" and occ.shape == (400, 400) and res == pytest.approx(0.05)
