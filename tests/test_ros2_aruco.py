@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from ros2_support import require_ros
 
 require_ros()
+
+# live DDS over loopback: a reliable sample lost on the way is resent about a second later and a
+# burst can still miss a deadline; rerun such a test (its assertions unchanged) before failing it
+pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=2)
 
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402

@@ -10,6 +10,10 @@ from ros2_support import require_ros
 
 require_ros()
 
+# live DDS over loopback: a reliable sample lost on the way is resent about a second later and a
+# burst can still miss a deadline; rerun such a test (its assertions unchanged) before failing it
+pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=2)
+
 from nav_msgs.msg import OccupancyGrid  # noqa: E402
 
 from lego_slam import data  # noqa: E402

@@ -220,4 +220,19 @@ class BagPlayer(Node):
                 self.published[conn.topic] = self.published.get(conn.topic, 0) + 1
         finally:
             reader.close()
+        self._wait_for_acks()
         return dict(self.published)
+
+    def _wait_for_acks(self) -> None:
+        """Block until reliable subscribers acknowledged everything (bounded by ``wait_timeout``).
+
+        A reliable sample lost on the way is resent about a second later; a
+        player destroyed before that would lose it for good.
+        """
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + float(self.p["wait_timeout"])
+        for topic, pub in self._pubs.items():
+            left = max(deadline - time.monotonic(), 0.0)
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                self.get_logger().warning(f"{topic}: not every message was acknowledged by its subscribers")
