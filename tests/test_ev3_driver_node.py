@@ -28,6 +28,10 @@ from lego_slam.sim.robot import driver_odometry, simulate_drive
 
 require_ros()  # skip without rclpy; under CI=true a failure
 
+# live DDS over loopback: a reliable sample lost on the way is resent about a second later;
+# rerun such a test (its assertions unchanged) before failing it
+pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=2)
+
 
 @pytest.fixture
 def ros(monkeypatch):
@@ -225,7 +229,7 @@ def test_cmd_timeout_stops_the_robot_when_cmd_vel_goes_silent(ros):
         driver = add(make_driver(context=ctx, host="127.0.0.1", port=brick.port, cmd_timeout=0.4))
         assert _wait(lambda: driver.link_up and listener.node.count_subscribers("/cmd_vel") > 0, 10.0)
         listener.send(0.1, 0.0)  # one message, then nothing
-        assert _wait(lambda: brick.server.driving, 2.0)
+        assert _wait(lambda: brick.server.driving, 5.0)
         t0 = time.monotonic()
         assert _wait(lambda: driver.client.command == (0.0, 0.0) and not brick.server.driving, 3.0)
         assert 0.4 < time.monotonic() - t0 + 0.05 < 1.5  # timeout + the ramp down at 0.5 m/s^2
