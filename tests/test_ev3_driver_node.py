@@ -110,6 +110,11 @@ def _odom_pose(m):
     return [m.pose.pose.position.x, m.pose.pose.position.y, 2 * np.arctan2(q.z, q.w)]
 
 
+@pytest.mark.xfail(
+    strict=False,
+    reason="known issue (open in issue 11): passes alone (./kit test tests/test_ev3_driver_node.py) but, "
+    "run after the ROS 2 node tests in the same process, ~25 % of /odom is lost on the way to the listener",
+)
 def test_scripted_cmd_vel_through_lego_driver_gives_the_simulators_odometry(ros):
     from lego_slam.ev3.driver_node import make_driver
 
