@@ -21,6 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import RecordingError
+from .record_index import IndexedMessages
 
 MAGIC = b"\x89MCAP0\r\n"
 OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_DATA_END, OP_FOOTER = 0x03, 0x04, 0x05, 0x06, 0x0F, 0x02
@@ -55,7 +56,7 @@ def _decompress(kind: str, data: bytes) -> bytes:
     return DECOMPRESSORS[kind](data, 0)
 
 
-class McapScanSource:
+class McapScanSource(IndexedMessages):
     """An MCAP file read without its summary section (see the module docstring)."""
 
     storage = "mcap"
@@ -177,26 +178,5 @@ class McapScanSource:
                 self._cache = (no, _decompress(kind, f.read(n)))
         return self._cache[1]
 
-    def messages(self, connections, start: int | None = None, stop: int | None = None):
-        ids = np.asarray([c.id for c in connections], dtype=np.int64)
-        by_id = {c.id: c for c in connections}
-        idx = self._index
-        mask = np.isin(idx[:, 1], ids)
-        if start is not None:
-            mask &= idx[:, 0] >= start
-        if stop is not None:
-            mask &= idx[:, 0] < stop
-        for t, cid, chunk, off, n in idx[mask].tolist():
-            if chunk >= 0:
-                raw = self._chunk(chunk)[off : off + n]
-            else:
-                with open(self.path, "rb") as f:
-                    f.seek(off)
-                    raw = f.read(n)
-            yield by_id[cid], t, raw
-
     def deserialize(self, raw: bytes, msgtype: str) -> object:
         return self.typestore.deserialize_cdr(raw, msgtype)
-
-    def close(self) -> None:
-        self._cache = (-1, b"")

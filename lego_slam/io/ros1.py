@@ -25,6 +25,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import RecordingError
+from .record_index import IndexedMessages
 from .recording import Recording
 from .rosbag import AnyReaderSource, read_bag
 
@@ -114,7 +115,7 @@ def _records(buf: bytes | memoryview, base: int = 0) -> Iterator[tuple[dict, int
         pos = data + dl
 
 
-class Ros1ScanSource:
+class Ros1ScanSource(IndexedMessages):
     """A ROS 1 bag read record by record, ignoring its index (see the module docstring)."""
 
     storage = None
@@ -286,29 +287,8 @@ class Ros1ScanSource:
                 self._cache = (no, _decompress(kind, f.read(dl), usize, partial=cut))
         return self._cache[1]
 
-    def messages(self, connections, start: int | None = None, stop: int | None = None):
-        ids = np.asarray([c.id for c in connections], dtype=np.int64)
-        by_id = {c.id: c for c in connections}
-        idx = self._index
-        mask = np.isin(idx[:, 1], ids)
-        if start is not None:
-            mask &= idx[:, 0] >= start
-        if stop is not None:
-            mask &= idx[:, 0] < stop
-        for t, cid, chunk, off, n in idx[mask].tolist():
-            if chunk >= 0:
-                raw = self._chunk(chunk)[off : off + n]
-            else:
-                with open(self.path, "rb") as f:
-                    f.seek(off)
-                    raw = f.read(n)
-            yield by_id[cid], t, raw
-
     def deserialize(self, raw: bytes, msgtype: str) -> object:
         return self.typestore.deserialize_ros1(raw, msgtype)
-
-    def close(self) -> None:
-        self._cache = (-1, b"")
 
 
 def _describe(exc: BaseException) -> str:
