@@ -16,6 +16,7 @@ pose gets a reference pose at (nearly) the same time, either
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TypedDict
 
 import numpy as np
 
@@ -23,6 +24,19 @@ from ..errors import TrajectoryError
 from ..trajectory import Trajectory
 
 METHODS = ("nearest", "interpolate")
+
+
+class AssocOptions(TypedDict, total=False):
+    """The time-association keywords the metrics pass on to :func:`associate` (its defaults apply).
+
+    ``method`` (``"interpolate"`` or ``"nearest"``), ``max_dt`` and ``max_gap``
+    (seconds) and ``offset`` (seconds added to the estimate's stamps).
+    """
+
+    method: str
+    max_dt: float
+    max_gap: float
+    offset: float
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ Definitions (as in Sturm et al. 2012 and evo):
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from typing import Unpack
 
 import numpy as np
 
@@ -33,9 +34,9 @@ from .. import geometry as geo
 from ..errors import TrajectoryError
 from ..trajectory import Trajectory
 from .alignment import Alignment, fit_alignment
-from .association import associate
+from .association import AssocOptions, associate
 from .rpe import DELTA_UNITS, RPEResult, pair_indices, relative_errors, rpe
-from .stats import ErrorStats, assoc_kwargs, rotation_angle_deg
+from .stats import ErrorStats, rotation_angle_deg
 
 
 @dataclass(frozen=True)
@@ -89,10 +90,7 @@ def ate(
     *,
     align: str = "se3",
     align_n: int | None = None,
-    method: str = "interpolate",
-    max_dt: float = 0.02,
-    max_gap: float = 1.0,
-    offset: float = 0.0,
+    **assoc: Unpack[AssocOptions],
 ) -> ATEResult:
     """Absolute trajectory error of ``est`` against ``ref``.
 
@@ -103,15 +101,16 @@ def ate(
         Transform removed before measuring (see :mod:`.alignment`).
     align_n : int, optional
         Fit the alignment on the first ``align_n`` pairs only.
-    method, max_dt, max_gap, offset
-        Time association, see :func:`~lego_slam.evaluation.association.associate`.
+    **assoc
+        Time association (``method``, ``max_dt``, ``max_gap``, ``offset``), see
+        :func:`~lego_slam.evaluation.association.associate`.
 
     Raises
     ------
     TrajectoryError
         Bad trajectories, no overlap in time, too few pairs, degenerate alignment.
     """
-    a = associate(est, ref, **assoc_kwargs(method, max_dt, max_gap, offset))
+    a = associate(est, ref, **assoc)
     al = fit_alignment(a.est, a.ref, align, n=align_n)
     e = al.apply(a.est)
     err = np.linalg.norm(a.ref.positions - e.positions, axis=1)
@@ -152,20 +151,18 @@ class DriftResult:
 def drift(
     est: Trajectory,
     ref: Trajectory,
-    *,
-    method: str = "interpolate",
-    max_dt: float = 0.02,
-    max_gap: float = 1.0,
-    offset: float = 0.0,
+    **assoc: Unpack[AssocOptions],
 ) -> DriftResult:
     """Final drift of ``est`` after moving its first pose onto the reference's first pose.
+
+    ``**assoc`` are the time-association keywords of :func:`ate`.
 
     Raises
     ------
     TrajectoryError
         Bad input, no overlap, or a reference that does not move.
     """
-    a = associate(est, ref, **assoc_kwargs(method, max_dt, max_gap, offset))
+    a = associate(est, ref, **assoc)
     e = fit_alignment(a.est, a.ref, "first").apply(a.est)
     length = a.ref.path_length
     if length <= 0:

@@ -15,14 +15,15 @@ semantics, except that the delta is measured on the *reference* by default,
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from typing import Unpack
 
 import numpy as np
 
 from .. import geometry as geo
 from ..errors import TrajectoryError
 from ..trajectory import Trajectory
-from .association import associate
-from .stats import ErrorStats, assoc_kwargs, rotation_angle_deg
+from .association import AssocOptions, associate
+from .stats import ErrorStats, rotation_angle_deg
 
 DELTA_UNITS = ("m", "s", "frames")
 
@@ -158,10 +159,7 @@ def rpe(
     all_pairs: bool = False,
     rel_tol: float = 0.1,
     pairs_from: str = "reference",
-    method: str = "interpolate",
-    max_dt: float = 0.02,
-    max_gap: float = 1.0,
-    offset: float = 0.0,
+    **assoc: Unpack[AssocOptions],
 ) -> RPEResult:
     """Relative pose error of ``est`` against ``ref`` over ``delta`` ``unit``.
 
@@ -171,8 +169,9 @@ def rpe(
         Pair selection, see :func:`pair_indices`.
     pairs_from : {"reference", "estimate"}
         Which of the associated trajectories the delta is measured on.
-    method, max_dt, max_gap, offset
-        Time association.
+    **assoc
+        Time association (``method``, ``max_dt``, ``max_gap``, ``offset``), see
+        :func:`~lego_slam.evaluation.association.associate`.
 
     Raises
     ------
@@ -181,7 +180,7 @@ def rpe(
     """
     if pairs_from not in ("reference", "estimate"):
         raise TrajectoryError(f"pairs_from must be 'reference' or 'estimate', got {pairs_from!r}")
-    a = associate(est, ref, **assoc_kwargs(method, max_dt, max_gap, offset))
+    a = associate(est, ref, **assoc)
     base = a.ref if pairs_from == "reference" else a.est
     pairs = pair_indices(base, delta, unit, all_pairs=all_pairs, rel_tol=rel_tol)
     if len(pairs) == 0:

@@ -47,8 +47,3 @@ def rotation_angle_deg(R: np.ndarray) -> np.ndarray:
     s = 0.5 * np.linalg.norm(v, axis=-1)
     c = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
     return np.degrees(np.arctan2(s, c))
-
-
-def assoc_kwargs(method: str, max_dt: float, max_gap: float, offset: float) -> dict:
-    """The keyword arguments of :func:`~lego_slam.evaluation.association.associate`."""
-    return {"method": method, "max_dt": max_dt, "max_gap": max_gap, "offset": offset}
