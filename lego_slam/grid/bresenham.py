@@ -62,17 +62,18 @@ def bresenham(x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
     [[0, 0], [0, -1], [0, -2]]
     """
     x0, y0, x1, y1 = int(x0), int(y0), int(x1), int(y1)
-    if abs(y1 - y0) < abs(x1 - x0):
-        if x0 > x1:
-            return _plot_low(x1, y1, x0, y0)[::-1].copy()
-        return _plot_low(x0, y0, x1, y1)
-    if y0 > y1:
-        return _plot_high(x1, y1, x0, y0)[::-1].copy()
-    return _plot_high(x0, y0, x1, y1)
+    steep = abs(y1 - y0) >= abs(x1 - x0)
+    if steep:  # swap the roles of x and y: one cell per row instead of one per column
+        x0, y0, x1, y1 = y0, x0, y1, x1
+    if x0 > x1:  # run from the end with the smaller major-axis coordinate, then list from (x0, y0)
+        cells = _plot_low(x1, y1, x0, y0)[::-1]
+    else:
+        cells = _plot_low(x0, y0, x1, y1)
+    return np.ascontiguousarray(cells[:, ::-1] if steep else cells)
 
 
 def _plot_low(x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
-    """Shallow line, ``x0 <= x1``: one cell per column."""
+    """Shallow line, ``x0 <= x1`` and ``|y1 - y0| <= x1 - x0``: one cell per column."""
     dx = x1 - x0
     dy = y1 - y0
     step = 1
@@ -87,25 +88,6 @@ def _plot_low(x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
             y += step
             decision -= 2 * dx
         decision += 2 * dy
-    return np.array(cells, dtype=np.int64).reshape(-1, 2)
-
-
-def _plot_high(x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
-    """Steep line, ``y0 <= y1``: one cell per row."""
-    dx = x1 - x0
-    dy = y1 - y0
-    step = 1
-    if dx < 0:
-        step, dx = -1, -dx
-    decision = 2 * dx - dy
-    x = x0
-    cells = []
-    for y in range(y0, y1 + 1):
-        cells.append((x, y))
-        if decision > 0:
-            x += step
-            decision -= 2 * dy
-        decision += 2 * dx
     return np.array(cells, dtype=np.int64).reshape(-1, 2)
 
 
