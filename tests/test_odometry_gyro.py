@@ -59,6 +59,8 @@ def test_gyro_errors():
     t, wheels, _, tg, angle, _ = _scenario()
     with pytest.raises(RecordingError, match="do not overlap"):
         fuse_heading(t, wheels, P, tg + 1e4, gyro_angle=angle)
+    with pytest.raises(RecordingError, match="do not overlap"):
+        gyro_only_odometry(t, wheels, P, tg + 1e4, gyro_angle=angle)
     with pytest.raises(RecordingError, match="neither an angle nor a rate"):
         gyro_angle_track(tg)
 

@@ -148,14 +148,7 @@ def fuse_heading(
     """
     cfg = config or GyroFusionConfig()
     ts = np.asarray(wheel_stamps, dtype=float)
-    gs = np.asarray(gyro_stamps, dtype=float)
-    g = gyro_angle_track(gs, angle=gyro_angle, rate=gyro_rate)
-    if len(gs) < 2 or gs[-1] <= ts[0] or gs[0] >= ts[-1]:
-        raise RecordingError(
-            f"gyro ({gs[0] if len(gs) else float('nan'):.3f}.. s) and wheel readings "
-            f"({ts[0]:.3f}..{ts[-1]:.3f} s) do not overlap in time"
-        )
-    g_at = np.interp(ts, gs, g)  # held constant outside the gyro's span
+    g_at = _gyro_at(ts, gyro_stamps, gyro_angle, gyro_rate)
     ds, dth_w = body_increments(wheel_increments(wheel_angles, params, units=units), params)
     cum_w = np.concatenate([[0.0], np.cumsum(dth_w)])
     cum_s = np.concatenate([[0.0], np.cumsum(np.abs(ds))])
@@ -204,10 +197,7 @@ def fuse_heading(
         out_hs.append(np.sqrt(P[0, 0]))
         out_b.append(x[1])
         out_bs.append(np.sqrt(P[1, 1]))
-    hm = 0.5 * (heading[1:] + heading[:-1])
-    xy = np.vstack([[0.0, 0.0], np.cumsum(np.column_stack([ds * np.cos(hm), ds * np.sin(hm)]), 0)])
-    poses = np.column_stack([xy, heading])
-    traj = Trajectory.from_se2(ts, poses, frame_id="odom", name=name)
+    traj = _along_heading(ts, ds, heading, name)
     traj.meta.update(params=params.to_dict(), gyro_fusion=asdict(cfg))
     return HeadingFusion(
         traj, np.array(out_t), np.array(out_h), np.array(out_hs), np.array(out_b), np.array(out_bs), cfg
@@ -225,15 +215,36 @@ def gyro_only_odometry(
     units: str = "rad",
     name: str = "wheels + raw gyro heading",
 ) -> Trajectory:
-    """The baseline: wheel arc lengths along the raw gyro heading (no bias estimation)."""
+    """The baseline: wheel arc lengths along the raw gyro heading (no bias estimation).
+
+    Inputs as in :func:`fuse_heading`; raises :class:`RecordingError` like it.
+    """
     ts = np.asarray(wheel_stamps, dtype=float)
-    g = gyro_angle_track(np.asarray(gyro_stamps, dtype=float), angle=gyro_angle, rate=gyro_rate)
-    h = np.interp(ts, gyro_stamps, g)
-    h = h - h[0]
+    h = _gyro_at(ts, gyro_stamps, gyro_angle, gyro_rate)
     ds, _ = body_increments(wheel_increments(wheel_angles, params, units=units), params)
-    hm = 0.5 * (h[1:] + h[:-1])
+    return _along_heading(ts, ds, h - h[0], name)
+
+
+def _gyro_at(ts: np.ndarray, gyro_stamps, angle, rate) -> np.ndarray:
+    """The gyro's continuous angle (rad) at the wheel stamps ``ts`` (N,), held outside its span.
+
+    Raises :class:`RecordingError` when gyro and wheels do not overlap in time.
+    """
+    gs = np.asarray(gyro_stamps, dtype=float)
+    g = gyro_angle_track(gs, angle=angle, rate=rate)
+    if len(gs) < 2 or gs[-1] <= ts[0] or gs[0] >= ts[-1]:
+        raise RecordingError(
+            f"gyro ({gs[0] if len(gs) else float('nan'):.3f}.. s) and wheel readings "
+            f"({ts[0]:.3f}..{ts[-1]:.3f} s) do not overlap in time"
+        )
+    return np.interp(ts, gs, g)
+
+
+def _along_heading(ts: np.ndarray, ds: np.ndarray, heading: np.ndarray, name: str) -> Trajectory:
+    """Trajectory (frame ``odom``) of the arc lengths ``ds`` (N-1,) m driven at the mid-step ``heading`` (N,) rad."""
+    hm = 0.5 * (heading[1:] + heading[:-1])
     xy = np.vstack([[0.0, 0.0], np.cumsum(np.column_stack([ds * np.cos(hm), ds * np.sin(hm)]), 0)])
-    return Trajectory.from_se2(ts, np.column_stack([xy, h]), frame_id="odom", name=name)
+    return Trajectory.from_se2(ts, np.column_stack([xy, heading]), frame_id="odom", name=name)
 
 
 def imu_yaw(imu) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
