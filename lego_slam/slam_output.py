@@ -11,8 +11,7 @@ The bag (mcap storage) holds
   and the full trajectory at the last scan;
 * the scans as recorded (``sensor_msgs/LaserScan``, frame ``laser``).
 
-:class:`lego_slam.io.writer.BagWriter` latches only ``/tf_static``; :class:`LatchedBagWriter`
-latches ``/map`` as well.
+The :class:`lego_slam.io.writer.BagWriter` latches the topics in :data:`LATCHED`.
 """
 
 from __future__ import annotations
@@ -23,28 +22,12 @@ from pathlib import Path
 import numpy as np
 
 from .geometry import transform_from_se2
-from .io.rosmsg import qos_profile
 from .io.writer import BagWriter
 
-__all__ = ["LATCHED", "LatchedBagWriter", "write_slam_bag"]
+__all__ = ["LATCHED", "write_slam_bag"]
 
 #: topics recorded with transient-local QoS
 LATCHED = frozenset({"/tf_static", "/map"})
-
-
-class LatchedBagWriter(BagWriter):
-    """A :class:`BagWriter` that also records ``/map`` with transient-local QoS."""
-
-    def _conn(self, topic: str, msgtype: str):
-        if self._writer is not None and topic not in self._conns and topic in LATCHED:
-            if msgtype not in self.ts.types:
-                return super()._conn(topic, msgtype)
-            qos = [qos_profile(transient_local=True)]
-            self._conns[topic] = self._writer.add_connection(
-                topic, msgtype, typestore=self.ts, offered_qos_profiles=qos
-            )
-            self._types[topic] = msgtype
-        return super()._conn(topic, msgtype)
 
 
 def write_slam_bag(
@@ -90,7 +73,7 @@ def write_slam_bag(
         from tqdm.auto import tqdm
 
         steps = tqdm(steps, desc="bag", unit="scan")
-    with LatchedBagWriter(path) as w:
+    with BagWriter(path, latched_topics=LATCHED) as w:
         w.tf(float(stamps[0]), [("base_link", laser, T_base_laser)], static=True)
         w.occupancy_grid(
             "/map", float(stamps[0]), occupancy, resolution=spec.resolution, origin_xyyaw=spec.origin,

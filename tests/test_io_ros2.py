@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import yaml
 
 from lego_slam import geometry as geo
 from lego_slam.errors import RecordingError
@@ -195,6 +196,45 @@ def test_anyreader_sees_topics_and_tf_static_qos(tmp_path):
     assert len(msgs) == N_SCANS
     np.testing.assert_array_equal(msgs[7].ranges, ranges[7])
     assert msgs[7].header.frame_id == "laser"
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_latched_topics_are_recorded_transient_local(tmp_path, storage):
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import QosDurability
+    from rosbags.typesys import Stores, get_typestore
+
+    path = tmp_path / "latched"
+    with BagWriter(path, storage=storage, latched_topics=["/map"]) as w:
+        assert w.latched == {"/map", "/tf_static"}
+        w.occupancy_grid("/map", 1.0, np.zeros((2, 3), np.int8), resolution=0.05, origin_xyyaw=(0, 0, 0))
+        w.occupancy_grid(
+            "/map_updates", 1.0, np.zeros((2, 3), np.int8), resolution=0.05, origin_xyyaw=(0, 0, 0)
+        )
+        w.tf(1.0, [("base_link", "laser", np.eye(4))], static=True)
+        w.tf(1.0, [("odom", "base_link", np.eye(4))])
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+    transient = {t for t, q in qos.items() if [p.durability for p in q] == [QosDurability.TRANSIENT_LOCAL]}
+    volatile = {t for t, q in qos.items() if [p.durability for p in q] == [QosDurability.VOLATILE]}
+    assert transient == {"/map", "/tf_static"} and volatile == {"/map_updates", "/tf"}
+    assert qos["/map"][0].depth == 1 and qos["/tf"][0].depth == 10
+    # the QoS is in the bag's own metadata, where `ros2 bag play` reads it (rmw: 1 transient local, 2 volatile)
+    meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    durability = {
+        m["topic_metadata"]["name"]: yaml.safe_load(m["topic_metadata"]["offered_qos_profiles"])[0][
+            "durability"
+        ]
+        for m in meta["topics_with_message_count"]
+    }
+    assert durability == {"/map": 1, "/tf_static": 1, "/map_updates": 2, "/tf": 2}
+
+
+def test_latched_topics_need_names(tmp_path):
+    assert BagWriter(tmp_path / "one", latched_topics="/map").latched == {"/map", "/tf_static"}
+    assert BagWriter(tmp_path / "none").latched == {"/tf_static"}
+    with pytest.raises(RecordingError, match="latched_topics must be topic names"):
+        BagWriter(tmp_path / "bad", latched_topics=["/map", None])
 
 
 def test_bare_mcap_and_db3_files(tmp_path):

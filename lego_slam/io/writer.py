@@ -4,7 +4,9 @@ The bag folder is written atomically: messages go to a temporary sibling
 folder which replaces ``path`` only when the writer closes without error.
 Every ``stamp`` is float seconds; it becomes both the header stamp and the
 bag's log time (unless ``raw(..., log_time=...)`` says otherwise).
-``/tf_static`` is recorded with transient-local QoS, like ``ros2 bag record``.
+``/tf_static`` is recorded with transient-local QoS, like ``ros2 bag record``;
+so is every topic named in ``latched_topics`` (e.g. a ``/map`` published once,
+latched like ``map_server``'s), so that a player that starts late still gets it.
 Messages are built by :class:`lego_slam.io.rosmsg.MessageFactory`.
 
 Examples
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+from collections.abc import Iterable
 from pathlib import Path
 
 from ..atomic import atomic_path
@@ -42,6 +45,9 @@ class BagWriter:
         Bag folder to create.  An existing bag folder there is replaced
         atomically; any other existing file or folder is refused.
     storage : {"mcap", "sqlite3"}
+    latched_topics : iterable of str, optional
+        Topics recorded with transient-local (latched) durability QoS, in
+        addition to ``/tf_static``; the others are volatile.
 
     Use as a context manager (or call :meth:`open` / :meth:`close`).  An
     exception inside the ``with`` block discards everything written.
@@ -50,17 +56,26 @@ class BagWriter:
     ----------
     counts : dict
         Messages written per topic.
+    latched : frozenset of str
+        The topics recorded with transient-local QoS (always ``/tf_static``).
     ts : rosbags Typestore
         The Jazzy typestore (``w.ts.types[...]`` builds messages for :meth:`raw`).
     """
 
-    def __init__(self, path: str | os.PathLike[str], storage: str = "mcap") -> None:
+    def __init__(
+        self, path: str | os.PathLike[str], storage: str = "mcap", *, latched_topics: Iterable[str] = ()
+    ) -> None:
         if storage not in ("mcap", "sqlite3"):
             raise RecordingError(
                 f"{Path(path).name}: unknown bag storage {storage!r} (use 'mcap' or 'sqlite3')"
             )
+        latched = (latched_topics,) if isinstance(latched_topics, str) else tuple(latched_topics)
+        bad = [t for t in latched if not (isinstance(t, str) and t)]
+        if bad:
+            raise RecordingError(f"{Path(path).name}: latched_topics must be topic names, got {bad!r}")
         self.target = Path(path)
         self.storage = storage
+        self.latched = frozenset({"/tf_static", *latched})
         self.msg = MessageFactory()
         self.ts = self.msg.ts
         self.counts: dict[str, int] = {}
@@ -132,7 +147,7 @@ class BagWriter:
                 raise RecordingError(
                     f"{self.target.name}: message type {msgtype!r} is not in the Jazzy typestore"
                 )
-            qos = [qos_profile(transient_local=topic == "/tf_static")]
+            qos = [qos_profile(transient_local=topic in self.latched)]
             conn = self._writer.add_connection(topic, msgtype, typestore=self.ts, offered_qos_profiles=qos)
             self._conns[topic] = conn
             self._types[topic] = msgtype
