@@ -136,6 +136,7 @@ def test_save_rejects_bad_input(tmp_path):
 def test_map_in_a_bag(tmp_path):
     pytest.importorskip("lego_slam.io.writer", reason="the bag writer (io helper) has not landed yet")
     from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import QosDurability
 
     rng = np.random.default_rng(0)
     occ = rng.choice(np.array([-1, 0, 100], dtype=np.int8), size=(6, 9))
@@ -144,6 +145,8 @@ def test_map_in_a_bag(tmp_path):
     with AnyReader([bag]) as reader:
         conns = [c for c in reader.connections if c.topic == "/map"]
         assert conns and conns[0].msgtype == "nav_msgs/msg/OccupancyGrid"
+        # latched, like map_server's /map: a late viewer still gets the one message
+        assert [q.durability for q in conns[0].ext.offered_qos_profiles] == [QosDurability.TRANSIENT_LOCAL]
         msgs = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=conns)]
     assert len(msgs) == 1
     m = msgs[0]

@@ -290,13 +290,17 @@ def write_map_bag(
     topic: str = "/map",
     storage: str = "mcap",
 ) -> Path:
-    """Write ``occupancy`` as one ``nav_msgs/OccupancyGrid`` on ``topic`` into a new ROS 2 bag."""
+    """Write ``occupancy`` as one ``nav_msgs/OccupancyGrid`` on ``topic`` into a new ROS 2 bag.
+
+    The topic is recorded latched (transient-local QoS, like ``map_server``'s ``/map``), so a
+    viewer that joins after the single message still gets the map.
+    """
     from ..io.writer import BagWriter
 
     occupancy = np.asarray(occupancy, dtype=np.int8)
     if occupancy.shape != spec.shape:
         raise MapError(f"occupancy shape {occupancy.shape} does not match the grid {spec.shape}")
-    with BagWriter(bag_path, storage=storage) as w:
+    with BagWriter(bag_path, storage=storage, latched_topics=[topic]) as w:
         w.occupancy_grid(
             topic,
             stamp,
