@@ -9,22 +9,12 @@ ATE, and RPE over 1 m of travel with all pairs.  The results must agree to
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
+from timing import best_of
 
 from lego_slam import geometry as geo
 from lego_slam.evaluation import Trajectory, ate, read_tum, rpe, write_tum
-
-
-def _best(fn, repeat=3):
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
 
 
 @pytest.fixture(scope="module")
@@ -79,8 +69,8 @@ def _kit(pr, pe):
 def test_bench_ate_rpe_vs_evo(pair):
     pytest.importorskip("evo")
     pr, pe = pair
-    t_kit, (ate_kit, rpe_kit) = _best(lambda: _kit(pr, pe))
-    t_evo, (ate_evo, rpe_evo) = _best(lambda: _evo(pr, pe))
+    t_kit, (ate_kit, rpe_kit) = best_of(lambda: _kit(pr, pe))
+    t_evo, (ate_evo, rpe_evo) = best_of(lambda: _evo(pr, pe))
     assert ate_kit == pytest.approx(ate_evo, abs=1e-6)
     np.testing.assert_allclose(rpe_kit, rpe_evo, atol=1e-6)
     print(

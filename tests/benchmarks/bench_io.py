@@ -10,21 +10,11 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
+from timing import best_of
 
 from lego_slam.io import open_recording
 from lego_slam.io.writer import BagWriter
-
-
-def _best(fn, repeat=3):
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
 
 
 def _naive_carmen(text):
@@ -42,10 +32,10 @@ def test_bench_intel_parse(shared_data):
     from lego_slam.io.carmen import parse_carmen, read_text
 
     path = shared_data("carmen/intel.clf.bz2")
-    t_read, text = _best(lambda: read_text(path))
-    t_kit, rec = _best(lambda: parse_carmen(text, path))
-    t_naive, (stamps, ranges) = _best(lambda: _naive_carmen(text))
-    t_open, _ = _best(lambda: open_recording(path))
+    t_read, text = best_of(lambda: read_text(path))
+    t_kit, rec = best_of(lambda: parse_carmen(text, path))
+    t_naive, (stamps, ranges) = best_of(lambda: _naive_carmen(text))
+    t_open, _ = best_of(lambda: open_recording(path))
     s = rec.scan()
     np.testing.assert_array_equal(s.ranges, ranges)
     np.testing.assert_array_equal(s.stamps, stamps)
@@ -97,8 +87,8 @@ def _plain_anyreader(path):
 def test_bench_bag_reader_vs_anyreader(tmp_path):
     path = tmp_path / "scans"
     ranges = _write_bag(path)
-    t_kit, scans = _best(lambda: open_recording(path).scan())
-    t_plain, (stamps, plain) = _best(lambda: _plain_anyreader(path))
+    t_kit, scans = best_of(lambda: open_recording(path).scan())
+    t_plain, (stamps, plain) = best_of(lambda: _plain_anyreader(path))
     np.testing.assert_array_equal(scans.ranges, ranges)
     np.testing.assert_array_equal(plain, ranges)
     n = len(scans)
@@ -148,12 +138,12 @@ def _plain_images(path):
 def test_bench_lazy_images(tmp_path):
     path = tmp_path / "camera"
     _camera_bag(path)
-    t_open, rec = _best(lambda: open_recording(path))
+    t_open, rec = best_of(lambda: open_recording(path))
     stream = rec.image()
-    t_iter, n = _best(lambda: sum(1 for _ in stream))
-    t_plain, n_plain = _best(lambda: _plain_images(path))
+    t_iter, n = best_of(lambda: sum(1 for _ in stream))
+    t_plain, n_plain = best_of(lambda: _plain_images(path))
     picks = np.random.default_rng(2).integers(0, len(stream), 20)
-    t_random, _ = _best(lambda: [stream.frame(int(i)) for i in picks])
+    t_random, _ = best_of(lambda: [stream.frame(int(i)) for i in picks])
     print(
         f"\nROS 2 mcap camera bag, {len(stream)} JPEG frames 640x480 (+ scans):"
         f"\n  kit open_recording (indexes images)  {t_open:.3f} s"

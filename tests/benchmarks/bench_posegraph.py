@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 import pytest
+from timing import best_of
 
 from lego_slam.posegraph import optimize, read_g2o, write_g2o
 from lego_slam.posegraph.linearize import linearize
@@ -27,15 +28,6 @@ def has_gtsam() -> bool:
         print("  GTSAM not installed (pip install gtsam==4.3.0): peer comparison skipped")
         return False
     return True
-
-
-def best_of(fn, repeat=3):
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
 
 
 def naive_gn_iteration(graph, poses):
