@@ -143,49 +143,23 @@ def test_bench_manhattan_1000(tmp_path):
 def test_bench_aces_slam(shared_data):
     """ACES (real): lidar odometry, then keyframe pose-graph SLAM; relations metric vs the published table."""
     from lego_slam.evaluation import Trajectory, read_relations, relations_error
-    from lego_slam.icp import ICPConfig
-    from lego_slam.icp.odometry import OdometryConfig, odometry_from_recording
+    from lego_slam.icp.odometry import odometry_from_recording
     from lego_slam.io import open_recording
-    from lego_slam.posegraph.slam import SlamConfig, posegraph_slam
-    from lego_slam.scan import ranges_to_points, voxel_downsample
+    from lego_slam.posegraph.slam import posegraph_slam
+    from lego_slam.slam_pipeline import CARMEN_ODOMETRY, CARMEN_SLAM, keyframe_points
 
     rec = open_recording(shared_data("carmen/aces.clf.bz2"))
     rel = read_relations(shared_data("carmen/aces.relations"))
     scans = rec.scan("FLASER")
-    # scan-to-map point-to-line lidar odometry, spelled out so that this figure does not move
-    # when the odometry defaults do (its newer defaults score 0.72 m / 0.21 m on these relations)
-    lo_cfg = OdometryConfig(
-        voxel=0.05,
-        multi_start=False,
-        icp=ICPConfig(
-            method="p2l",
-            correspondence="unique",
-            max_distance=0.3,
-            max_iterations=30,
-            normal_k=15,
-            eps_translation=1e-4,
-            eps_rotation=1e-4,
-        ),
-    )
+    # scan-to-map point-to-line lidar odometry and the pose graph, both spelled out in the pipeline's
+    # CARMEN presets so that this figure does not move when the defaults do (the newer odometry
+    # defaults score 0.72 m / 0.21 m on these relations)
     t0 = time.perf_counter()
-    lo = odometry_from_recording(rec, topic="FLASER", config=lo_cfg)
+    lo = odometry_from_recording(rec, topic="FLASER", config=CARMEN_ODOMETRY)
     t_lo = time.perf_counter() - t0
     t0 = time.perf_counter()
-    rmax = min(scans.range_max, 30.0)
-    pts = [
-        voxel_downsample(ranges_to_points(r, scans.angles, scans.range_min, rmax), 0.05) for r in scans.ranges
-    ]
-    cfg = SlamConfig(
-        odometry_edges="odometry",
-        odometry_sigma=(0.02, 0.02, float(np.deg2rad(0.5))),
-        loop_path_growth=0.01,
-        loop_max_radius=4.0,
-        loop_icp=ICPConfig(max_distance=1.0),
-        loop_max_rmse=0.06,
-        loop_max_correction=(4.0, 0.6),
-        loop_min_gap=10,
-    )
-    res = posegraph_slam(pts, lo.poses, scans.stamps, config=cfg)
+    pts = keyframe_points(scans, None, voxel=0.05, max_range=30.0)
+    res = posegraph_slam(pts, lo.poses, scans.stamps, config=CARMEN_SLAM)
     t_slam = time.perf_counter() - t0
     duration = float(scans.stamps[-1] - scans.stamps[0])
     r_lo = relations_error(Trajectory.from_se2(scans.stamps, lo.poses), rel)
