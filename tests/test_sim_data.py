@@ -5,22 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import yaml
+from helpers import ROBOT_BAG_TYPES
 
 from lego_slam import data
 from lego_slam import geometry as geo
 from lego_slam.sim.world import load_world
 
-EXPECTED_TYPES = {
-    "/scan": "sensor_msgs/msg/LaserScan",
-    "/joint_states": "sensor_msgs/msg/JointState",
-    "/odom": "nav_msgs/msg/Odometry",
-    "/imu": "sensor_msgs/msg/Imu",
-    "/tf": "tf2_msgs/msg/TFMessage",
-    "/tf_static": "tf2_msgs/msg/TFMessage",
-    "/camera/camera/color/image_raw/compressed": "sensor_msgs/msg/CompressedImage",
-    "/camera/camera/color/camera_info": "sensor_msgs/msg/CameraInfo",
-    "/ground_truth": "geometry_msgs/msg/PoseStamped",
-}
 BAGS = ("room_loop", "room_spin")
 
 
@@ -35,7 +25,7 @@ def test_bundled_bag_opens_in_plain_rosbags(name):
 
     path = data.path(f"bags/{name}")
     with AnyReader([path]) as reader:
-        assert {c.topic: c.msgtype for c in reader.connections} == EXPECTED_TYPES
+        assert {c.topic: c.msgtype for c in reader.connections} == ROBOT_BAG_TYPES
         counts = {c.topic: c.msgcount for c in reader.connections}
         duration = (reader.end_time - reader.start_time) * 1e-9
     truth = yaml.safe_load((path / "truth.yaml").read_text())

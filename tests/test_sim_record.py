@@ -7,24 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from helpers import ROBOT_BAG_TYPES
 
 from lego_slam import data
 from lego_slam import geometry as geo
 from lego_slam.cli import main
 from lego_slam.sim.record import TOPICS, record, simulate, write_bag
 from lego_slam.sim.world import load_world
-
-EXPECTED_TYPES = {
-    "/scan": "sensor_msgs/msg/LaserScan",
-    "/joint_states": "sensor_msgs/msg/JointState",
-    "/odom": "nav_msgs/msg/Odometry",
-    "/imu": "sensor_msgs/msg/Imu",
-    "/tf": "tf2_msgs/msg/TFMessage",
-    "/tf_static": "tf2_msgs/msg/TFMessage",
-    "/camera/camera/color/image_raw/compressed": "sensor_msgs/msg/CompressedImage",
-    "/camera/camera/color/camera_info": "sensor_msgs/msg/CameraInfo",
-    "/ground_truth": "geometry_msgs/msg/PoseStamped",
-}
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +44,7 @@ def test_plain_rosbags_sees_the_real_robots_topics_and_types(short_bag):
     sim, path = short_bag
     with AnyReader([path]) as reader:
         types = {c.topic: c.msgtype for c in reader.connections}
-        assert types == EXPECTED_TYPES
+        assert types == ROBOT_BAG_TYPES
         frames = {}
         for conn, _, raw in reader.messages():
             msg = reader.deserialize(raw, conn.msgtype)
