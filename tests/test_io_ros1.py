@@ -7,6 +7,7 @@ import shutil
 
 import numpy as np
 import pytest
+from helpers import laser_scan
 
 from lego_slam import geometry as geo
 from lego_slam.errors import RecordingError
@@ -73,18 +74,7 @@ def _write_ros1(path, compression=None, n=12):
             sec, nsec = int(t), int(round((t - int(t)) * 1e9))
             stamp = T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
             hdr = T["std_msgs/msg/Header"](seq=i, stamp=stamp, frame_id="/laser")
-            scan = T["sensor_msgs/msg/LaserScan"](
-                header=hdr,
-                angle_min=-1.5,
-                angle_max=1.5,
-                angle_increment=3.0 / 89,
-                time_increment=0.0,
-                scan_time=0.1,
-                range_min=0.05,
-                range_max=4.5,
-                ranges=ranges[i],
-                intensities=np.zeros(0, np.float32),
-            )
+            scan = laser_scan(T, hdr, ranges[i], angle_min=-1.5, angle_max=1.5, range_max=4.5)
             ns = sec * 1_000_000_000 + nsec
             w.write(c_scan, ns, ts.serialize_ros1(scan, "sensor_msgs/msg/LaserScan"))
             q = geo.quat_from_yaw(0.1 * i)

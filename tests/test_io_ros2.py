@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import yaml
+from helpers import laser_scan
 
 from lego_slam import geometry as geo
 from lego_slam.errors import RecordingError
@@ -321,18 +322,7 @@ def test_zstd_compressed_bags(tmp_path, storage, mode):
             hdr = T["std_msgs/msg/Header"](
                 stamp=T["builtin_interfaces/msg/Time"](sec=5, nanosec=i * 10**8), frame_id="laser"
             )
-            msg = T["sensor_msgs/msg/LaserScan"](
-                header=hdr,
-                angle_min=-1.0,
-                angle_max=1.0,
-                angle_increment=2.0 / 49,
-                time_increment=0.0,
-                scan_time=0.1,
-                range_min=0.05,
-                range_max=6.0,
-                ranges=ranges[i],
-                intensities=np.zeros(0, np.float32),
-            )
+            msg = laser_scan(T, hdr, ranges[i], angle_min=-1.0, angle_max=1.0, range_max=6.0)
             w.write(c, 5 * 10**9 + i * 10**8, ts.serialize_cdr(msg, "sensor_msgs/msg/LaserScan"))
     s = open_recording(path).scan()
     np.testing.assert_array_equal(s.ranges, ranges)
