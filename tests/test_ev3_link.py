@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import socket
 import threading
@@ -173,59 +174,62 @@ def test_a_laptop_of_another_protocol_version_is_refused_with_the_reason(brick, 
     assert logged(caplog_info, "wrong protocol version: laptop speaks v2, brick speaks v1")
 
 
-def test_the_client_gives_up_on_a_brick_of_another_version(caplog_info):
+#: the robot geometry the hand-made bricks below announce in their WELCOME
+GEOM = dict(
+    wheel_radius=0.028,
+    track_width=0.125,
+    ticks_per_rev=360,
+    state_rate_hz=50,
+    watchdog_s=0.5,
+    max_wheel_speed=900,
+)
+
+
+@contextlib.contextmanager
+def fake_brick(serve, backlog=1):
+    """A loopback listening socket answered by ``serve(server)`` on a thread; yields its port.
+
+    On exit the socket is closed (ending a ``serve`` blocked in ``accept``) and the thread joined.
+    """
     server = socket.socket()
     server.bind(("127.0.0.1", 0))
-    server.listen(1)
-    geom = dict(
-        wheel_radius=0.028,
-        track_width=0.125,
-        ticks_per_rev=360,
-        state_rate_hz=50,
-        watchdog_s=0.5,
-        max_wheel_speed=900,
-    )
+    server.listen(backlog)
+    t = threading.Thread(target=serve, args=(server,), daemon=True)
+    t.start()
+    try:
+        yield server.getsockname()[1]
+    finally:
+        server.close()
+        t.join(5.0)
 
-    def old_brick():
+
+def test_the_client_gives_up_on_a_brick_of_another_version(caplog_info):
+    def old_brick(server):
         conn, _ = server.accept()
         with conn:
             conn.recv(100)
-            conn.sendall(P.encode_welcome(geom, version=7))
+            conn.sendall(P.encode_welcome(GEOM, version=7))
             conn.settimeout(2.0)
             try:
                 conn.recv(100)
             except OSError:
                 pass
 
-    t = threading.Thread(target=old_brick, daemon=True)
-    t.start()
-    client = EV3Client("127.0.0.1", server.getsockname()[1], reconnect_delay=0.1).start()
-    try:
-        assert wait_until(lambda: not client._thread.is_alive(), 3.0)
-    finally:
-        client.stop()
-        server.close()
-        t.join(3.0)
+    with fake_brick(old_brick) as port:
+        client = EV3Client("127.0.0.1", port, reconnect_delay=0.1).start()
+        try:
+            assert wait_until(lambda: not client._thread.is_alive(), 3.0)
+        finally:
+            client.stop()
     assert client.fatal.startswith("protocol version mismatch: brick speaks v7, this laptop v1")
     assert client.connections == 0 and not client.connected.is_set()
     assert logged(caplog_info, "giving up on the brick")
 
 
 def test_a_brick_that_sends_garbage_is_dropped_and_called_again(caplog_info):
-    server = socket.socket()
-    server.bind(("127.0.0.1", 0))
-    server.listen(2)
-    geom = dict(
-        wheel_radius=0.028,
-        track_width=0.125,
-        ticks_per_rev=360,
-        state_rate_hz=50,
-        watchdog_s=0.5,
-        max_wheel_speed=900,
-    )
     calls = []
 
-    def bad_brick():
+    def bad_brick(server):
         server.settimeout(3.0)
         for _ in range(2):  # answer twice, with garbage after the WELCOME
             try:
@@ -235,7 +239,7 @@ def test_a_brick_that_sends_garbage_is_dropped_and_called_again(caplog_info):
             with conn:
                 conn.recv(100)
                 calls.append(time.monotonic())
-                conn.sendall(P.encode_welcome(geom))
+                conn.sendall(P.encode_welcome(GEOM))
                 time.sleep(0.1)  # the client is streaming commands by now
                 conn.sendall(b"\x00\xffnot a frame")
                 conn.settimeout(1.0)
@@ -245,15 +249,12 @@ def test_a_brick_that_sends_garbage_is_dropped_and_called_again(caplog_info):
                 except OSError:
                     pass
 
-    t = threading.Thread(target=bad_brick, daemon=True)
-    t.start()
-    client = EV3Client("127.0.0.1", server.getsockname()[1], reconnect_delay=0.1).start()
-    try:
-        assert wait_until(lambda: client.link_drops >= 2, 4.0)
-    finally:
-        client.stop()
-        server.close()
-        t.join(5.0)
+    with fake_brick(bad_brick, backlog=2) as port:
+        client = EV3Client("127.0.0.1", port, reconnect_delay=0.1).start()
+        try:
+            assert wait_until(lambda: client.link_drops >= 2, 4.0)
+        finally:
+            client.stop()
     assert len(calls) == 2 and client.fatal is None and client.command == (0.0, 0.0)
     assert logged(caplog_info, "lost: protocol error: bad magic b'\\x00\\xff' at stream byte 55")
 
