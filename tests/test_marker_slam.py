@@ -6,11 +6,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from lego_slam import data
 from lego_slam.camera import CameraModel
 from lego_slam.errors import MarkerError
-from lego_slam.geometry import invert_transform
+from lego_slam.geometry import invert_transform, make_transform
 from lego_slam.marker_slam import (
     BundleOptions,
     MarkerMap,
@@ -29,8 +30,10 @@ from lego_slam.marker_slam.io import (
     write_markers_csv,
     write_markers_yaml,
 )
+from lego_slam.marker_slam.motion import WHEELS, camera_motion, motion_priors
 from lego_slam.marker_slam.synthetic import look_at, synthetic_observations
 from lego_slam.sim.world import load_world
+from lego_slam.trajectory import Trajectory
 
 CAM = CameraModel(
     np.array([[611.6, 0, 322.7], [0, 610.9, 237.4], [0, 0, 1]]),
@@ -111,10 +114,21 @@ def test_analytic_jacobian_matches_finite_differences(circle, truth):
     P = circle_cameras()[:8]
     T_cam_map = invert_transform(invert_transform(truth.pose(int(ids[0]))) @ P)
     walls = ((tuple(truth.pose(int(ids[1]))[:3, 2]), 0.1, tuple(int(i) for i in ids[:3])),)
+    rng = np.random.default_rng(5)
+    moves = []  # relative poses off by ~10°, ~5 cm: residual rotations far from zero (J_l⁻¹ matters)
+    for a, b in ((0, 3), (3, 7)):
+        D = make_transform(Rotation.from_rotvec(rng.normal(0, 0.2, 3)).as_matrix(), rng.normal(0, 0.05, 3))
+        moves.append((a, b, invert_transform(P[a]) @ P[b] @ D))
+    W = motion_priors(np.array([P[0], P[3]]), np.arange(2), WHEELS, P[1])[0][3]  # a full 6 × 6 weight
+    rel = ((*moves[0], (0.01, 0.01, 0.02, 0.005, 0.005, 0.01)), (*moves[1], W))
     for opts in (
         BundleOptions(),
         BundleOptions(
-            common_height=True, vertical=True, planes=walls, distances=((0, 3, 0.2, 0.01), (3, 7, 0.3, 0.02))
+            common_height=True,
+            vertical=True,
+            planes=walls,
+            distances=((0, 3, 0.2, 0.01), (3, 7, 0.3, 0.02)),
+            relative_poses=rel,
         ),
     ):
         prob = _Problem(sub, np.arange(8), T_cam_map, ids, T_m, int(ids[0]), opts)
@@ -189,3 +203,26 @@ def test_same_id_twice_in_one_frame_is_reported(circle):
         build_map(twin)
     res = build_map(twin, on_inconsistent="drop")
     assert int(ids[s[0]]) not in res.map and int(ids[s[0]]) in res.inconsistent
+
+
+def test_motion_priors_are_the_camera_motion(circle):
+    _, obs = circle  # frames stamped 0, 1, 2, ... s
+    mount = make_transform(
+        Rotation.from_euler("xyz", [-90, 0, -90], degrees=True).as_matrix(), [0.07, 0, 0.16]
+    )
+    obs = replace(obs, T_base_cam=mount)
+    t = np.arange(2.0, 50.0)
+    se2 = np.column_stack([0.1 * t, np.sin(0.1 * t), 0.05 * t])
+    M = camera_motion(obs, Trajectory.from_se2(t, se2, frame_id="odom"))
+    assert np.isnan(M[:2]).all() and np.isnan(M[50:]).all() and np.isfinite(M[2:50]).all()
+    base = Trajectory.from_se2(t, se2).matrices
+    np.testing.assert_allclose(M[10], base[8] @ mount, atol=1e-12)
+    pri = motion_priors(M, np.array([0, 10, 12, 20, 60]), WHEELS, mount)
+    assert [p[:2] for p in pri] == [(10, 12), (12, 20)]  # frames without a pose are skipped
+    np.testing.assert_allclose(pri[1][2], invert_transform(base[10] @ mount) @ base[18] @ mount, atol=1e-12)
+    # σ in base_link axes (columns of W⁻¹): the base moved d metres and turned 0.05 rad per second
+    for (fa, fb, _, W), k in zip(pri, (2, 8)):
+        d = np.linalg.norm(se2[fb - 2, :2] - se2[fa - 2, :2])
+        sig = WHEELS.sigmas(d, 0.05 * k)
+        np.testing.assert_allclose(np.linalg.norm(np.linalg.inv(W), axis=0), sig, rtol=1e-9)
+        assert sig[2] == WHEELS.rot + WHEELS.rot_per_m * d + WHEELS.rot_per_rad * 0.05 * k

@@ -19,7 +19,9 @@ from lego_slam.marker_slam import (
     observe_recording,
     true_map,
 )
+from lego_slam.marker_slam.motion import WHEELS_GYRO, camera_motion
 from lego_slam.sim.world import load_world
+from lego_slam.slam_pipeline import wheel_gyro_odometry
 from lego_slam.trajectory import Trajectory
 
 ROOM = BundleOptions(common_height=True, vertical=True)
@@ -86,6 +88,23 @@ def test_spin_planar_camera_ate_2cm(spin, spin_walls):
     # the 6-DOF solution of the same frames is worse: pitch/height seen only through 12 cm markers
     _, d = _camera_errors(rec, obs, spin_walls.map, truth)
     assert np.sqrt(np.mean(d**2)) > 1.5 * a_cam.rmse
+
+
+@pytest.fixture(scope="module")
+def loop():
+    rec = open_recording(data.path("bags/room_loop"))
+    obs = observe_recording(rec, 0.12, "DICT_4X4_100", step=2)
+    return rec, obs, true_map(load_world(data.path("worlds/room.yaml")))
+
+
+def test_loop_map_within_3cm_with_the_robots_motion(loop):
+    # camera alone: 14 cm (markers 0-7 never share a frame with the rest; docs/benchmarks/marker_slam.md)
+    rec, obs, truth = loop
+    M = camera_motion(obs, wheel_gyro_odometry(rec))
+    res = build_map(obs, ROOM, walls=True, init=M, motion=M, motion_noise=WHEELS_GYRO, on_inconsistent="drop")
+    e = map_error(res.map, truth)
+    assert len(e.ids) == 52 and e.position_rmse <= 0.03 and e.rotation_rmse < 1.0, e.to_dict()
+    assert res.bundle.rms_final < 0.4  # the prior does not bend the corners
 
 
 def test_cli_markers(tmp_path):

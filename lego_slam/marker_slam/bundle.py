@@ -27,7 +27,9 @@ Optional priors for worlds known to look like that, as extra residuals
 * ``planes``: ``(R_m e_z − n) / σ_p`` and ``(n · t_m − d) / σ_p`` — markers
   stuck on a known (or fitted, :mod:`.walls`) wall plane ``n · p = d``;
 * ``distances``: ``(|C_b − C_a| − d) / σ`` — how far the camera centre
-  ``C = −R_cᵀ t_c`` moved between two frames (odometry).
+  ``C = −R_cᵀ t_c`` moved between two frames (odometry);
+* ``relative_poses``: the whole relative pose of two cameras (the robot's
+  motion from lidar or wheel odometry), :mod:`.relpose`.
 """
 
 from __future__ import annotations
@@ -74,6 +76,9 @@ class BundleOptions:
     distances : tuple of (frame_a, frame_b, metres, sigma) — prior on the distance between
         two camera centres (e.g. from wheel odometry: scale along a drive that never
         closes its loop of co-visible markers); frames are indices of the observations
+    relative_poses : tuple of (frame_a, frame_b, T_ab (4, 4), sigma (6,)) — measured motion of
+        the camera from frame a to frame b (optical frame b in optical frame a) with standard
+        deviations (rotation vector, radians; translation, metres; in frame a), see :mod:`.relpose`
     """
 
     loss: str = "soft_l1"
@@ -91,6 +96,7 @@ class BundleOptions:
     planes: tuple = ()
     sigma_plane: float = 0.002
     distances: tuple = ()
+    relative_poses: tuple = ()
 
 
 @dataclass

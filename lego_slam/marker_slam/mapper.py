@@ -30,6 +30,7 @@ from .graph import covisibility_graph, spanning_tree_map
 from .incremental import map_from_cameras, tracking_map
 from .localize import Localization, localize
 from .markermap import MarkerMap
+from .motion import WHEELS, MotionNoise, motion_priors
 from .observe import Observations
 from .walls import fit_walls
 
@@ -122,6 +123,8 @@ def build_map(
     max_keyframes: int = 150,
     odometry: np.ndarray | None = None,
     odometry_sigma: tuple[float, float] = (0.02, 0.005),
+    motion: np.ndarray | None = None,
+    motion_noise: MotionNoise = WHEELS,
 ) -> MapperResult:
     """Map the markers of ``obs`` (see the module docstring).
 
@@ -144,6 +147,11 @@ def build_map(
         consecutive keyframes becomes a prior (relative σ, absolute σ in metres:
         ``odometry_sigma``); it fixes the scale along drives whose co-visible markers never
         close a loop
+    motion : (F, 4, 4) array, optional — camera poses ``T_odom_cam`` from the robot's own
+        motion (:func:`.motion.camera_motion` of lidar or wheel odometry, NaN where unknown):
+        the whole relative pose between consecutive keyframes becomes a prior
+        (:mod:`.relpose`) with ``motion_noise`` standard deviations; it holds the map together
+        where the co-visible markers never close the loop (``room_loop``)
     inconsistent_px : float, pixels — a sighting the optimised map misses by more
         than this (corner RMS) contradicts its frame; many such → an id at two places
 
@@ -217,6 +225,9 @@ def build_map(
             if np.isfinite(d):
                 dist.append((int(fa), int(fb), d, odometry_sigma[0] * d + odometry_sigma[1]))
         opts = replace(opts, distances=tuple(dist))
+    if motion is not None:
+        M = np.asarray(motion, dtype=float).reshape(obs.n_frames, 4, 4)
+        opts = replace(opts, relative_poses=motion_priors(M, keys, motion_noise, obs.T_base_cam))
     wide = replace(opts, f_scale=max(opts.f_scale, 30.0))
     ba = bundle_adjust(work, start, cams, root, wide)
     if walls:
@@ -235,7 +246,8 @@ def build_map(
         # start again without them: the first solution was pulled by their wrong sightings
         sub = build_map(work.without(bad), options, keyframe_step=keyframe_step, init=init,
                         on_inconsistent="drop", threshold=threshold, inconsistent_px=inconsistent_px,
-                        walls=walls, odometry=odometry, odometry_sigma=odometry_sigma)  # fmt: skip
+                        walls=walls, odometry=odometry, odometry_sigma=odometry_sigma,
+                        motion=motion, motion_noise=motion_noise)  # fmt: skip
         sub.dropped[:0] = sorted(set(dropped) | set(bad))
         sub.inconsistent.update(inconsistent)
         return sub

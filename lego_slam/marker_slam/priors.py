@@ -1,5 +1,7 @@
 """Prior residuals of the bundle adjustment: common height, upright markers, wall planes, distances.
 
+The relative-pose (motion) prior lives in :mod:`.relpose`.
+
 A mixin of :class:`.bundle._Problem`: each prior adds rows to the residual
 vector and their analytic Jacobian entries (see :mod:`.bundle` for the
 formulas and :class:`.bundle.BundleOptions` for the settings).
@@ -11,9 +13,10 @@ import numpy as np
 
 from .lie import left_jacobian
 from .lie import skew as _skew
+from .relpose import RelativePoseTerms
 
 
-class PriorTerms:
+class PriorTerms(RelativePoseTerms):
     """Rows, residuals and Jacobian values of the priors (needs the attributes set by ``_Problem``)."""
 
     def _prior_pattern(self, row):
@@ -59,6 +62,7 @@ class PriorTerms:
             pr += [row] * 12
             pcol += list(6 * ca + np.arange(6)) + list(6 * cb + np.arange(6))
             row += 1
+        row = self._rel_pattern(row, pr, pcol)
         self.prow, self.pcol = np.array(pr, int), np.array(pcol, int)
         return row
 
@@ -90,6 +94,7 @@ class PriorTerms:
             C = -np.einsum("cji,cj->ci", Rc, tc)
             a, b, d, sg = (np.array(v) for v in zip(*self.dist))
             out.append((np.linalg.norm(C[b.astype(int)] - C[a.astype(int)], axis=1) - d) / sg)
+        out.append(self._rel_res(x))
         return np.concatenate(out) if out else np.zeros(0)
 
     def _prior_jac(self, x, phic, Rc, phim, Rm, tm):
@@ -128,4 +133,4 @@ class PriorTerms:
                     dt = -Rc[c].T
                     blocks_ab.append(sign * np.concatenate([u @ dphi, u @ dt]) / sg)
                 vals.append(np.concatenate(blocks_ab))
-        return vals
+        return vals + self._rel_jac(x)
