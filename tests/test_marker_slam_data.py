@@ -105,6 +105,9 @@ def test_loop_map_within_3cm_with_the_robots_motion(loop):
     e = map_error(res.map, truth)
     assert len(e.ids) == 52 and e.position_rmse <= 0.03 and e.rotation_rmse < 1.0, e.to_dict()
     assert res.bundle.rms_final < 0.4  # the prior does not bend the corners
+    # the robot from the camera alone against that map: planar with gated tracking (ICP: 4 cm)
+    planar = localize_planar(obs, res.map, localize(obs, res.map))
+    assert ate(planar.base_trajectory(), rec.ground_truth).rmse < 0.025
 
 
 def test_cli_markers(tmp_path):

@@ -51,6 +51,7 @@ def localize_planar(
     threshold: float = 3.0,
     motion_sigma: tuple[float, float, float] | None = (0.02, 0.02, 0.02),
     max_gap: int = 3,
+    gate: float = 5.0,
 ) -> Localization:
     """Re-solve every located frame of ``loc`` for the robot's ``(x, y, yaw)`` on the floor.
 
@@ -64,7 +65,9 @@ def localize_planar(
         prediction from the previous frames enters as a prior worth one pixel per σ (it only
         matters where few markers are seen, e.g. one face-on marker, whose image hardly changes
         as the camera orbits it); ``None``: frames are independent
-    max_gap : int — frames after which the prediction is dropped
+    max_gap : int — frames after which the prediction is dropped; σ grows with the frames elapsed
+    gate : float — a solution more than ``gate`` σ from the prediction (the robot turned or
+        braked, or the previous pose was wrong) is solved again without it
     """
     F = floor_frame(loc) if floor is None else np.asarray(floor, float)
     Finv = invert_transform(F)
@@ -80,20 +83,34 @@ def localize_planar(
 
     sig = None if motion_sigma is None else np.asarray(motion_sigma, float)
     pred = None  # constant-velocity prediction of this frame's (x, y, yaw)
+    gap = 1
+
+    def prior_chi(p):
+        d = p - pred
+        d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
+        return d / (sig * gap)
 
     def residual(p, obj, img, with_prior=True):
         Tcm = invert_transform(F @ transform_from_se2(p) @ Tbc)
         r = focal * (_project(Tcm, obj) - img).ravel()
         if with_prior and pred is not None and sig is not None:
-            d = p - pred
-            d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
-            r = np.concatenate([r, d / sig])  # 1 px per sigma
+            r = np.concatenate([r, prior_chi(p)])  # 1 px per sigma
         return r
 
     def solve(p, obj, img):
+        p_in = p
+        p = _gauss_newton(p, obj, img, True)
+        if pred is not None and sig is not None and np.abs(prior_chi(p)).max() > gate:
+            p = _gauss_newton(p_in, obj, img, False)  # the corners contradict the prediction
+        return p
+
+    def _gauss_newton(p, obj, img, with_prior):
         for _ in range(iterations):
-            r = residual(p, obj, img)
-            J = np.column_stack([(residual(p + eps * e, obj, img) - r) / eps for e in np.eye(3)])
+            r = residual(p, obj, img, with_prior)
+            with np.errstate(invalid="ignore"):  # a corner behind the camera: inf − inf
+                J = np.column_stack(
+                    [(residual(p + eps * e, obj, img, with_prior) - r) / eps for e in np.eye(3)]
+                )
             if not np.all(np.isfinite(J)):
                 return p
             dp = np.linalg.lstsq(J, -r, rcond=None)[0]
@@ -110,8 +127,9 @@ def localize_planar(
     outlier = loc.outlier.copy()
     prev, prev2, fprev = None, None, -10
     for f in np.flatnonzero(loc.located):
-        if prev is not None and f - fprev <= max_gap:
-            step = (prev - prev2) * (f - fprev) if prev2 is not None else np.zeros(3)
+        gap = f - fprev
+        if prev is not None and gap <= max_gap:
+            step = (prev - prev2) * gap if prev2 is not None else np.zeros(3)
             pred = prev + step
         else:
             pred, prev2 = None, None
