@@ -278,3 +278,69 @@ def test_drawing_outlines_and_axes():
     x_end = CAM.project((T[:3, :3] @ [0.05, 0.0, 0.0] + T[:3, 3])[None])[0].round().astype(int)
     patch = draw_axes(img, CAM, T, 0.06)[x_end[1] - 2 : x_end[1] + 3, x_end[0] - 2 : x_end[0] + 3]
     assert (patch[..., 2] > 200).any() and (patch[..., 0] < 60).any()
+
+
+def test_edge_model_samples_lie_on_black_white_boundaries():
+    from lego_slam.aruco.edges import edge_model, marker_grid
+
+    for mid in (0, 12, 37):
+        m = edge_model("DICT_4X4_100", mid, 4)
+        grid = marker_grid(
+            "DICT_4X4_100", mid
+        )  # margin included: cell (i, j) of the marker is grid[i + 1, j + 1]
+        assert m.cells == 6 and len(m.points) > 4 * 4 * 4  # more than the four outer sides
+        cell = m.points * m.cells + 1.0  # padded-grid units
+        for step, want in ((-0.3, 0.0), (0.3, 1.0)):  # the dark side behind the normal, the light side ahead
+            x, y = (cell + step * m.normals).T
+            assert np.all(grid[y.astype(int), x.astype(int)] == want), mid
+        # on a cell boundary across the edge; a quarter cell or more from the black square's corners
+        across = np.where(m.normals[:, 0] != 0, cell[:, 0], cell[:, 1])
+        assert np.allclose(across % 1, 0)
+        corners = np.array([[1.0, 1.0], [7.0, 1.0], [7.0, 7.0], [1.0, 7.0]])
+        assert np.linalg.norm(cell[:, None] - corners, axis=2).min() >= 0.25 - 1e-9
+
+
+def test_edges_refinement_on_oblique_marker():
+    """All bit edges of the decoded marker: corners and orientation of an oblique far marker improve."""
+    rng = np.random.default_rng(3)
+    lines = MarkerDetector("DICT_4X4_100")
+    edges = MarkerDetector("DICT_4X4_100", refinement="edges", camera=CAM)
+    err = {"lines": [], "edges": []}
+    for angle in (15.0, 30.0):
+        T = make_transform(FACING @ cv2.Rodrigues(np.radians([0.0, angle, 0.0]))[0], [0.05, -0.03, 2.0])
+        truth = CAM.project(marker_object_points(0.12) @ T[:3, :3].T + T[:3, 3])
+        for _ in range(3):
+            img = render_marker(CAM, T, 11, 0.12, rng=rng)
+            for name, det in (("lines", lines), ("edges", edges)):
+                c = det.detect(img).corners_of(11)
+                p = estimate_pose(c, 0.12, CAM, prior=T)
+                ang = np.degrees(rotation_angle(T[:3, :3].T @ p.T_cam_m[:3, :3]))
+                err[name].append((np.sqrt(np.mean(np.sum((c - truth) ** 2, axis=1))), ang))
+    e, li = np.array(err["edges"]), np.array(err["lines"])
+    assert e[:, 0].mean() < 0.75 * li[:, 0].mean(), (e[:, 0], li[:, 0])
+    assert e[:, 1].max() < 0.6 and e[:, 1].mean() < li[:, 1].mean(), (e[:, 1], li[:, 1])
+
+
+def test_tilt_floor_and_covariance_face_on():
+    """Face-on at 2 m: the first-order tilt sigma is 2 sigma Z^2 / (f s^2); the covariance covers the error."""
+    from lego_slam.aruco.accuracy import tilt_floor
+    from lego_slam.aruco.pose import _covariance
+
+    f, s, Z, sigma = 615.0, 0.12, 2.0, 0.05
+    T = make_transform(FACING, [0.0, 0.0, Z])
+    corners = CAM.project(marker_object_points(s) @ T[:3, :3].T + T[:3, 3])
+    C = _covariance(marker_object_points(s), T, CAM, sigma)
+    # both tilt axes (optical x and y, in the marker's plane) have the floor's sigma
+    np.testing.assert_allclose(np.degrees(np.sqrt(np.diag(C)[:2])), tilt_floor(sigma, s, f, Z), rtol=0.03)
+    rng = np.random.default_rng(0)
+    errors, sigmas = [], []
+    for _ in range(200):
+        p = estimate_pose(corners + rng.normal(0.0, sigma, corners.shape), s, CAM, corner_sigma=sigma)
+        errors.append(np.degrees(rotation_angle(T[:3, :3].T @ p.T_cam_m[:3, :3])))
+        sigmas.append(p.rotation_sigma)
+    errors, sigmas = np.array(errors), np.array(sigmas)
+    # the estimator does worse than the first-order floor (the width/height ratio cue) ...
+    assert np.sqrt(np.mean(errors**2)) > np.sqrt(2) * tilt_floor(sigma, s, f, Z)
+    # ... and the covariance, with the spread of the two IPPE solutions, says so: a 2-D Gaussian
+    # error is within 2 sigma 86 % of the time
+    assert np.mean(errors <= 2 * sigmas) > 0.7

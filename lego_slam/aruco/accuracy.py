@@ -15,7 +15,7 @@ import numpy as np
 from ..camera import CameraModel
 from ..geometry import invert_transform, make_transform, rotation_angle
 from .detect import MarkerDetector
-from .pose import estimate_pose
+from .pose import estimate_pose, marker_object_points
 
 
 def viewpoint(T_map_marker: np.ndarray, distance: float, angle: float, height: float = 0.0) -> np.ndarray:
@@ -52,6 +52,39 @@ def viewpoint(T_map_marker: np.ndarray, distance: float, angle: float, height: f
     return np.asarray(T_map_marker, dtype=np.float64) @ T_m_opt
 
 
+def tilt_floor(corner_sigma: float, size: float, focal: float, distance: float) -> float:
+    """Standard deviation (degrees) of the tilt of a face-on square marker from its four corners.
+
+    A marker of side ``s`` face-on at distance ``Z`` tilted by a small ``θ``
+    about an axis in its plane moves each corner, relative to the others, by
+    ``f s² θ / (4 Z²)`` pixels (the keystone: the near side grows, the far
+    side shrinks; everything else a tilt does to first order is a shift the
+    translation explains as well).  Four corners with independent noise of
+    ``σ`` pixels per coordinate then measure ``θ`` with a standard deviation
+    ``σ_θ = σ / (2 · f s² / (4 Z²)) = 2 σ Z² / (f s²)`` radians, per tilt
+    axis.  The corners' *width-to-height* ratio adds a second, quadratic
+    cue (``cos θ``) that makes the error distribution worse, not better, face-on
+    (``docs/benchmarks/aruco.md``).
+
+    Parameters
+    ----------
+    corner_sigma : float
+        Corner noise, pixels (per coordinate).
+    size : float
+        Marker side, metres.
+    focal : float
+        Focal length, pixels.
+    distance : float
+        Camera–marker distance, metres.
+
+    Examples
+    --------
+    >>> round(tilt_floor(0.025, 0.12, 611.25, 2.0), 2)  # the room's markers, the D435, 2 m
+    1.3
+    """
+    return float(np.degrees(2.0 * corner_sigma * distance**2 / (focal * size**2)))
+
+
 def pose_error(T_true: np.ndarray, T_est: np.ndarray) -> tuple[float, float]:
     """``(position error in metres, rotation error in degrees)`` between two ``T_cam_m``."""
     dp = float(np.linalg.norm(T_est[:3, 3] - T_true[:3, 3]))
@@ -71,6 +104,7 @@ def accuracy_sweep(
     detector: MarkerDetector | None = None,
     use_prior: bool = True,
     prior_error_deg: float = 10.0,
+    jpeg_quality: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Pose error of marker ``marker_id`` over a grid of distances and viewing angles.
 
@@ -86,30 +120,40 @@ def accuracy_sweep(
     use_prior : bool
         Disambiguate with a prior ``prior_error_deg`` away from the truth,
         standing for a prediction from the previous frame or a marker map.
+    jpeg_quality : int, optional
+        Pass every frame through JPEG at this quality first (the bags'
+        ``CompressedImage`` stream uses 85).
 
     Returns
     -------
     dict of (N,) arrays: ``distance``, ``angle``, ``detected`` (bool),
     ``position_error`` (m), ``angle_error`` (deg), ``ambiguous`` (bool),
-    ``rotation_sigma`` (deg), ``reprojection_error`` (px); NaN where not detected.
+    ``rotation_sigma`` (deg), ``reprojection_error`` (px), ``corner_error``
+    (px, RMS distance of the detected corners from the true corners projected
+    through the lens); NaN where not detected.
     """
-    from ..sim.camera import render_frame
+    from ..sim.camera import decode_jpeg, encode_jpeg, render_frame
 
     marker = next((m for m in world.markers if m.id == marker_id), None)
     if marker is None:
         raise KeyError(f"world has no marker {marker_id}")
     camera = CameraModel.from_camera_info(params.to_camera_info())
     det = detector or MarkerDetector(marker.dictionary)
+    obj = marker_object_points(marker.size)
     rows = []
     for d in distances:
         for a in angles:
             T_map_opt = viewpoint(marker.T_map_marker, d, a)
             truth = invert_transform(T_map_opt) @ marker.T_map_marker
+            true_corners = camera.project(obj @ truth[:3, :3].T + truth[:3, 3])
             for _ in range(repeats):
-                found = det.detect(render_frame(world, T_map_opt, params, rng))
+                frame = render_frame(world, T_map_opt, params, rng)
+                if jpeg_quality is not None:
+                    frame = decode_jpeg(encode_jpeg(frame, int(jpeg_quality)))
+                found = det.detect(frame)
                 hit = np.flatnonzero(found.ids == marker_id)
                 if hit.size == 0:
-                    rows.append((d, a, False, np.nan, np.nan, False, np.nan, np.nan))
+                    rows.append((d, a, False, np.nan, np.nan, False, np.nan, np.nan, np.nan))
                     continue
                 prior = None
                 if use_prior:
@@ -120,7 +164,8 @@ def accuracy_sweep(
                     found.corners[hit[0]], marker.size, camera, marker_id=marker_id, prior=prior
                 )
                 dp, da = pose_error(truth, p.T_cam_m)
-                rows.append((d, a, True, dp, da, p.ambiguous, p.rotation_sigma, p.error))
+                ce = float(np.sqrt(np.mean(np.sum((found.corners[hit[0]] - true_corners) ** 2, axis=1))))
+                rows.append((d, a, True, dp, da, p.ambiguous, p.rotation_sigma, p.error, ce))
     cols = list(zip(*rows))
     names = [
         "distance",
@@ -131,6 +176,7 @@ def accuracy_sweep(
         "ambiguous",
         "rotation_sigma",
         "reprojection_error",
+        "corner_error",
     ]
     return {
         n: np.asarray(c, dtype=bool if n in ("detected", "ambiguous") else float) for n, c in zip(names, cols)

@@ -13,10 +13,12 @@ import cv2
 import numpy as np
 
 from ..errors import MarkerError
+from .edges import refine_corners_edges
 from .refine import refine_corners_lines
 
 REFINEMENT = {
     "lines": cv2.aruco.CORNER_REFINE_NONE,  # OpenCV's polygon, then refine_corners_lines()
+    "edges": cv2.aruco.CORNER_REFINE_NONE,  # "lines", then refine_corners_edges() over every bit edge
     "none": cv2.aruco.CORNER_REFINE_NONE,
     "subpix": cv2.aruco.CORNER_REFINE_SUBPIX,
     "contour": cv2.aruco.CORNER_REFINE_CONTOUR,
@@ -79,8 +81,11 @@ class MarkerDetector:
         Predefined dictionary name, e.g. ``"DICT_6X6_250"``.
     refinement : str
         Corner refinement: ``"lines"`` (default: edge lines fitted to sub-pixel
-        gradient peaks, :func:`refine_corners_lines`), OpenCV's ``"subpix"``,
-        ``"contour"``, ``"apriltag"``, or ``"none"``.
+        gradient peaks, :func:`refine_corners_lines`), ``"edges"`` (``"lines"``,
+        then a homography fitted to every black/white edge of the decoded
+        marker, :func:`~lego_slam.aruco.edges.refine_corners_edges`: better
+        orientation for oblique markers, see ``docs/benchmarks/aruco.md``),
+        OpenCV's ``"subpix"``, ``"contour"``, ``"apriltag"``, or ``"none"``.
     gamma : float
         Encoding gamma of the image, undone before the ``"lines"`` refinement
         locates edges: cameras (the D435, the simulator) store light as
@@ -101,9 +106,16 @@ class MarkerDetector:
     """
 
     def __init__(
-        self, dictionary: str = "DICT_6X6_250", *, refinement: str = "lines", gamma: float = 2.2, **params
+        self,
+        dictionary: str = "DICT_6X6_250",
+        *,
+        refinement: str = "lines",
+        gamma: float = 2.2,
+        camera=None,
+        **params,
     ) -> None:
         self.dictionary_name = dictionary
+        self.camera = camera
         self.refinement = refinement
         self.gamma = float(gamma)
         self.dictionary = get_dictionary(dictionary)
@@ -125,7 +137,7 @@ class MarkerDetector:
         n = 0 if ids is None else len(ids)
         c = np.array(corners, dtype=np.float32).reshape(n, 4, 2)
         r = np.array(rejected, dtype=np.float32).reshape(len(rejected), 4, 2)
-        if self.refinement == "lines" and n:
+        if self.refinement in ("lines", "edges") and n:
             refined = refine_corners_lines(gray, c, cells=self.dictionary.markerSize + 2, gamma=self.gamma)
             failed = np.all(refined == c, axis=(1, 2))
             if failed.any():
@@ -133,6 +145,10 @@ class MarkerDetector:
                 # OpenCV's sub-pixel corners rather than keeping whole-pixel ones
                 refined[failed] = _subpix(gray, c[failed], self.dictionary.markerSize + 2)
             c = refined
+            if self.refinement == "edges":
+                c, _ = refine_corners_edges(
+                    gray, c, ids.ravel(), self.dictionary_name, camera=self.camera, gamma=self.gamma
+                )
         return MarkerDetection(
             np.zeros(0, np.int32) if ids is None else ids.ravel().astype(np.int32), c, len(rejected), r
         )

@@ -48,11 +48,15 @@ class MarkerPose:
     error_alt : float
         Its RMS reprojection error, pixels.
     covariance : (6, 6) float64, property
-        First-order covariance of ``[rvec, tvec]`` (rad, metres, optical frame)
-        for independent corner noise of ``corner_sigma`` px:
-        ``σ² (JᵀJ)⁻¹`` with ``J`` the projection Jacobian.  Face-on markers
-        have a nearly singular tilt direction: there the figure is large and
-        only a lower bound on the true spread.
+        Covariance of ``[ω, t]`` (rad, metres, optical frame; ``ω`` a small
+        rotation ``R ← exp([ω]×) R``, ``t`` the translation): the
+        first-order ``σ² (JᵀJ)⁻¹`` for independent corner noise of
+        ``corner_sigma`` px (``J`` the projection Jacobian), plus ``w δ δᵀ``
+        with ``δ`` the difference between the two IPPE solutions and ``w`` the
+        other one's probability for that noise (``1 / (1 + exp(4 (e_alt² − e²) / 2σ²))``):
+        the second moment, about the chosen pose, of the two-solution mixture.  Face-on the first-order term alone is a lower bound
+        on the true spread: the tilt is then set as much by the marker's
+        width-to-height ratio, a second-order cue (``docs/benchmarks/aruco.md``).
     """
 
     id: int
@@ -70,7 +74,16 @@ class MarkerPose:
     def covariance(self) -> np.ndarray:
         if self.camera is None:
             raise MarkerError(f"marker {self.id}: pose has no camera to compute its covariance")
-        return _covariance(marker_object_points(self.size), self.T_cam_m, self.camera, self.corner_sigma)
+        C = _covariance(marker_object_points(self.size), self.T_cam_m, self.camera, self.corner_sigma)
+        # the other IPPE solution, weighted by how well it explains the corners against this one
+        # (sums of squared corner residuals 4 e^2, Gaussian noise of corner_sigma)
+        gap = 4.0 * (self.error_alt**2 - self.error**2) / (2.0 * self.corner_sigma**2)
+        weight = 1.0 / (1.0 + np.exp(min(max(gap, -50.0), 50.0)))
+        if weight > 1e-6:
+            w = cv2.Rodrigues(self.T_alt[:3, :3] @ self.T_cam_m[:3, :3].T)[0].ravel()
+            d = np.concatenate([w, self.T_alt[:3, 3] - self.T_cam_m[:3, 3]])
+            C = C + weight * np.outer(d, d)
+        return C
 
     @property
     def rotation_sigma(self) -> float:
@@ -193,10 +206,30 @@ def _rms(obj: np.ndarray, img: np.ndarray, rvec, tvec, camera: CameraModel) -> f
 
 
 def _covariance(obj: np.ndarray, T: np.ndarray, camera: CameraModel, sigma: float) -> np.ndarray:
-    rvec = cv2.Rodrigues(T[:3, :3])[0]
-    _, J = cv2.projectPoints(obj, rvec, T[:3, 3].copy(), camera.K, camera.D)
-    J = J[:, :6]
+    """``σ² (JᵀJ)⁻¹`` over ``[ω, t]``: a small rotation ``R ← exp([ω]×) R`` (optical frame) and the translation.
+
+    (The Jacobian of ``projectPoints`` is over the Rodrigues vector, whose scale
+    differs from an angle by up to π/2 for face-on poses, rotations near π.)
+    """
+    J = np.empty((2 * len(obj), 6))
+    base = _project(obj, T, camera)
+    h = 1e-6
+    for k in range(6):
+        d = np.zeros(6)
+        d[k] = h
+        J[:, k] = (_project(obj, _perturb(T, d), camera) - base) / h
     return sigma**2 * np.linalg.pinv(J.T @ J)
+
+
+def _perturb(T: np.ndarray, d: np.ndarray) -> np.ndarray:
+    out = T.copy()
+    out[:3, :3] = cv2.Rodrigues(np.asarray(d[:3], dtype=np.float64))[0] @ T[:3, :3]
+    out[:3, 3] = T[:3, 3] + d[3:]
+    return out
+
+
+def _project(obj: np.ndarray, T: np.ndarray, camera: CameraModel) -> np.ndarray:
+    return camera.project(obj @ T[:3, :3].T + T[:3, 3]).ravel()
 
 
 def estimate_poses(

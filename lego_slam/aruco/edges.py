@@ -1,0 +1,340 @@
+"""Sub-pixel marker outlines from *every* black/white edge of a decoded marker.
+
+Once a marker's id is decoded its whole bit pattern is known, so besides the
+four outer sides every boundary between a black and a white cell is a known
+straight segment of the marker plane.  :func:`refine_corners_edges` locates
+each of them in the image (intensity profiles across the edge, in linear
+light, sub-pixel centroid of the gradient), and fits the plane-to-image
+homography that puts the model edges through the measured edge points (a
+point-to-line least-squares fit, Huber-weighted against blur, JPEG ringing
+and a neighbour's edge).  The four corners are the fitted homography applied
+to the corners of the square.
+
+Why bother: with the outer sides only, a 12 cm marker face-on at 2 m has its
+tilt measured by corner shifts of a few hundredths of a pixel (see
+``docs/benchmarks/aruco.md``).  The inner edges add 2–4 times as many edge
+points, spread over the marker, and their pixel phases differ, so errors that
+depend on where an edge falls within a pixel (aliasing) average out instead
+of adding up.
+
+With a :class:`~lego_slam.camera.CameraModel` the fit is made in undistorted
+normalised coordinates (lens distortion bends the edges); without one, in
+pixels (fine for small markers near the image centre or rectified images).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+JUNCTION = 0.25  # cells left unsampled next to a perpendicular boundary
+TAPS = 15
+UNIT_CORNERS = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])  # TL, TR, BR, BL
+
+
+@dataclass(frozen=True)
+class EdgeModel:
+    """Edge sample points of one marker on its unit square (x right, y down, TL at the origin).
+
+    Attributes
+    ----------
+    points : (S, 2) float
+        Points on black/white boundaries, unit-square coordinates.
+    normals : (S, 2) float
+        Unit normals of those boundaries, towards the *lighter* side.
+    cells : int
+        Cells across the black square (bits + 2 border cells).
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    cells: int
+
+
+def marker_grid(dictionary: str, marker_id: int) -> np.ndarray:
+    """(cells + 2, cells + 2) float: the marker's cells (1 white, 0 black) inside a one-cell white margin."""
+    from .detect import get_dictionary
+
+    d = get_dictionary(dictionary)
+    cells = d.markerSize + 2
+    img = cv2.aruco.generateImageMarker(d, int(marker_id), cells, borderBits=1)
+    return np.pad((img > 127).astype(float), 1, constant_values=1.0)
+
+
+@functools.lru_cache(maxsize=2048)
+def edge_model(dictionary: str, marker_id: int, per_cell: int = 4) -> EdgeModel:
+    """Sample points on every black/white cell boundary of marker ``marker_id`` (outer sides included).
+
+    Runs of boundary are sampled ``per_cell`` times per cell length; within
+    ``JUNCTION`` of a cell where a perpendicular boundary meets (a corner of
+    the black square, a checker junction) no sample is taken, since the other
+    edge's blur would pull it.  The outer sides assume the usual white margin
+    around the black border.
+
+    Examples
+    --------
+    >>> m = edge_model("DICT_4X4_50", 0)
+    >>> m.cells, m.points.shape[1], bool(np.all(np.abs(np.linalg.norm(m.normals, axis=1) - 1) < 1e-12))
+    (6, 2, True)
+    """
+    g = marker_grid(dictionary, marker_id)  # (c + 2, c + 2)
+    cells = g.shape[0] - 2
+    pts, nrm = [], []
+    for transpose in (False, True):
+        a = g.T if transpose else g
+        # vertical boundaries x = j (between padded columns j and j + 1), rows y in [i, i + 1]
+        diff = a[1:-1, :-1] != a[1:-1, 1:]  # (c, c + 1): [i, j]
+        # a horizontal boundary touching the point (j, i): cells above/below differ left or right of it
+        hor = a[:-1, :] != a[1:, :]  # (c + 1, c + 2): boundary y = i between rows, padded column
+        for j in range(cells + 1):
+            i = 0
+            while i < cells:
+                if not diff[i, j]:
+                    i += 1
+                    continue
+                k = i
+                while k + 1 < cells and diff[k + 1, j] and a[k + 2, j + 1] == a[i + 1, j + 1]:
+                    k += 1
+                y0, y1 = float(i), float(k + 1)
+                if hor[i, j] or hor[i, j + 1]:
+                    y0 += JUNCTION
+                if hor[k + 1, j] or hor[k + 1, j + 1]:
+                    y1 -= JUNCTION
+                n = max(int(round((y1 - y0) * per_cell)), 1)
+                ys = y0 + (np.arange(n) + 0.5) * (y1 - y0) / n
+                sign = 1.0 if a[i + 1, j + 1] > a[i + 1, j] else -1.0
+                for y in ys:
+                    pts.append((y, j) if transpose else (j, y))
+                    nrm.append((0.0, sign) if transpose else (sign, 0.0))
+                i = k + 1
+    return EdgeModel(np.array(pts, float) / cells, np.array(nrm, float), cells)
+
+
+def refine_corners_edges(
+    gray: np.ndarray,
+    corners: np.ndarray,
+    ids: np.ndarray,
+    dictionary: str,
+    *,
+    camera=None,
+    gamma: float = 1.0,
+    passes: int = 2,
+    iterations: int = 3,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Corners of decoded markers from a homography fitted to all their black/white edges.
+
+    Parameters
+    ----------
+    gray : (H, W) uint8 image
+    corners : (N, 4, 2) float
+        Starting corners, pixels, TL, TR, BR, BL (e.g. from :func:`refine_corners_lines`).
+    ids : (N,) int
+        Decoded ids (they give the bit pattern, hence the inner edges).
+    dictionary : str
+        Dictionary name, e.g. ``"DICT_4X4_100"``.
+    camera : CameraModel or None
+        Lens of ``gray``: the fit is made in undistorted coordinates.  None: in pixels.
+    gamma : float
+        Encoding gamma of ``gray`` (intensities are linearised with it).
+    passes, iterations : int
+        Re-sampling passes around the current fit, and Gauss–Newton steps per pass.
+
+    Returns
+    -------
+    corners : (N, 4, 2) float32
+        Refined corners; a marker whose fit failed (cells under 3 px, too few
+        edges found, corners moving by more than half a cell) keeps its input corners.
+    sigma : (N,) float
+        Robust RMS of the edge residuals, pixels (NaN where the fit failed): the
+        noise of one edge point, for weighting.
+    """
+    quads = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
+    ids = np.asarray(ids).ravel()
+    n = len(quads)
+    out = quads.astype(np.float32).copy()
+    sigma = np.full(n, np.nan)
+    if n == 0:
+        return out, sigma
+    cells = edge_model(dictionary, int(ids[0])).cells
+    side_px = np.linalg.norm(np.roll(quads, -1, axis=1) - quads, axis=2)  # (N, 4)
+    usable = side_px.min(axis=1) / cells >= 3.0
+    # about one profile per pixel of edge (closer ones would share their pixels)
+    per_cell = np.clip(np.round(side_px.mean(axis=1) / cells), 2, 8).astype(int)
+    models = [edge_model(dictionary, int(i), int(k)) for i, k in zip(ids, per_cell)]
+    if not usable.any():
+        return out, sigma
+    idx = np.flatnonzero(usable)
+    lut = (255.0 * (np.arange(256) / 255.0) ** float(gamma)).astype(np.float32)
+    img = cv2.LUT(np.ascontiguousarray(gray, dtype=np.uint8), lut)
+    lens = _Lens(camera)
+    counts = np.array([len(models[i].points) for i in idx])
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    P = np.concatenate([models[i].points for i in idx]) - 0.5  # centred unit square
+    N = np.concatenate([models[i].normals for i in idx])
+    owner = np.repeat(np.arange(len(idx)), counts)
+    # conditioned homographies: centred unit square -> (x - centre) / scale in the fit's coordinates
+    q0 = lens.to_plane(quads[idx].reshape(-1, 2)).reshape(-1, 4, 2)
+    centre = q0.mean(axis=1)
+    scale = np.linalg.norm(np.roll(q0, -1, axis=1) - q0, axis=2).mean(axis=1)
+    Hc = _homographies(UNIT_CORNERS - 0.5, (q0 - centre[:, None]) / scale[:, None, None])
+    px_per_unit = lens.pixels_per_unit(centre) * scale  # fit units -> pixels, per marker
+    cell_px = side_px[idx].mean(axis=1) / cells
+    ok = np.ones(len(idx), bool)
+    res_sigma = np.full(len(idx), np.nan)
+    for _ in range(passes):
+        target, valid, weight = _measure(img, lens, Hc, P, N, owner, centre, scale, cells, start)
+        for _ in range(iterations):
+            Hc, res_sigma = _gauss_newton(Hc, P, N, owner, target, valid, weight, start, px_per_unit)
+        enough = np.add.reduceat(valid.astype(int), start) >= 0.5 * counts
+        ok &= enough
+    unit = np.broadcast_to(UNIT_CORNERS - 0.5, (len(idx), 4, 2))
+    fitted = lens.to_pixels(
+        (_apply(Hc[:, None], unit) * scale[:, None, None] + centre[:, None]).reshape(-1, 2)
+    )
+    fitted = fitted.reshape(-1, 4, 2)
+    moved = np.linalg.norm(fitted - quads[idx], axis=2).max(axis=1)
+    ok &= np.isfinite(fitted).all(axis=(1, 2)) & (moved <= 0.5 * cell_px)
+    out[idx[ok]] = fitted[ok]
+    sigma[idx[ok]] = res_sigma[ok]
+    return out, sigma
+
+
+class _Lens:
+    """Pixels <-> the fit's coordinates: undistorted normalised (with a camera) or pixels."""
+
+    def __init__(self, camera) -> None:
+        self.camera = camera
+
+    def to_plane(self, px: np.ndarray) -> np.ndarray:
+        return px.copy() if self.camera is None else self.camera.normalize(px)
+
+    def to_pixels(self, xy: np.ndarray) -> np.ndarray:
+        if self.camera is None:
+            return xy.copy()
+        pts = np.column_stack([xy, np.ones(len(xy))])
+        return self.camera.project(pts)
+
+    def pixels_per_unit(self, xy: np.ndarray) -> np.ndarray:
+        if self.camera is None:
+            return np.ones(len(xy))
+        return np.full(len(xy), 0.5 * (self.camera.K[0, 0] + self.camera.K[1, 1]))
+
+
+def _homographies(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """(M, 3, 3) homographies (h33 = 1) taking the 4 points ``src`` (4, 2) to each ``dst`` (M, 4, 2)."""
+    M = len(dst)
+    A = np.zeros((M, 8, 8))
+    b = np.zeros((M, 8))
+    X, Y = src[:, 0], src[:, 1]
+    for k in range(4):
+        u, v = dst[:, k, 0], dst[:, k, 1]
+        A[:, 2 * k, 0:3] = [X[k], Y[k], 1.0]
+        A[:, 2 * k, 6] = -u * X[k]
+        A[:, 2 * k, 7] = -u * Y[k]
+        A[:, 2 * k + 1, 3:6] = [X[k], Y[k], 1.0]
+        A[:, 2 * k + 1, 6] = -v * X[k]
+        A[:, 2 * k + 1, 7] = -v * Y[k]
+        b[:, 2 * k], b[:, 2 * k + 1] = u, v
+    h = np.linalg.solve(A, b[..., None])[..., 0]
+    return np.concatenate([h, np.ones((M, 1))], axis=1).reshape(M, 3, 3)
+
+
+def _apply(H: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """Homographies (..., 3, 3) applied to points (..., 2)."""
+    w = H[..., 2, 0] * P[..., 0] + H[..., 2, 1] * P[..., 1] + H[..., 2, 2]
+    u = (H[..., 0, 0] * P[..., 0] + H[..., 0, 1] * P[..., 1] + H[..., 0, 2]) / w
+    v = (H[..., 1, 0] * P[..., 0] + H[..., 1, 1] * P[..., 1] + H[..., 1, 2]) / w
+    return np.stack([u, v], axis=-1)
+
+
+def _measure(img, lens, Hc, P, N, owner, centre, scale, cell_count, start):
+    """Edge points found across every model edge: (S, 2) targets in fit units, validity, weights."""
+    H = Hc[owner]
+    eps = 0.02
+    T = np.stack([-N[:, 1], N[:, 0]], axis=1)  # along the edge
+    pts = np.concatenate([P, P + eps * T, P - eps * T, P + eps * N])
+    Hs = np.concatenate([H] * 4)
+    own4 = np.concatenate([owner] * 4)
+    xy = _apply(Hs, pts) * scale[own4, None] + centre[own4]
+    px = lens.to_pixels(xy).reshape(4, -1, 2)
+    base, ahead, behind, light = px
+    tangent = ahead - behind
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    normal *= np.sign(((light - base) * normal).sum(axis=1))[:, None]  # towards the lighter side
+    local = np.linalg.norm(light - base, axis=1) / (eps * cell_count)  # one cell across the edge, px
+    reach = np.clip(0.42 * local, 1.0, 6.0)  # +- reach stays within the cell on both sides
+    u = np.linspace(-1.0, 1.0, TAPS)
+    offs = reach[:, None] * u  # (S, TAPS)
+    grid = (base[:, None, :] + offs[..., None] * normal[:, None, :]).astype(np.float32)
+    prof = cv2.remap(img, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    g = np.maximum(np.diff(prof.astype(np.float64), axis=1), 0.0)  # dark -> light along the normal
+    x = 0.5 * (offs[:, 1:] + offs[:, :-1])
+    half = 0.6 * reach
+    off = x[np.arange(len(x)), np.argmax(g, axis=1)]
+    for _ in range(3):
+        w = g * (np.abs(x - off[:, None]) <= half[:, None])
+        off = (w * x).sum(axis=1) / np.maximum(w.sum(axis=1), 1e-9)
+    contrast = (g * (np.abs(x - off[:, None]) <= half[:, None])).sum(axis=1)
+    med = np.maximum(np.repeat(_segment_median(contrast, start), np.diff(np.append(start, len(P)))), 1e-6)
+    valid = (contrast > 0.4 * med) & (np.abs(off) < reach - 0.5 * half) & (local >= 2.5)
+    weight = np.clip(contrast / med, 0.0, 1.5) ** 2 * valid
+    found = base + off[:, None] * normal
+    target = (lens.to_plane(found) - centre[owner]) / scale[owner, None]
+    return target, valid, weight
+
+
+def _segment_median(values: np.ndarray, start: np.ndarray) -> np.ndarray:
+    ends = np.append(start[1:], len(values))
+    return np.array([np.median(values[a:b]) for a, b in zip(start, ends)])
+
+
+def _gauss_newton(Hc, P, N, owner, target, valid, weight, start, px_per_unit):
+    """One Huber-weighted Gauss–Newton step of the point-to-line fit; returns Hc and residual sigma (px)."""
+    H = Hc[owner]
+    X, Y = P[:, 0], P[:, 1]
+    w = H[:, 2, 0] * X + H[:, 2, 1] * Y + 1.0
+    uv = _apply(H, P)
+    # the model edge's normal in the fit's coordinates (the homography's Jacobian applied to the tangent)
+    Tm = np.stack([-N[:, 1], N[:, 0]], axis=1)
+    e = 1e-3
+    t = _apply(H, P + e * Tm) - _apply(H, P - e * Tm)
+    nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    r = ((uv - target) * nrm).sum(axis=1)
+    ru = r * px_per_unit[owner]
+    # robust scale per marker (MAD, at least 0.02 px), Huber weights at 1.5 sigma
+    mad = np.array(
+        [
+            np.median(np.abs(ru[a:b][valid[a:b]])) if valid[a:b].any() else 1.0
+            for a, b in _ranges(start, len(P))
+        ]
+    )
+    s = np.maximum(1.4826 * mad, 0.02)
+    k = 1.5 * s[owner]
+    huber = np.where(np.abs(ru) <= k, 1.0, k / np.maximum(np.abs(ru), 1e-12))
+    W = weight * huber * valid
+    J = np.zeros((len(P), 8))
+    nu, nv = nrm[:, 0] / w, nrm[:, 1] / w
+    J[:, 0], J[:, 1], J[:, 2] = nu * X, nu * Y, nu
+    J[:, 3], J[:, 4], J[:, 5] = nv * X, nv * Y, nv
+    corr = -(nu * uv[:, 0] + nv * uv[:, 1])
+    J[:, 6], J[:, 7] = corr * X, corr * Y
+    JW = J * W[:, None]
+    A = np.add.reduceat(JW[:, :, None] * J[:, None, :], start, axis=0)
+    b = np.add.reduceat(JW * r[:, None], start, axis=0)
+    A += 1e-9 * np.eye(8)
+    delta = np.linalg.solve(A, -b[..., None])[..., 0]
+    h = Hc.reshape(-1, 9)[:, :8] + delta
+    Hn = np.concatenate([h, np.ones((len(h), 1))], axis=1).reshape(-1, 3, 3)
+    wsum = np.add.reduceat(W, start)
+    rms = np.sqrt(np.add.reduceat(W * ru**2, start) / np.maximum(wsum, 1e-12))
+    return Hn, rms
+
+
+def _ranges(start: np.ndarray, total: int):
+    ends = np.append(start[1:], total)
+    return zip(start, ends)
