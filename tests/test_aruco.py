@@ -344,3 +344,42 @@ def test_tilt_floor_and_covariance_face_on():
     # ... and the covariance, with the spread of the two IPPE solutions, says so: a 2-D Gaussian
     # error is within 2 sigma 86 % of the time
     assert np.mean(errors <= 2 * sigmas) > 0.7
+
+
+def test_simulated_area_sampled_frames_with_edges_refinement():
+    """Pixels that integrate light over their area (supersample 3): what the edges refinement reaches.
+
+    The default frames sample the marker texture at pixel centres, which leaves an
+    edge lying along the pixel grid up to a quarter pixel off (docs/benchmarks/aruco.md).
+    """
+    import dataclasses
+
+    from lego_slam import data
+    from lego_slam.aruco.accuracy import accuracy_sweep
+    from lego_slam.sim.camera import CameraParams
+    from lego_slam.sim.world import load_world
+
+    world = load_world(data.path("worlds/room.yaml"))
+    params = dataclasses.replace(CameraParams(), supersample=3)
+    cam = CameraModel.from_camera_info(params.to_camera_info())
+    r = {
+        m: accuracy_sweep(
+            world,
+            params,
+            12,
+            [1.0, 1.5, 2.0],
+            [0.0, 20.0, 40.0],
+            np.random.default_rng(5),
+            repeats=2,
+            detector=MarkerDetector("DICT_4X4_100", refinement=m, camera=cam),
+        )
+        for m in ("lines", "edges")
+    }
+    e = r["edges"]
+    assert e["detected"].all() and e["position_error"].max() <= 0.005, e["position_error"]
+    oblique = e["angle"] >= 20.0
+    assert e["angle_error"][oblique].max() <= 0.6, e["angle_error"]
+    assert e["angle_error"][~oblique & (e["distance"] <= 1.5)].max() <= 2.5, e["angle_error"]
+    # the inner edges halve the corner noise and the oblique orientation error
+    assert e["corner_error"].mean() < r["lines"]["corner_error"].mean()
+    assert e["angle_error"][oblique].mean() < 0.8 * r["lines"]["angle_error"][oblique].mean()

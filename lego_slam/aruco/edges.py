@@ -122,7 +122,7 @@ def refine_corners_edges(
     camera=None,
     gamma: float = 1.0,
     passes: int = 2,
-    iterations: int = 3,
+    iterations: int = 2,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Corners of decoded markers from a homography fitted to all their black/white edges.
 
@@ -279,17 +279,13 @@ def _measure(img, lens, Hc, P, N, owner, centre, scale, cell_count, start):
         w = g * (np.abs(x - off[:, None]) <= half[:, None])
         off = (w * x).sum(axis=1) / np.maximum(w.sum(axis=1), 1e-9)
     contrast = (g * (np.abs(x - off[:, None]) <= half[:, None])).sum(axis=1)
-    med = np.maximum(np.repeat(_segment_median(contrast, start), np.diff(np.append(start, len(P)))), 1e-6)
+    counts = np.diff(np.append(start, len(P)))
+    med = np.maximum(np.repeat(np.add.reduceat(contrast, start) / counts, counts), 1e-6)  # typical contrast
     valid = (contrast > 0.4 * med) & (np.abs(off) < reach - 0.5 * half) & (local >= 2.5)
     weight = np.clip(contrast / med, 0.0, 1.5) ** 2 * valid
     found = base + off[:, None] * normal
     target = (lens.to_plane(found) - centre[owner]) / scale[owner, None]
     return target, valid, weight
-
-
-def _segment_median(values: np.ndarray, start: np.ndarray) -> np.ndarray:
-    ends = np.append(start[1:], len(values))
-    return np.array([np.median(values[a:b]) for a, b in zip(start, ends)])
 
 
 def _gauss_newton(Hc, P, N, owner, target, valid, weight, start, px_per_unit):
@@ -306,14 +302,9 @@ def _gauss_newton(Hc, P, N, owner, target, valid, weight, start, px_per_unit):
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
     r = ((uv - target) * nrm).sum(axis=1)
     ru = r * px_per_unit[owner]
-    # robust scale per marker (MAD, at least 0.02 px), Huber weights at 1.5 sigma
-    mad = np.array(
-        [
-            np.median(np.abs(ru[a:b][valid[a:b]])) if valid[a:b].any() else 1.0
-            for a, b in _ranges(start, len(P))
-        ]
-    )
-    s = np.maximum(1.4826 * mad, 0.02)
+    # robust scale per marker (1.25 x the mean absolute residual, at least 0.02 px), Huber weights at 1.5 sigma
+    n_valid = np.maximum(np.add.reduceat(valid.astype(float), start), 1.0)
+    s = np.maximum(1.25 * np.add.reduceat(np.abs(ru) * valid, start) / n_valid, 0.02)
     k = 1.5 * s[owner]
     huber = np.where(np.abs(ru) <= k, 1.0, k / np.maximum(np.abs(ru), 1e-12))
     W = weight * huber * valid
@@ -333,8 +324,3 @@ def _gauss_newton(Hc, P, N, owner, target, valid, weight, start, px_per_unit):
     wsum = np.add.reduceat(W, start)
     rms = np.sqrt(np.add.reduceat(W * ru**2, start) / np.maximum(wsum, 1e-12))
     return Hn, rms
-
-
-def _ranges(start: np.ndarray, total: int):
-    ends = np.append(start[1:], total)
-    return zip(start, ends)

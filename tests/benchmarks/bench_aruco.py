@@ -8,11 +8,13 @@ per frame), timed for:
 * the kit: ``MarkerDetector`` (edge-line corner refinement in linear light)
   + ``estimate_poses`` (IPPE_SQUARE, solutions polished by Gauss-Newton, ambiguity
   test, covariance);
+* the kit with ``refinement="edges"`` (a homography fitted to every
+  black/white edge of each decoded marker, in undistorted coordinates);
 * the plain OpenCV recipe a tutorial gives: ``ArucoDetector`` with
   ``CORNER_REFINE_SUBPIX`` + one ``cv2.solvePnP(..., SOLVEPNP_IPPE_SQUARE)``
   per marker.
 
-Goal: the kit at >= 60 frames/s on this machine.  The machine's 2 cores are
+Goal: the kit (both refinements) at >= 60 frames/s on this machine.  The machine's 2 cores are
 shared by several people, so wall-clock rates swing by 3-4x with their load;
 the goal is asserted on the CPU time of one core (``cv2.setNumThreads(1)``,
 ``time.process_time``), which other processes do not inflate.  Wall-clock
@@ -76,12 +78,19 @@ def test_bench_detection_and_pose():
             cv2.solvePnP(obj, c.reshape(4, 2), cam.K, cam.D, flags=cv2.SOLVEPNP_IPPE_SQUARE) for c in corners
         ]
 
+    det_edges = MarkerDetector("DICT_4X4_100", refinement="edges", camera=cam)
+
+    def kit_edges(img):
+        return estimate_poses(det_edges.detect(img), size, cam)
+
     n_markers = [len(kit(f)) for f in frames]
+    assert [len(kit_edges(f)) for f in frames] == n_markers
     assert min(n_markers) >= 2 and sum(n_markers) == sum(len(plain(f)) for f in frames)
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
         t_kit = _time(kit, frames)
+        t_edges = _time(kit_edges, frames)
         t_plain = _time(plain, frames)
         t_detect = _time(lambda f: det.detect(f), frames)
         detections = [det.detect(f) for f in frames]
@@ -93,9 +102,9 @@ def test_bench_detection_and_pose():
     print(
         f"\naruco 640x480, {np.mean(n_markers):.1f} markers/frame, CPU time of one core: "
         f"kit {1 / t_kit:.0f} frames/s ({1e3 * t_kit:.2f} ms; detection {1e3 * t_detect:.2f} ms, "
-        f"poses {1e3 * t_pose:.2f} ms), plain OpenCV subpix + solvePnP {1 / t_plain:.0f} frames/s "
+        f"poses {1e3 * t_pose:.2f} ms), edges {1 / t_edges:.0f} frames/s ({1e3 * t_edges:.2f} ms), plain OpenCV subpix + solvePnP {1 / t_plain:.0f} frames/s "
         f"({1e3 * t_plain:.2f} ms), kit/plain {t_kit / t_plain:.2f}; wall clock ({cv2.getNumThreads()} threads, "
         f"shared machine): kit {1 / wall_kit:.0f} frames/s, plain {1 / wall_plain:.0f} frames/s"
     )
-    assert 1 / t_kit >= 60.0
+    assert 1 / t_kit >= 60.0 and 1 / t_edges >= 60.0
     assert t_kit / t_plain < 3.0  # the edge-line refinement and the pose polish cost at most 3x plain OpenCV
