@@ -31,6 +31,7 @@ from lego_slam.marker_slam.io import (
     write_markers_yaml,
 )
 from lego_slam.marker_slam.motion import WHEELS, camera_motion, motion_priors
+from lego_slam.marker_slam.smoother import _Smoother, smooth_localization
 from lego_slam.marker_slam.synthetic import look_at, synthetic_observations
 from lego_slam.sim.world import load_world
 from lego_slam.trajectory import Trajectory
@@ -226,3 +227,30 @@ def test_motion_priors_are_the_camera_motion(circle):
         sig = WHEELS.sigmas(d, 0.05 * k)
         np.testing.assert_allclose(np.linalg.norm(np.linalg.inv(W), axis=0), sig, rtol=1e-9)
         assert sig[2] == WHEELS.rot + WHEELS.rot_per_m * d + WHEELS.rot_per_rad * 0.05 * k
+
+
+def test_smoother_jacobian_and_known_answer(circle, truth):
+    P, obs = circle
+    obs = obs.subset(np.arange(0, 30))
+    P = P[:30]
+    loc = localize(obs, truth)
+    prob = _Smoother(obs, truth, loc, np.array([0.05, 0.02, 0.1]), np.array([0.03, 0.05, 0.02]), 5.0)
+    x = np.random.default_rng(0).normal(0, 0.05, 6 * prob.C)
+    J = prob.linearize(x)[1].toarray()
+    num = np.empty_like(J)
+    for k in range(len(x)):
+        d = np.zeros(len(x))
+        d[k] = 1e-6
+        num[:, k] = (prob.linearize(x + d, False)[0] - prob.linearize(x - d, False)[0]) / 2e-6
+    assert np.abs(J - num).max() < 1e-4 * np.abs(num).max()
+
+    # constant speed on the circle: better than frame by frame, and the same optimum from a start 5 cm off
+    def rmse(loc_):
+        return np.sqrt(np.mean(np.sum((loc_.T_map_cam[:, :3, 3] - P[:, :3, 3]) ** 2, axis=1)))
+
+    sm = smooth_localization(obs, truth, loc)
+    off = replace(loc, T_map_cam=loc.T_map_cam.copy())
+    off.T_map_cam[:, :3, 3] += np.random.default_rng(4).normal(0, 0.03, (len(P), 3))
+    sm_off = smooth_localization(obs, truth, off)
+    assert rmse(sm) < 0.9 * rmse(loc) and rmse(off) > 0.04
+    assert abs(rmse(sm_off) - rmse(sm)) < 1e-4 and np.nanmax(sm_off.rms) < 0.4

@@ -17,12 +17,13 @@ from lego_slam.marker_slam import (
     localize_planar,
     map_error,
     observe_recording,
+    smooth_localization,
     true_map,
 )
 from lego_slam.marker_slam.motion import WHEELS_GYRO, camera_motion
 from lego_slam.sim.world import load_world
 from lego_slam.slam_pipeline import wheel_gyro_odometry
-from lego_slam.trajectory import Trajectory
+from lego_slam.trajectory import Trajectory, read_tum
 
 ROOM = BundleOptions(common_height=True, vertical=True)
 
@@ -76,6 +77,19 @@ def test_spin_camera_localisation(spin, spin_walls):
     assert np.sqrt(np.mean(d**2)) < 0.06
 
 
+def test_spin_free_6dof_smoothed_camera_ate_2cm(spin, spin_walls):
+    rec, obs, _, _ = spin
+    gt = rec.ground_truth
+    gtc = Trajectory.from_matrices(gt.stamps, gt.matrices @ obs.T_base_cam, frame_id="map")
+    per_frame = localize(obs, spin_walls.map)
+    smooth = smooth_localization(obs, spin_walls.map, per_frame)
+    a_frame, a_smooth = ate(per_frame.camera_trajectory(), gtc), ate(smooth.camera_trajectory(), gtc)
+    assert smooth.located.all()
+    assert a_smooth.rmse <= 0.02 and ate(smooth.base_trajectory(), gt).rmse <= 0.02, a_smooth.rmse
+    assert a_frame.rmse > 2 * a_smooth.rmse  # frame by frame: pitch and height trade (4 cm)
+    assert np.nanmedian(smooth.rms) < 0.5  # the corners still fit (pixels)
+
+
 def test_spin_planar_camera_ate_2cm(spin, spin_walls):
     rec, obs, truth, _ = spin
     loc = localize_planar(obs, spin_walls.map, localize(obs, spin_walls.map))
@@ -106,8 +120,11 @@ def test_loop_map_within_3cm_with_the_robots_motion(loop):
     assert len(e.ids) == 52 and e.position_rmse <= 0.03 and e.rotation_rmse < 1.0, e.to_dict()
     assert res.bundle.rms_final < 0.4  # the prior does not bend the corners
     # the robot from the camera alone against that map: planar with gated tracking (ICP: 4 cm)
-    planar = localize_planar(obs, res.map, localize(obs, res.map))
+    loc = localize(obs, res.map)
+    planar = localize_planar(obs, res.map, loc)
     assert ate(planar.base_trajectory(), rec.ground_truth).rmse < 0.025
+    free = smooth_localization(obs, res.map, loc)  # 6 DOF, constant-velocity smoother
+    assert ate(free.base_trajectory(), rec.ground_truth).rmse < 0.025
 
 
 def test_cli_markers(tmp_path):
@@ -118,6 +135,8 @@ def test_cli_markers(tmp_path):
     lines = (out / "markers.csv").read_text().splitlines()
     assert lines[0] == "id,x,y,z,qx,qy,qz,qw" and len(lines) == 49
     assert (out / "base.tum").exists() and (out / "bag" / "metadata.yaml").exists()
+    gt = open_recording(data.path("bags/room_spin")).ground_truth
+    assert ate(read_tum(out / "base.tum"), gt).rmse <= 0.02
 
 
 def test_cli_wrong_dictionary_exits_2(tmp_path, capsys):

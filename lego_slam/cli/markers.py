@@ -5,7 +5,9 @@ Writes into ``--out DIR``: ``markers.csv`` (id, x, y, z, qx, qy, qz, qw),
 ``camera.tum`` (optical frame in the map) and ``base.tum`` (base_link, via
 the recording's static camera mount), and ``bag/`` — a ROS 2 bag with the
 markers on ``/tf``, a ``/markers`` MarkerArray and the camera
-pose, for RViz2 or Foxglove.  ``--planar`` localises the robot with three
+pose, for RViz2 or Foxglove.  The camera is localised in 6 DOF frame by
+frame, then all poses are smoothed together with a constant-velocity prior
+(``--no-smooth``: frame by frame only).  ``--planar`` localises the robot with three
 degrees of freedom on the floor (and a motion prior).  ``--baseline`` runs the report's ``updateMap``
 (Listing 3) instead of the bundle-adjusted mapper.  The map's frame is the
 first marker seen.
@@ -38,6 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="leave out ids seen at two places instead of stopping")  # fmt: skip
     parser.add_argument("--planar", action="store_true",
                         help="localise the robot on a flat floor: (x, y, yaw) per frame with a motion prior")  # fmt: skip
+    parser.add_argument("--no-smooth", action="store_true",
+                        help="6-DOF poses frame by frame only (no constant-velocity smoother over all frames)")  # fmt: skip
     parser.add_argument("--no-bag", action="store_true", help="do not write the bag")
     parser.add_argument("--progress", action="store_true", help="progress bar while detecting")
 
@@ -54,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
         localize,
         localize_planar,
         observe_recording,
+        smooth_localization,
     )
     from ..marker_slam.io import write_map_bag, write_markers_csv, write_markers_yaml
     from ..trajectory import write_tum
@@ -77,6 +82,9 @@ def run(args: argparse.Namespace) -> int:
         run_info.update(rms_px=res.bundle.rms_final, keyframes=len(res.keyframes),
                         dropped=res.dropped, inconsistent=list(res.inconsistent.values()))  # fmt: skip
     loc = localize(obs, mm)
+    if not args.no_smooth:
+        loc = smooth_localization(obs, mm, loc)
+    run_info["smoothed"] = not args.no_smooth
     if args.planar:
         loc = localize_planar(obs, mm, loc)
     run_info["located_frames"] = int(loc.located.sum())

@@ -6,7 +6,9 @@
 * :mod:`.bundle` — joint optimisation of markers and cameras on corner reprojection;
 * :mod:`.mapper` — the improved pipeline (:func:`build_map`);
 * :mod:`.localize` — robust multi-marker PnP against a fixed map, with tracking;
+* :mod:`.smoother` — all camera poses at once: corners + a constant-velocity prior (free 6 DOF);
 * :mod:`.planar` — the same for a robot on a flat floor: (x, y, yaw) with a motion prior;
+* :mod:`.motion`, :mod:`.relpose` — the robot's odometry as relative-pose priors of the map;
 * :mod:`.incremental`, :mod:`.walls`, :mod:`.synthetic` — tracking start, wall planes, test scenes;
 * :mod:`.priors`, :mod:`.lie` — prior terms of the bundle adjustment, SO(3) helpers;
 * :mod:`.markermap` — the map, the true layout, errors after rigid alignment;
@@ -24,6 +26,7 @@ from .mapper import MapperResult, build_map
 from .markermap import MapError, MarkerMap, map_error, true_map
 from .observe import Observations, observe_frames, observe_recording
 from .planar import floor_frame, localize_planar
+from .smoother import smooth_localization
 
 __all__ = [
     "BaselineResult",
@@ -45,6 +48,7 @@ __all__ = [
     "map_error",
     "observe_frames",
     "observe_recording",
+    "smooth_localization",
     "spanning_tree_map",
     "true_map",
     "update_map",

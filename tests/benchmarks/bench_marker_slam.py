@@ -11,10 +11,20 @@ import numpy as np
 
 from lego_slam import data
 from lego_slam.camera import CameraModel
+from lego_slam.evaluation import ate
 from lego_slam.io import open_recording
-from lego_slam.marker_slam import BundleOptions, build_map, localize, map_error, observe_recording, true_map
+from lego_slam.marker_slam import (
+    BundleOptions,
+    build_map,
+    localize,
+    map_error,
+    observe_recording,
+    smooth_localization,
+    true_map,
+)
 from lego_slam.marker_slam.synthetic import look_at, synthetic_observations
 from lego_slam.sim.world import load_world
+from lego_slam.trajectory import Trajectory
 
 
 def _pipeline(max_keyframes):
@@ -26,27 +36,29 @@ def _pipeline(max_keyframes):
         obs, BundleOptions(common_height=True, vertical=True), walls=True, max_keyframes=max_keyframes
     )
     t2 = time.perf_counter()
-    loc = localize(obs, res.map)
+    loc = smooth_localization(obs, res.map, localize(obs, res.map))  # per frame, then all frames
     t3 = time.perf_counter()
-    return obs, res, loc, (t1 - t0, t2 - t1, t3 - t2)
+    gt = rec.ground_truth
+    gtc = Trajectory.from_matrices(gt.stamps, gt.matrices @ obs.T_base_cam, frame_id="map")
+    return obs, res, loc, (t1 - t0, t2 - t1, t3 - t2), ate(loc.camera_trajectory(), gtc).rmse
 
 
 def test_pipeline_room_spin_frames_per_second():
     truth = true_map(load_world(data.path("worlds/room.yaml")))
     rows = []
     for step in (150, 50):
-        obs, res, loc, (td, tm, tl) = _pipeline(step)
+        obs, res, loc, (td, tm, tl), a_cam = _pipeline(step)
         e = map_error(res.map, truth)
         fps = obs.n_frames / (td + tm + tl)
-        rows.append((step, fps, e.position_rmse, e.rotation_rmse))
+        rows.append((step, fps, e.position_rmse, e.rotation_rmse, a_cam))
         print(
             f"max_keyframes={step}: {obs.n_frames} frames, detection+pose {td:.2f} s, mapping {tm:.2f} s "
             f"({len(res.keyframes)} keyframes, {res.bundle.nfev} evaluations), localisation {tl:.2f} s "
             f"→ {fps:.1f} frames/s; map {1000 * e.position_rmse:.1f} mm / {e.rotation_rmse:.2f}°; "
-            f"{int(loc.located.sum())} frames located"
+            f"{int(loc.located.sum())} frames located, camera ATE {100 * a_cam:.2f} cm"
         )
     default = rows[0]  # build_map's default (max_keyframes=150); 50 keyframes: faster, ~1 cm
-    assert default[2] < 0.01 and default[3] < 1.0
+    assert default[2] < 0.01 and default[3] < 1.0 and default[4] <= 0.02
     assert default[1] >= 30.0, f"{default[1]:.1f} frames/s"
 
 
