@@ -141,9 +141,12 @@ class MarkerDetector:
             refined = refine_corners_lines(gray, c, cells=self.dictionary.markerSize + 2, gamma=self.gamma)
             failed = np.all(refined == c, axis=(1, 2))
             if failed.any():
-                # the edge-line fit was refused (blur, a neighbour's edge): fall back to
-                # OpenCV's sub-pixel corners rather than keeping whole-pixel ones
-                refined[failed] = _subpix(gray, c[failed], self.dictionary.markerSize + 2)
+                # the edge-line fit was refused (blur, a neighbour's edge, or a polygon corner
+                # too far off: small or steep markers): fall back to OpenCV's sub-pixel corners,
+                # and fit the edge lines once more from there
+                cells = self.dictionary.markerSize + 2
+                sub = _subpix(gray, c[failed], cells)
+                refined[failed] = refine_corners_lines(gray, sub, cells=cells, gamma=self.gamma, limit=0.7)
             c = refined
             if self.refinement == "edges":
                 c, _ = refine_corners_edges(

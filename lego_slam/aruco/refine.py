@@ -22,7 +22,7 @@ _NEXT = np.array([1, 2, 3, 0])
 
 
 def refine_corners_lines(
-    gray: np.ndarray, corners: np.ndarray, cells: int = 8, gamma: float = 1.0
+    gray: np.ndarray, corners: np.ndarray, cells: int = 8, gamma: float = 1.0, limit: float = 0.4
 ) -> np.ndarray:
     """Refine marker corners by intersecting straight lines fitted to each side's edge.
 
@@ -34,7 +34,7 @@ def refine_corners_lines(
     outlying points); each corner becomes the intersection of its two sides.
     A second pass samples around the first pass's lines where they moved by
     more than 0.4 of the profiles' reach.  A marker whose
-    corners would move by more than 0.4 cell keeps its previous corners.
+    corners would move by more than ``limit`` cell keeps its previous corners.
 
     Parameters
     ----------
@@ -46,6 +46,8 @@ def refine_corners_lines(
     gamma : float
         Encoding gamma of ``gray``; intensities are linearised with it first
         (a blurred edge is symmetric in linear light, not after gamma encoding).
+    limit : float
+        Largest corner move accepted, cells.
 
     Returns
     -------
@@ -59,7 +61,7 @@ def refine_corners_lines(
     sides = np.linalg.norm(quads[:, _NEXT] - quads, axis=2)  # (N, 4): side i from corner i to i+1
     # profiles across side i run along its neighbours: their length sets the cell size there
     reach = np.clip(0.3 * 0.5 * (sides[:, _PREV] + sides[:, _NEXT]) / cells, 0.75, 3.0)
-    limit = 0.4 * sides.mean(axis=1) / cells
+    limit = float(limit) * sides.mean(axis=1) / cells
     active = sides.min(axis=1) >= 8
     current = quads.copy()
     for _ in range(2):
