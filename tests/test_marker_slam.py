@@ -216,6 +216,8 @@ def test_motion_priors_are_the_camera_motion(circle):
     se2 = np.column_stack([0.1 * t, np.sin(0.1 * t), 0.05 * t])
     M = camera_motion(obs, Trajectory.from_se2(t, se2, frame_id="odom"))
     assert np.isnan(M[:2]).all() and np.isnan(M[50:]).all() and np.isfinite(M[2:50]).all()
+    with pytest.raises(MarkerError, match="motion trajectory 'late' .* covers none of the 120 image stamps"):
+        camera_motion(obs, Trajectory.from_se2(t + 500, se2, name="late"))
     base = Trajectory.from_se2(t, se2).matrices
     np.testing.assert_allclose(M[10], base[8] @ mount, atol=1e-12)
     pri = motion_priors(M, np.array([0, 10, 12, 20, 60]), WHEELS, mount)

@@ -20,6 +20,7 @@ from lego_slam.marker_slam import (
     smooth_localization,
     true_map,
 )
+from lego_slam.marker_slam.io import read_markers_csv
 from lego_slam.marker_slam.motion import WHEELS_GYRO, camera_motion
 from lego_slam.sim.world import load_world
 from lego_slam.slam_pipeline import wheel_gyro_odometry
@@ -137,6 +138,15 @@ def test_cli_markers(tmp_path):
     assert (out / "base.tum").exists() and (out / "bag" / "metadata.yaml").exists()
     gt = open_recording(data.path("bags/room_spin")).ground_truth
     assert ate(read_tum(out / "base.tum"), gt).rmse <= 0.02
+
+
+def test_cli_markers_loop_with_motion(tmp_path, loop):
+    out = tmp_path / "loop"
+    bag = str(data.path("bags/room_loop"))
+    args = ["markers", bag, "--out", str(out), "--step", "4", "--constrain", "--motion", "gyro", "--no-bag"]
+    assert main(args + ["--drop-inconsistent"]) == 0
+    e = map_error(read_markers_csv(out / "markers.csv", 0.12), loop[2])
+    assert len(e.ids) == 52 and e.position_rmse <= 0.03, e.to_dict()  # camera only: 14 cm
 
 
 def test_cli_wrong_dictionary_exits_2(tmp_path, capsys):

@@ -9,7 +9,12 @@ pose, for RViz2 or Foxglove.  The camera is localised in 6 DOF frame by
 frame, then all poses are smoothed together with a constant-velocity prior
 (``--no-smooth``: frame by frame only).  ``--planar`` localises the robot with three
 degrees of freedom on the floor (and a motion prior).  ``--baseline`` runs the report's ``updateMap``
-(Listing 3) instead of the bundle-adjusted mapper.  The map's frame is the
+(Listing 3) instead of the bundle-adjusted mapper.  ``--motion SOURCE``
+keeps the robot's own motion between keyframes as a relative-pose prior of
+the bundle adjustment (and starts the map from it): ``gyro`` (wheel odometry
+with the gyro's heading), ``wheels`` or ``lidar`` (ICP odometry) — needed when
+the camera never sees the two ends of its drive together (``room_loop``);
+the map then uses the camera *and* that odometry.  The map's frame is the
 first marker seen.
 """
 
@@ -40,6 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="leave out ids seen at two places instead of stopping")  # fmt: skip
     parser.add_argument("--planar", action="store_true",
                         help="localise the robot on a flat floor: (x, y, yaw) per frame with a motion prior")  # fmt: skip
+    parser.add_argument("--motion", choices=("gyro", "wheels", "lidar"),
+                        help="robot motion (odometry) as a prior between keyframes of the map")  # fmt: skip
     parser.add_argument("--no-smooth", action="store_true",
                         help="6-DOF poses frame by frame only (no constant-velocity smoother over all frames)")  # fmt: skip
     parser.add_argument("--no-bag", action="store_true", help="do not write the bag")
@@ -75,8 +82,13 @@ def run(args: argparse.Namespace) -> int:
     else:
         opts = BundleOptions(common_height=args.constrain, vertical=args.constrain)
         on_bad = "drop" if args.drop_inconsistent else "raise"
+        kw = {}
+        if args.motion:
+            M, noise = _motion(rec, obs, args.motion)
+            kw = dict(init=M, motion=M, motion_noise=noise)
+            run_info["motion"] = args.motion
         res = build_map(
-            obs, opts, keyframe_step=args.keyframe_step, on_inconsistent=on_bad, walls=args.constrain
+            obs, opts, keyframe_step=args.keyframe_step, on_inconsistent=on_bad, walls=args.constrain, **kw
         )
         mm = res.map
         run_info.update(rms_px=res.bundle.rms_final, keyframes=len(res.keyframes),
@@ -100,3 +112,20 @@ def run(args: argparse.Namespace) -> int:
     for msg in run_info.get("inconsistent", []):
         print(f"warning: {msg}", file=sys.stderr)
     return 0
+
+
+def _motion(rec, obs, source: str):
+    """(F, 4, 4) camera poses from the recording's odometry ``source`` and its noise preset."""
+    from ..marker_slam.motion import LIDAR, WHEELS, WHEELS_GYRO, camera_motion
+
+    if source == "gyro":
+        from ..slam_pipeline import wheel_gyro_odometry
+
+        return camera_motion(obs, wheel_gyro_odometry(rec)), WHEELS_GYRO
+    if source == "wheels":
+        from ..odometry import odometry_from_joints
+
+        return camera_motion(obs, odometry_from_joints(rec.joints())), WHEELS
+    from ..icp.odometry import odometry_from_recording
+
+    return camera_motion(obs, odometry_from_recording(rec).trajectory), LIDAR

@@ -88,9 +88,13 @@ def camera_motion(obs: Observations, base: Trajectory) -> np.ndarray:
         )
     t = obs.stamps
     inside = (t >= base.stamps[0]) & (t <= base.stamps[-1])
+    if not inside.any():
+        raise MarkerError(
+            f"{obs.source}: motion trajectory {base.name!r} ({base.stamps[0]:.3f}..{base.stamps[-1]:.3f} s) "
+            f"covers none of the {obs.n_frames} image stamps"
+        )
     out = np.full((obs.n_frames, 4, 4), np.nan)
-    if inside.any():
-        out[inside] = base.interpolate(t[inside]).matrices @ obs.T_base_cam
+    out[inside] = base.interpolate(t[inside]).matrices @ obs.T_base_cam
     return out
 
 
