@@ -41,3 +41,7 @@ class MarkerError(LegoSlamError):
 
 class PoseGraphError(LegoSlamError):
     """A pose graph, g2o file or loop-closure input is invalid."""
+
+
+class ConfigError(LegoSlamError, ValueError):
+    """A parameter is out of its valid range (still a ``ValueError`` for callers that catch that)."""
