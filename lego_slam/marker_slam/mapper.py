@@ -14,7 +14,10 @@ Steps of :func:`build_map`:
    markers of the frame can explain, in many frames, is two physical markers
    sharing an id (or a marker that moved) — reported, or dropped on request;
 5. bundle adjustment of all markers and cameras (:mod:`.bundle`), which
-   also closes the loop when the camera comes back to the first markers.
+   also closes the loop when the camera comes back to the first markers —
+   and, given the robot's odometry (``motion=``, :mod:`.motion`), keeps its
+   relative motion between keyframes as a prior where the co-visible
+   markers never close the loop.
 """
 
 from __future__ import annotations
