@@ -33,6 +33,7 @@ from lego_slam.marker_slam.io import (
 from lego_slam.marker_slam.motion import WHEELS, camera_motion, motion_priors
 from lego_slam.marker_slam.smoother import _Smoother, smooth_localization
 from lego_slam.marker_slam.synthetic import look_at, synthetic_observations
+from lego_slam.marker_slam.walls import fit_walls
 from lego_slam.sim.world import load_world
 from lego_slam.trajectory import Trajectory
 
@@ -256,3 +257,14 @@ def test_smoother_jacobian_and_known_answer(circle, truth):
     sm_off = smooth_localization(obs, truth, off)
     assert rmse(sm) < 0.9 * rmse(loc) and rmse(off) > 0.04
     assert abs(rmse(sm_off) - rmse(sm)) < 1e-4 and np.nanmax(sm_off.rms) < 0.4
+
+
+def test_fit_walls_takes_a_badly_turned_marker_by_its_position(truth):
+    T = truth.T.copy()
+    k = int(np.flatnonzero(truth.ids == 24)[0])  # on the x = 5 wall, turned 50° about the vertical
+    T[k, :3, :3] = Rotation.from_euler("z", 50, degrees=True).as_matrix() @ T[k, :3, :3]
+    walls = fit_walls(MarkerMap(truth.ids, T, truth.size), np.array([0.0, 0.0, 1.0]))
+    wall = next(w for w in walls if 24 in w[2])
+    assert np.allclose(wall[0], [-1, 0, 0], atol=1e-6) and abs(wall[1] + 5.0) < 1e-6
+    assert set(wall[2]) == {int(m.id) for m in load_world(data.path("worlds/room.yaml")).markers
+                            if abs(m.T_map_marker[0, 3] - 5.0) < 1e-6}  # fmt: skip

@@ -31,7 +31,8 @@ def fit_walls(
     ----------
     mm : MarkerMap
     up : (3,) — the vertical in the map frame (default: the root marker's y axis)
-    angle_deg : float — normals within this angle may share a wall
+    angle_deg : float — normals within this angle start a wall together; the fitted plane then
+        takes every marker within ``max_offset`` of it that faces its side
     max_offset : float, metres — distance from the wall plane a member may have
     min_markers : int — smaller groups get no plane
 
@@ -55,9 +56,11 @@ def fit_walls(
                 best = g
         if best.sum() < min_markers:
             break
-        for _ in range(2):  # fit, then take the members of the fitted plane
+        for _ in range(2):  # fit, then take the markers in the fitted plane that face its side
+            # (a marker whose orientation is still far off, e.g. 50° after a poor start, joins
+            # by its position and the wall prior turns it)
             normal, offset = _fit_plane(c[best], n[best], up)
-            best = best | (free & (n @ normal > cos) & (np.abs(c @ normal - offset) < max_offset))
+            best = best | (free & (n @ normal > 0) & (np.abs(c @ normal - offset) < max_offset))
         normal, offset = _fit_plane(c[best], n[best], up)
         planes.append((tuple(normal.tolist()), float(offset), tuple(int(i) for i in mm.ids[best])))
         free &= ~best
