@@ -383,3 +383,24 @@ def test_simulated_area_sampled_frames_with_edges_refinement():
     # the inner edges halve the corner noise and the oblique orientation error
     assert e["corner_error"].mean() < r["lines"]["corner_error"].mean()
     assert e["angle_error"][oblique].mean() < 0.8 * r["lines"]["angle_error"][oblique].mean()
+
+
+def test_edges_refinement_without_camera_and_edge_cases():
+    from lego_slam.aruco import refine_corners_edges
+
+    T = make_transform(FACING @ cv2.Rodrigues(np.radians([10.0, 25.0, 0.0]))[0], [0.05, -0.03, 1.2])
+    img = render_marker(CAM, T, 11, 0.12, rng=np.random.default_rng(1))
+    start = MarkerDetector("DICT_4X4_100").detect(img)
+    with_cam, sig = refine_corners_edges(img, start.corners, start.ids, "DICT_4X4_100", camera=CAM, gamma=2.2)
+    # a lens without distortion: fitting in pixels is the same fit
+    in_px, _ = refine_corners_edges(img, start.corners, start.ids, "DICT_4X4_100", gamma=2.2)
+    np.testing.assert_allclose(in_px, with_cam, atol=2e-3)
+    truth = CAM.project(marker_object_points(0.12) @ T[:3, :3].T + T[:3, 3])
+    assert np.abs(with_cam[0] - truth).max() < 0.1 and 0.0 < sig[0] < 0.2
+    # nothing to do, and a marker too small for its inner edges (cells under 3 px): unchanged
+    empty, s0 = refine_corners_edges(img, np.zeros((0, 4, 2)), np.zeros(0, int), "DICT_4X4_100")
+    assert empty.shape == (0, 4, 2) and s0.shape == (0,)
+    tiny = np.array([[[100.0, 100.0], [115.0, 100.0], [115.0, 115.0], [100.0, 115.0]]])
+    out, s1 = refine_corners_edges(img, tiny, np.array([11]), "DICT_4X4_100")
+    np.testing.assert_array_equal(out, tiny.astype(np.float32))
+    assert np.isnan(s1[0])

@@ -31,12 +31,20 @@ when not ambiguous, a face-on marker's tilt is poorly observed (it moves
 the corners only to second order): :attr:`MarkerPose.covariance` says how
 poorly, for weighting in a marker map.
 
+How well a single marker's tilt can be known at all is worked out in
+``docs/benchmarks/aruco.md`` (:func:`.accuracy.tilt_floor`): to first order
+``σ_θ = 2 σ Z² / (f s²)`` for corner noise ``σ`` px, distance ``Z``, focal
+``f`` px and side ``s``; face-on, the width-to-height ratio makes it worse.
+
 Modules: :mod:`.detect` (detector, dictionaries), :mod:`.refine` (edge-line
-corner refinement), :mod:`.pose` (IPPE poses, frames), :mod:`.accuracy`
-(pose error against the simulator's ground truth).
+corner refinement), :mod:`.edges` (corners from every black/white edge of a
+decoded marker, ``refinement="edges"``), :mod:`.pose` (IPPE poses,
+covariance, frames), :mod:`.accuracy` (pose error against the simulator's
+ground truth, the tilt floor).
 """
 
 from .detect import REFINEMENT, MarkerDetection, MarkerDetector, dictionary_names, get_dictionary
+from .edges import refine_corners_edges
 from .pose import (
     MarkerPose,
     camera_in_marker,
@@ -61,5 +69,6 @@ __all__ = [
     "get_dictionary",
     "marker_object_points",
     "poses_in_frame",
+    "refine_corners_edges",
     "refine_corners_lines",
 ]
