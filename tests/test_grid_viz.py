@@ -51,3 +51,12 @@ def test_map_slider_widget():
     assert slider.max == 4 and slider.value == 4
     slider.value = 1  # redraws without error
     assert slider.value == 1
+
+
+def test_map_slider_without_ipywidgets_is_the_static_history(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ipywidgets", None)  # ``import ipywidgets`` raises ImportError
+    hist = [(10.0 + k, OCC) for k in range(5)]
+    fig = map_slider(hist, SPEC)
+    assert [a.get_title() for a in fig.axes] == ["t = 0.0 s", "t = 1.0 s", "t = 3.0 s", "t = 4.0 s"]

@@ -64,3 +64,22 @@ def test_explorer_builds_headless_and_reacts():
     box.children[0].value = 3
     assert box.last_result.config.method == "p2l"
     np.testing.assert_allclose(box.last_result.pose, [0.05, 0.0, 0.02], atol=5e-3)
+
+
+def test_explorer_without_ipywidgets_is_one_static_figure(monkeypatch):
+    import sys
+
+    from matplotlib.figure import Figure
+
+    monkeypatch.setitem(sys.modules, "ipywidgets", None)  # ``import ipywidgets`` raises ImportError
+    scans = [room_scan([0.05 * k, 0.0, 0.02 * k], n_beams=240) for k in range(4)]
+    fig = icp_explorer(scans, gap=2)
+    assert isinstance(fig, Figure) and fig.canvas.manager is None  # not a pyplot figure: shown once
+    res = fig.last_result
+    assert res.config.method == "p2l" and res.config.correspondence == "unique"
+    # the first pair with the default controls: scans[2] onto scans[0]
+    np.testing.assert_allclose(res.pose, [0.1, 0.0, 0.04], atol=5e-3)
+    moved = fig.axes[0].lines[2]
+    np.testing.assert_allclose(np.column_stack(moved.get_data()), res.transform(scans[2]), atol=1e-9)
+    with pytest.raises(ValueError, match="more than 2 scans"):
+        icp_explorer(scans[:2], gap=2)

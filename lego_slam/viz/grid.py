@@ -180,8 +180,9 @@ def map_slider(
     Returns
     -------
     ipywidgets.Widget, or a matplotlib Figure
-        Without ipywidgets (or without a place to show widgets, e.g. a
-        headless run) :func:`plot_history`'s static snapshots are returned instead.
+        Without ipywidgets :func:`plot_history`'s static snapshots are
+        returned instead.  Headless (no front-end, as under ``nbval``) the
+        widget is still built and draws its last snapshot once.
     """
     try:
         import ipywidgets as widgets

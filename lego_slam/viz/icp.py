@@ -7,7 +7,8 @@
   inline in a notebook.
 * :func:`icp_explorer` — an ipywidgets panel (scan index, method,
   correspondence rule, rejection distance, iterations) that works headless:
-  it builds and returns the widget, drawing once even without a front-end.
+  it builds and returns the widget, drawing once even without a front-end;
+  without ipywidgets it returns one static registration figure instead.
 
 Nothing here calls ``plt.show()``; matplotlib and ipywidgets are imported
 inside the functions.
@@ -203,28 +204,30 @@ def icp_explorer(
     Controls: scan index (source = ``scans[i]``, target = ``scans[i − gap]``),
     method (``p2p``/``p2l``), correspondence rule (``nn``/``unique``/``mutual``),
     rejection distance and iteration cap.  Headless (no front-end, as under
-    ``nbval``) the widget is still built and drawn once; without ipywidgets
-    installed a :class:`RuntimeError` says so.
+    ``nbval``) the widget is still built and drawn once.  Without ipywidgets
+    installed it degrades like :func:`lego_slam.viz.grid.map_slider`: the
+    registration of the first pair with the default controls is returned as
+    a static figure.
 
     Parameters
     ----------
     scans : sequence of (N, 2) float
-        Scan points in beam order.
+        Scan points in beam order (metres).  Keep the spacing between
+        consecutive entries constant: every pair is ``gap`` entries apart.
     register : callable, optional
         ``register(source, target, config) -> ICPResult``; default
         :func:`lego_slam.icp.icp` with history.
+    gap : int
+        How many entries of ``scans`` the target lies before the source.
 
     Returns
     -------
-    ipywidgets.VBox
-        ``.children[-1]`` is the output area; ``.update()`` redraws (used by tests).
+    ipywidgets.VBox, or a matplotlib Figure without ipywidgets
+        Both carry ``.last_result`` (the :class:`ICPResult` drawn last).  The
+        widget's ``.children[-1]`` is the output area and ``.update()``
+        redraws (used by tests).  The figure is not registered with pyplot,
+        so a notebook shows it once, as a cell's value or with ``display``.
     """
-    try:
-        import ipywidgets as w
-    except ImportError as exc:  # pragma: no cover - ipywidgets is a notebook extra
-        raise RuntimeError("icp_explorer needs ipywidgets (pip install lego-slam[notebooks])") from exc
-    import matplotlib.pyplot as plt
-
     from ..icp import ICPConfig, ICPTarget, icp
 
     if len(scans) <= gap:
@@ -234,11 +237,24 @@ def icp_explorer(
         return icp(src, ICPTarget(dst, ordered=True), None, cfg, history=True)
 
     register = register or default_register
+    defaults = {"method": "p2l", "correspondence": "unique", "max_distance": 0.3, "max_iterations": 30}
+    try:
+        import ipywidgets as w
+    except ImportError:
+        return _static_registration(
+            scans[gap], scans[0], register(scans[gap], scans[0], ICPConfig(**defaults))
+        )
+    import matplotlib.pyplot as plt
+
     index = w.IntSlider(value=gap, min=gap, max=len(scans) - 1, description="scan")
-    method = w.ToggleButtons(options=["p2p", "p2l"], value="p2l", description="method")
-    rule = w.ToggleButtons(options=["nn", "unique", "mutual"], value="unique", description="matches")
-    dist = w.FloatLogSlider(value=0.3, base=10, min=-2, max=0.5, step=0.05, description="max dist")
-    iters = w.IntSlider(value=30, min=1, max=100, description="iterations")
+    method = w.ToggleButtons(options=["p2p", "p2l"], value=defaults["method"], description="method")
+    rule = w.ToggleButtons(
+        options=["nn", "unique", "mutual"], value=defaults["correspondence"], description="matches"
+    )
+    dist = w.FloatLogSlider(
+        value=defaults["max_distance"], base=10, min=-2, max=0.5, step=0.05, description="max dist"
+    )
+    iters = w.IntSlider(value=defaults["max_iterations"], min=1, max=100, description="iterations")
     out = w.Output()
     box = w.VBox([index, method, rule, dist, iters, out])
     box.last_result = None
@@ -269,3 +285,13 @@ def icp_explorer(
     box.update = update
     update()
     return box
+
+
+def _static_registration(source: np.ndarray, target: np.ndarray, result: ICPResult):
+    """:func:`plot_registration` on a figure pyplot does not track, carrying ``.last_result``."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 6), layout="constrained")
+    plot_registration(source, target, result, ax=fig.add_subplot(1, 1, 1))
+    fig.last_result = result
+    return fig
