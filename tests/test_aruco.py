@@ -92,6 +92,15 @@ def test_real_photo_poses(shared_data):
         # re-projecting the model corners with the pose gives the detected corners
         uv = cam.project(marker_object_points(0.05) @ p.T_cam_m[:3, :3].T + p.T_cam_m[:3, 3])
         assert np.abs(uv - found.corners_of(p.id)).max() < 0.6
+    # all the bit edges: corners within 0.4 px of the edge lines' and more consistent with a rigid
+    # square seen through the calibrated lens (four corners leave two degrees of freedom to check)
+    edges = MarkerDetector("DICT_6X6_250", refinement="edges", camera=cam).detect(img)
+    assert edges.ids.tolist() == found.ids.tolist()
+    assert np.abs(edges.corners - found.corners).max() < 0.4
+    rms = {
+        k: [q.error for q in estimate_poses(d, 0.05, cam)] for k, d in (("lines", found), ("edges", edges))
+    }
+    assert max(rms["edges"]) < 0.25 and np.median(rms["edges"]) < 0.5 * np.median(rms["lines"]), rms
 
 
 @pytest.mark.parametrize("distance", [1.0, 1.5, 2.0])
