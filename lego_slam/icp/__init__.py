@@ -13,7 +13,7 @@ target frame.
 """
 
 from .config import ICPConfig
-from .core import ICPTarget, as_transform, icp
+from .core import ICPTarget, as_transform, icp, p2p_step
 from .listing1 import best_fit_transform, icp_listing1, nearest_neighbours_brute, nearest_neighbours_kdtree
 from .result import ICPResult, IterationState
 
@@ -28,4 +28,5 @@ __all__ = [
     "icp_listing1",
     "nearest_neighbours_brute",
     "nearest_neighbours_kdtree",
+    "p2p_step",
 ]

@@ -15,7 +15,8 @@ Each iteration
    best ``trim_fraction`` of them,
 4. weighs residuals with a robust kernel (Huber, Cauchy),
 5. solves for the update: closed-form weighted Procrustes for
-   point-to-point, the linearised 3×3 normal equations of the point-to-line
+   point-to-point (:func:`p2p_step`, public so that notebooks can check it
+   against numpy's SVD), the linearised 3×3 normal equations of the point-to-line
    distance ``nᵀ(R p + t − q)`` for PL-ICP (Censi 2008),
 6. stops when the update is smaller than ``eps_translation``/``eps_rotation``.
 
@@ -50,7 +51,7 @@ from .config import ICPConfig
 from .result import ICPResult, IterationState
 from .target import ICPTarget, as_transform
 
-__all__ = ["ICPTarget", "icp", "as_transform"]
+__all__ = ["ICPTarget", "icp", "as_transform", "p2p_step"]
 
 
 # --------------------------------------------------------------------------- one iteration's parts
@@ -103,13 +104,42 @@ def _weights(r: np.ndarray, cfg: ICPConfig) -> np.ndarray:
     return 1.0 / (1.0 + a * a)  # cauchy
 
 
-def _p2p_step(p: np.ndarray, q: np.ndarray, w: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Weighted least-squares rotation angle, rotation and translation with ``q ≈ R p + t``.
+def p2p_step(
+    p: np.ndarray, q: np.ndarray, w: np.ndarray | None = None
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """Weighted least-squares rigid motion ``q ≈ R p + t`` of paired 2D points (one point-to-point step).
 
     In 2D the SVD of the cross-covariance has a closed form: the angle is
     ``atan2(Σ w (a × b), Σ w (a · b))`` over centred points, the same proper
     rotation that ``R = Vhᵀ Uᵀ`` with the reflection fix gives.
+
+    Parameters
+    ----------
+    p, q : (N, 2) float
+        Paired points: row ``i`` of ``p`` belongs to row ``i`` of ``q`` (metres).
+    w : (N,) float, optional
+        Non-negative weights, not all zero (default: all 1).
+
+    Returns
+    -------
+    theta : float
+        Rotation angle, radians.
+    R : (2, 2) float
+        The rotation.
+    t : (2,) float
+        The translation, metres.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> p = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]])
+    >>> q = p @ np.array([[0.0, -1.0], [1.0, 0.0]]).T + [1.0, 2.0]   # 90° turn, then (1, 2)
+    >>> theta, R, t = p2p_step(p, q)
+    >>> round(float(np.degrees(theta)), 9), t.round(9).tolist()
+    (90.0, [1.0, 2.0])
     """
+    if w is None:
+        w = np.ones(len(p))
     sw = w.sum()
     mp = w @ p / sw
     mq = w @ q / sw
@@ -121,6 +151,9 @@ def _p2p_step(p: np.ndarray, q: np.ndarray, w: np.ndarray) -> tuple[float, np.nd
     c, s = np.cos(theta), np.sin(theta)
     R = np.array([[c, -s], [s, c]])
     return theta, R, mq - R @ mp
+
+
+_p2p_step = p2p_step  # the former private name (tests/test_icp.py imports it)
 
 
 def _p2l_system(p: np.ndarray, n: np.ndarray, r: np.ndarray, w: np.ndarray | None, centre: np.ndarray):
@@ -197,7 +230,7 @@ def _iterate(src, tgt, R, t, cfg, normals, normal_ok, eps_t, eps_r, max_it, stat
             states.append(IterationState(Tk, si * stride, di.copy(), rmse, n_cand))
         w = _weights(r, cfg) if weighted else None
         if cfg.method == "p2p":
-            theta, Rs, ts = _p2p_step(p, n, np.ones(len(si)) if w is None else w)
+            theta, Rs, ts = p2p_step(p, n, w)
             cen = p.mean(0)
             shift = math.hypot(*(Rs @ cen + ts - cen))
         else:
