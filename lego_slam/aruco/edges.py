@@ -259,8 +259,7 @@ def _measure(img, lens, Hc, P, N, owner, centre, scale, cell_count, start):
     Hs = np.concatenate([H] * 4)
     own4 = np.concatenate([owner] * 4)
     xy = _apply(Hs, pts) * scale[own4, None] + centre[own4]
-    px = lens.to_pixels(xy).reshape(4, -1, 2)
-    base, ahead, behind, light = px
+    base, ahead, behind, light = lens.to_pixels(xy).reshape(4, -1, 2)
     tangent = ahead - behind
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
     normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
@@ -294,10 +293,11 @@ def _gauss_newton(Hc, P, N, owner, target, valid, weight, start, px_per_unit):
     X, Y = P[:, 0], P[:, 1]
     w = H[:, 2, 0] * X + H[:, 2, 1] * Y + 1.0
     uv = _apply(H, P)
-    # the model edge's normal in the fit's coordinates (the homography's Jacobian applied to the tangent)
-    Tm = np.stack([-N[:, 1], N[:, 0]], axis=1)
-    e = 1e-3
-    t = _apply(H, P + e * Tm) - _apply(H, P - e * Tm)
+    # the model edge's normal in the fit's coordinates: the homography's Jacobian applied to the
+    # edge direction (-N_y, N_x); d(u, v)/dX = (H[:, 0] - (u, v) H[2, 0]) / w, and likewise for Y
+    dX = (H[:, :2, 0] - uv * H[:, 2, 0][:, None]) / w[:, None]
+    dY = (H[:, :2, 1] - uv * H[:, 2, 1][:, None]) / w[:, None]
+    t = dX * -N[:, 1:2] + dY * N[:, 0:1]
     nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
     r = ((uv - target) * nrm).sum(axis=1)
