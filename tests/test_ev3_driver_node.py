@@ -13,13 +13,12 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import os
 import threading
 import time
 
 import numpy as np
 import pytest
-from ros2_support import require_ros
+from ros2_support import own_process, require_ros
 
 from lego_slam.ev3.linkproxy import LinkProxy
 from lego_slam.ev3.sim_brick import SimBrick
@@ -28,20 +27,19 @@ from lego_slam.sim.robot import driver_odometry, simulate_drive
 
 require_ros()  # skip without rclpy; under CI=true a failure
 
-# live DDS over loopback: a reliable sample lost on the way is resent about a second later;
-# rerun such a test (its assertions unchanged) before failing it
-pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=2)
-
 
 @pytest.fixture
 def ros(monkeypatch):
-    """An rclpy context on a private, loopback-only domain, with an executor spinning in a thread."""
+    """An rclpy context on a reserved, loopback-only domain, with an executor spinning in a thread."""
     import rclpy
     from rclpy.executors import MultiThreadedExecutor
 
+    from lego_slam.ros2.runtime import DomainReservation
+
+    domain = DomainReservation()
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(150 + os.getpid() % 60))
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain.domain_id))
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     ex = MultiThreadedExecutor(num_threads=2, context=ctx)
@@ -69,7 +67,10 @@ def ros(monkeypatch):
             ex.remove_node(n)
             n.destroy_node()
         ex.shutdown()
+        ex._executor.shutdown(wait=True, cancel_futures=True)  # the executor's worker threads
         ctx.try_shutdown()
+        ctx.destroy()
+        domain.release()
     assert not th.is_alive()
 
 
@@ -110,11 +111,7 @@ def _odom_pose(m):
     return [m.pose.pose.position.x, m.pose.pose.position.y, 2 * np.arctan2(q.z, q.w)]
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="known issue (open in issue 11): passes alone (./kit test tests/test_ev3_driver_node.py) but, "
-    "run after the ROS 2 node tests in the same process, ~25 % of /odom is lost on the way to the listener",
-)
+@own_process()
 def test_scripted_cmd_vel_through_lego_driver_gives_the_simulators_odometry(ros):
     from lego_slam.ev3.driver_node import make_driver
 
@@ -194,6 +191,7 @@ def test_scripted_cmd_vel_through_lego_driver_gives_the_simulators_odometry(ros)
     assert np.all(np.diff(stamps) > 0) and abs(stamps[-1] - time.time()) < 5.0
 
 
+@own_process()
 def test_lego_driver_reports_a_dropped_link_and_the_brick_stops(ros, caplog):
     from lego_slam.ev3.driver_node import make_driver
 
@@ -224,6 +222,7 @@ def test_lego_driver_reports_a_dropped_link_and_the_brick_stops(ros, caplog):
     assert any("watchdog: no frame from the laptop" in r.getMessage() for r in caplog.records)
 
 
+@own_process()
 def test_cmd_timeout_stops_the_robot_when_cmd_vel_goes_silent(ros):
     from lego_slam.ev3.driver_node import make_driver
 

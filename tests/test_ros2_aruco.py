@@ -3,14 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
-from ros2_support import require_ros
+from ros2_support import own_process, require_ros
 
 require_ros()
 
-# live DDS over loopback: a reliable sample lost on the way is resent about a second later and a
-# burst can still miss a deadline; rerun such a test (its assertions unchanged) before failing it
-pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=2)
 
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
@@ -38,6 +34,7 @@ def _markers(msg) -> dict[int, np.ndarray]:
     return out
 
 
+@own_process(timeout=120)
 def test_live_marker_map_equals_offline():
     rec = open_recording(BAG)
     with LiveSession() as s:
@@ -73,6 +70,7 @@ def test_live_marker_map_equals_offline():
     assert np.median(d) < 0.05, np.median(d)
 
 
+@own_process()
 def test_images_wait_for_a_camera_info_that_never_comes():
     with LiveSession() as s:
         node = s.node(ArucoSlamNode, camera_info_topic="/nobody_publishes_this", image_qos="reliable",

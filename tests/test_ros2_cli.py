@@ -9,13 +9,10 @@ import sys
 
 import numpy as np
 import pytest
-from ros2_support import require_ros
+from ros2_support import own_process, require_ros
 
 require_ros()
 
-# live DDS over loopback: a reliable sample lost on the way is resent about a second later and a
-# burst can still miss a deadline; rerun such a test (its assertions unchanged) before failing it
-pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=2)
 
 from nav_msgs.msg import Odometry  # noqa: E402
 
@@ -48,6 +45,7 @@ def _stop(proc: subprocess.Popen, sig=signal.SIGINT, timeout: float = 10.0) -> t
     return proc.returncode, err
 
 
+@own_process()
 def test_cli_nodes_in_their_own_processes():
     procs = []
     try:

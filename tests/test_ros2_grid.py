@@ -6,13 +6,10 @@ import time
 
 import numpy as np
 import pytest
-from ros2_support import require_ros
+from ros2_support import own_process, require_ros
 
 require_ros()
 
-# live DDS over loopback: a reliable sample lost on the way is resent about a second later and a
-# burst can still miss a deadline; rerun such a test (its assertions unchanged) before failing it
-pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=2)
 
 from nav_msgs.msg import OccupancyGrid  # noqa: E402
 
@@ -47,6 +44,7 @@ def offline():
     return {"occ": res.occupancy, "n": n, "last": float(sub.stamps[res.integrated][-1]), "truth": truth}
 
 
+@own_process()
 def test_map_equals_offline_and_scores_the_same(offline):
     with LiveSession() as s:
         # pose_wait: a reliable DDS topic stalls for up to a second when a sample is resent
@@ -70,6 +68,7 @@ def test_map_equals_offline_and_scores_the_same(offline):
     assert live.occupied_precision > 0.9 and live.free_iou > 0.5  # a real map of the room, not an empty grid
 
 
+@own_process()
 def test_pose_source_that_never_appears():
     """No pose topic at all: the node waits and logs, keeps publishing the (unknown) latched grid."""
     with LiveSession() as s:

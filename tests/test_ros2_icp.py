@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
 import pytest
-from ros2_support import require_ros
+from ros2_support import own_process, require_ros
 
 require_ros()
 
-# live DDS over loopback: a reliable sample lost on the way is resent about a second later and a
-# burst can still miss a deadline; rerun such a test (its assertions unchanged) before failing it
-pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=2)
 
 from geometry_msgs.msg import TransformStamped  # noqa: E402
 from nav_msgs.msg import Odometry, Path  # noqa: E402
@@ -34,13 +32,34 @@ LOSSLESS = {"scan_qos": "reliable", "qos_depth": 2000, "odom_wait": 5.0}
 
 @pytest.fixture(scope="module")
 def offline():
-    """``lego-slam icp`` on room_loop: auto prior (wheel odometry) and constant velocity."""
+    """``lego-slam icp`` on room_loop (auto prior = wheel odometry, and constant velocity), first 12 s.
+
+    :func:`odometry_from_recording` on the recording cut to its first 12 s of scans: the lidar
+    odometry is causal (scan k depends on scans 0..k only), so these poses are the full run's.
+    """
     rec = open_recording(BAG)
+    n12 = int(np.sum(rec.scan().stamps < rec.start + 12.0))
+    first = _FirstScans(rec, n12)
     return {
-        "odom": odometry_from_recording(rec).trajectory,
-        "cv": odometry_from_recording(rec, use_odometry=False).trajectory,
+        "odom": odometry_from_recording(first).trajectory,
+        "cv": odometry_from_recording(first, use_odometry=False).trajectory,
         "n10": int(np.sum(rec.scan().stamps < rec.start + 10.0)),
     }
+
+
+class _FirstScans:
+    """A recording whose scan stream is cut to its first ``n`` scans (everything else as recorded)."""
+
+    def __init__(self, rec, n: int) -> None:
+        self._rec, s = rec, rec.scan()
+        cut = None if s.intensities is None else s.intensities[:n]
+        self._scans = dataclasses.replace(s, stamps=s.stamps[:n], ranges=s.ranges[:n], intensities=cut)
+
+    def scan(self, topic=None):
+        return self._scans
+
+    def __getattr__(self, name):
+        return getattr(self._rec, name)
 
 
 def _match(live: list, traj) -> tuple[int, float, float]:
@@ -59,6 +78,7 @@ def _play(session, **params):
     return session.node(BagPlayer, spin=False, **{**base, **params}).play()
 
 
+@own_process()
 def test_odom_icp_equals_offline_cli(offline):
     with LiveSession() as s:
         node = s.node(IcpOdometryNode, publish_tf=True, **LOSSLESS)
@@ -85,6 +105,7 @@ def test_odom_icp_equals_offline_cli(offline):
     assert np.median(node.step_seconds) < 0.1  # keeps up with 10 Hz (the benchmark measures the headroom)
 
 
+@own_process()
 def test_late_player_dropped_scan_and_no_odometry(offline):
     """The node starts alone (no /scan, no /odom, no TF), survives it, then gets scans only, one dropped."""
     with LiveSession() as s:
@@ -104,11 +125,7 @@ def test_late_player_dropped_scan_and_no_odometry(offline):
     assert n >= 15 and dpos < 0.02  # one missing scan changes the keyframes slightly, not the odometry
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="known issue (open in issue 10): replayed live, the node receives only 40-60 % of the demo "
-    "bag's 360 converted ROS 1 scans on an idle machine while another subscriber gets ~99 %; under load it passed",
-)
+@own_process()
 def test_real_ros1_bag_with_a_broken_index(shared_data):
     """The 2010 Hokuyo demo bag (ROS 1, index rosbags cannot read, no odometry, no TF) replayed live."""
     bag = shared_data("rosbag1/laser_scan_matcher_demo.bag")
@@ -124,6 +141,23 @@ def test_real_ros1_bag_with_a_broken_index(shared_data):
         assert counts == {"/scan": 360}
         assert s.wait_for(lambda: len(got) >= 360, timeout=30)
         assert node.odometry.n_fallbacks == 0
+        assert (node.n_scans_received, node.n_dropped, node.n_lost) == (360, 0, 0)
     n, dpos, dyaw = _match(got, off)
     assert n == 360 and dpos < 1e-9 and dyaw < 1e-9
     assert off.path_length > 1.0  # the demo walks a few metres: real registrations were compared
+
+
+@own_process()
+def test_a_full_queue_drops_the_oldest_scans_and_counts_them(offline):
+    """Scans held (waiting for a mount that never comes) beyond ``queue_size``: the oldest go, counted."""
+    with LiveSession() as s:
+        node = s.node(IcpOdometryNode, scan_qos="reliable", qos_depth=200, queue_size=5, mount_wait=3.0,
+                      prior="constant_velocity", warn_period=0.2)  # fmt: skip
+        got = s.collect("/odom_icp", Odometry, convert=odom_pose_from_msg)
+        m = _play(s, topics=["/scan"], rate=10.0, duration=2.0)["/scan"]  # 0.2 s, well within mount_wait
+        assert m >= 15 and s.wait_for(lambda: node.n_scans_received == m, timeout=5)
+        assert s.wait_for(lambda: len(got) == 5, timeout=10)
+        assert (node.n_dropped, node.n_lost, node.n_published) == (m - 5, 0, 5)
+    # the five newest scans were processed, in order
+    stamps = open_recording(BAG).scan().stamps
+    assert [t for t, _ in got] == list(stamps[m - 5 : m])

@@ -11,11 +11,11 @@ from ros2_support import require_ros
 
 from lego_slam import data
 from lego_slam.errors import LegoSlamError
-from lego_slam.icp.odometry import OdometryConfig, lidar_odometry, odom_at
+from lego_slam.icp.odometry import LidarOdometry, OdometryConfig, lidar_odometry, odom_at
 from lego_slam.io import open_recording
 from lego_slam.io.types import ScanStream
 from lego_slam.ros2.entry import node_defaults, parse_param
-from lego_slam.ros2.live_icp import LiveLidarOdometry, OdomBuffer
+from lego_slam.ros2.live_icp import OdomBuffer
 from lego_slam.ros2.params import odometry_config, odometry_defaults
 
 
@@ -28,13 +28,13 @@ def _live(rec, scans, config, use_odom=True):
     """Feed scans and odometry in arrival order, as the node does."""
     odom = rec.odom()
     mount = rec.tf.lookup("base_link", scans.frame_id)
-    live, buf, j, out = LiveLidarOdometry(config, mount), OdomBuffer(), 0, []
+    live, buf, j, out = LidarOdometry(config, mount), OdomBuffer(), 0, []
     for k in range(len(scans)):
         t = scans.stamps[k]
         while use_odom and j < len(odom) and not buf.covers(t):
             buf.add(odom.stamps[j], odom.poses[j])
             j += 1
-        out.append(live.step(scans.ranges[k], scans.angles, scans.range_min, scans.range_max,
+        out.append(live.add(scans.ranges[k], scans.angles, scans.range_min, scans.range_max,
                              buf.at(t) if use_odom else None).pose)  # fmt: skip
     return np.array(out), live
 

@@ -37,7 +37,15 @@ from ..trajectory import Trajectory
 from .config import ICPConfig
 from .core import ICPTarget, icp
 
-__all__ = ["OdometryConfig", "LidarOdometryResult", "lidar_odometry", "odometry_from_recording", "odom_at"]
+__all__ = [
+    "OdometryConfig",
+    "LidarOdometry",
+    "OdometryStep",
+    "LidarOdometryResult",
+    "lidar_odometry",
+    "odometry_from_recording",
+    "odom_at",
+]
 
 MODES = ("scan2scan", "scan2map")
 PRIORS = ("auto", "odom", "constant_velocity", "none")
@@ -245,6 +253,195 @@ class _LocalMap:
         self.target = ICPTarget(pts)
 
 
+@dataclass
+class OdometryStep:
+    """Outcome of one :meth:`LidarOdometry.add`.
+
+    Attributes
+    ----------
+    pose : (3,) float — ``[x, y, yaw]`` of ``base_link`` in the odometry frame
+    rmse : float — registration RMSE, metres (NaN for the first scan and fallbacks)
+    iterations : int
+    fallback : bool — the registration failed and the prediction was taken
+    reason : str — why (empty otherwise)
+    keyframe : bool — the scan became a keyframe of the local map
+    seconds : float — wall-clock processing time of the step
+    """
+
+    pose: np.ndarray
+    rmse: float
+    iterations: int
+    fallback: bool
+    reason: str
+    keyframe: bool
+    seconds: float
+
+
+class LidarOdometry:
+    """Incremental lidar odometry: one scan at a time, the loop of :func:`lidar_odometry`.
+
+    Keeps the state between scans (previous pose and wheel-odometry pose,
+    velocity, keyframe pose, previous scan or local map).  :func:`lidar_odometry`
+    is this class over a whole stream, and the live ``icp_odometry`` node feeds
+    it one ``LaserScan`` at a time, so both give the same trajectory.
+
+    Parameters
+    ----------
+    config : OdometryConfig, optional
+    mount : pose (3,) or 4×4, optional
+        ``T_base_laser``; identity when omitted.
+
+    Notes
+    -----
+    The prior of scan ``k`` is the wheel-odometry increment when ``odom_pose``
+    was given for scans ``k-1`` and ``k`` (and ``config.prior`` is ``auto`` or
+    ``odom``), otherwise the constant-velocity prediction (or none, for
+    ``prior="none"``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> angles = np.linspace(-np.pi, np.pi, 360, endpoint=False)
+    >>> lo = LidarOdometry()
+    >>> [float(v) for v in lo.add(np.full(360, 2.0), angles, 0.1, 5.0, [1.0, 2.0, 0.5]).pose]
+    [1.0, 2.0, 0.5]
+    >>> lo.n_scans, lo.n_keyframes
+    (1, 1)
+    """
+
+    def __init__(self, config: OdometryConfig | None = None, mount: ArrayLike | None = None) -> None:
+        self.config = cfg = config or OdometryConfig()
+        self.mount = mount_pose(mount)
+        self.n_scans = 0
+        self.n_keyframes = 0
+        self.n_fallbacks = 0
+        self.pose: np.ndarray | None = None
+        self._prev_odom: np.ndarray | None = None
+        self._velocity = np.zeros(3)  # last increment, base frame of the previous pose
+        self._prev_pts: np.ndarray | None = None
+        self._prev_target: ICPTarget | None = None
+        self._local = _LocalMap(cfg.submap_keyframes, cfg.map_voxel, cfg.submap_radius)
+        self._key_pose: np.ndarray | None = None
+        self._info = None  # information of the Gaussian prior of each registration (prior_sigma)
+        if min(cfg.prior_sigma) > 0 and cfg.icp.method == "p2l":
+            sxy, syaw = cfg.prior_sigma
+            self._info = cfg.scan_sigma**2 * np.diag([1 / sxy**2, 1 / sxy**2, 1 / syaw**2])
+
+    def points(self, ranges: ArrayLike, angles: ArrayLike, range_min: float, range_max: float) -> np.ndarray:
+        """The scan's points ``(M, 2)`` as registered: metres, ``base_link`` frame, strided and voxel-filtered."""
+        cfg = self.config
+        pts = ranges_to_points(
+            np.asarray(ranges), np.asarray(angles), range_min, min(range_max, cfg.max_range)
+        )
+        if cfg.stride > 1:
+            pts = pts[:: cfg.stride]
+        if cfg.voxel > 0:
+            pts = voxel_downsample(pts, cfg.voxel)
+        return to_base(pts, self.mount)
+
+    def add(
+        self,
+        ranges: ArrayLike,
+        angles: ArrayLike,
+        range_min: float,
+        range_max: float,
+        odom_pose: ArrayLike | None = None,
+    ) -> OdometryStep:
+        """Register the next scan; returns its pose (and how it was obtained).
+
+        Parameters
+        ----------
+        ranges : (B,) float, metres, as recorded
+        angles : (B,) float, radians, laser frame
+        range_min, range_max : float, metres
+        odom_pose : (3,) float, optional
+            Wheel-odometry pose of ``base_link`` at this scan's time (see :func:`odom_at`).
+        """
+        t0 = time.perf_counter()
+        cfg = self.config
+        odom = None
+        if odom_pose is not None and cfg.prior in ("auto", "odom"):
+            odom = np.asarray(odom_pose, dtype=float).reshape(3)
+        pts = self.points(ranges, angles, range_min, range_max)
+        self.n_scans += 1
+        if self.pose is None:  # the first scan starts the trajectory and the map
+            self.pose = odom.copy() if odom is not None else np.zeros(3)
+            self._prev_odom = odom
+            self._prev_pts = pts
+            if cfg.mode == "scan2scan":
+                self._prev_target = ICPTarget(pts, ordered=True)
+            else:
+                self._local.add(geo.transform_points(self.pose, pts), self.pose)
+            self._key_pose = self.pose.copy()
+            self.n_keyframes = 1
+            return OdometryStep(self.pose.copy(), np.nan, 0, False, "", True, time.perf_counter() - t0)
+
+        prev, velocity, info = self.pose, self._velocity, self._info
+        with_odom = odom is not None and self._prev_odom is not None
+        if with_odom:
+            delta = geo.relative(self._prev_odom, odom)
+        elif cfg.prior == "none":
+            delta = np.zeros(3)
+        else:
+            delta = velocity
+        guess = geo.compose(prev, delta)
+        # a second start from the constant-velocity prediction when it disagrees with the wheels
+        starts = [delta]
+        if with_odom and cfg.multi_start:
+            gap = geo.relative(delta, velocity)
+            if np.hypot(gap[0], gap[1]) > 0.02 or abs(gap[2]) > np.radians(1.0):
+                starts.append(velocity)
+        rmse, iters, fallback, reason = np.nan, 0, False, ""
+        try:
+            if cfg.mode == "scan2scan" and (
+                self._prev_target is None or len(self._prev_target) < cfg.icp.min_points
+            ):
+                raise RegistrationError(f"previous scan has {len(self._prev_pts)} usable points")
+            best = None
+            for d0 in starts:
+                if cfg.mode == "scan2scan":
+                    pri = None if info is None else (delta, info)
+                    r = icp(pts, self._prev_target, d0, cfg.icp, prior=pri)
+                    e = geo.compose(prev, r.pose)
+                else:
+                    pri = None if info is None else (guess, info)
+                    r = icp(pts, self._local.target, geo.compose(prev, d0), cfg.icp, prior=pri)
+                    e = r.pose
+                # more inliers wins; the RMSE breaks ties
+                if best is None or (r.n_inliers, -r.rmse) > (best[0].n_inliers, -best[0].rmse):
+                    best = (r, e)
+            res, est = best
+            if (res.degenerate and info is None) or (not res.converged and res.reason and not res.degenerate):
+                raise RegistrationError(res.reason or "did not converge")
+            if np.hypot(*(est[:2] - guess[:2])) > cfg.max_correction:
+                raise RegistrationError(
+                    f"correction {np.hypot(*(est[:2] - guess[:2])):.2f} m exceeds {cfg.max_correction} m"
+                )
+            pose = est
+            rmse, iters = float(res.rmse), int(res.iterations)
+        except RegistrationError as exc:
+            pose, fallback, reason = guess, True, str(exc)
+            self.n_fallbacks += 1
+        self._velocity = geo.relative(prev, pose)
+        self.pose = np.asarray(pose, dtype=float)
+        self._prev_odom = odom
+        keyframe = False
+        if cfg.mode == "scan2scan":
+            self._prev_pts = pts
+            self._prev_target = ICPTarget(pts, ordered=True) if len(pts) >= 3 else None
+        else:
+            moved = geo.relative(self._key_pose, self.pose)
+            if np.hypot(moved[0], moved[1]) >= cfg.keyframe_distance or abs(moved[2]) >= cfg.keyframe_angle:
+                if len(pts) >= 3:
+                    self._local.add(geo.transform_points(self.pose, pts), self.pose)
+                    self._key_pose = self.pose.copy()
+                    self.n_keyframes += 1
+                    keyframe = True
+        return OdometryStep(
+            self.pose.copy(), rmse, iters, fallback, reason, keyframe, time.perf_counter() - t0
+        )
+
+
 def lidar_odometry(
     scans: ScanStream,
     *,
@@ -255,7 +452,7 @@ def lidar_odometry(
     name: str = "lidar odometry",
     frame_id: str = "odom",
 ) -> LidarOdometryResult:
-    """Lidar odometry over every scan of a stream.
+    """Lidar odometry over every scan of a stream (:class:`LidarOdometry` scan after scan).
 
     Parameters
     ----------
@@ -282,108 +479,36 @@ def lidar_odometry(
         odom_poses = np.asarray(odom_poses, dtype=float).reshape(-1, 3)
         if len(odom_poses) != n:
             raise ValueError(f"{len(odom_poses)} odometry poses for {n} scans")
-    use_odom = odom_poses is not None and cfg.prior in ("auto", "odom")
     if cfg.prior == "odom" and odom_poses is None:
         raise RecordingError(f"scan stream {scans.topic}: prior 'odom' asked for but no wheel odometry given")
-    mnt = mount_pose(mount)
-    rmax = min(scans.range_max, cfg.max_range)
-
-    def points(k: int) -> np.ndarray:
-        pts = ranges_to_points(scans.ranges[k], scans.angles, scans.range_min, rmax)
-        if cfg.stride > 1:
-            pts = pts[:: cfg.stride]
-        if cfg.voxel > 0:
-            pts = voxel_downsample(pts, cfg.voxel)
-        return to_base(pts, mnt)
-
     t0 = time.perf_counter()
     c0 = time.process_time()
+    odometry = LidarOdometry(cfg, mount)
     poses = np.zeros((n, 3))
-    poses[0] = odom_poses[0] if use_odom else 0.0
     rmse = np.full(n, np.nan)
     iters = np.zeros(n, dtype=int)
     fallback = np.zeros(n, dtype=bool)
     reasons: dict[int, str] = {}
-    velocity = np.zeros(3)  # last increment, base frame of the previous pose
-    info = None
-    if min(cfg.prior_sigma) > 0 and cfg.icp.method == "p2l":
-        sxy, syaw = cfg.prior_sigma
-        info = cfg.scan_sigma**2 * np.diag([1 / sxy**2, 1 / sxy**2, 1 / syaw**2])
-
-    prev_pts = points(0)
-    prev_target = ICPTarget(prev_pts, ordered=True) if cfg.mode == "scan2scan" else None
-    local = _LocalMap(cfg.submap_keyframes, cfg.map_voxel, cfg.submap_radius)
-    if cfg.mode == "scan2map":
-        local.add(geo.transform_points(poses[0], prev_pts), poses[0])
-    key_pose = poses[0].copy()
-    n_key = 1
-
-    iterator = range(1, n)
+    iterator = range(n)
     if progress:
         from tqdm.auto import tqdm
 
         iterator = tqdm(iterator, desc=name, unit="scan")
     for k in iterator:
-        if use_odom:
-            delta = geo.relative(odom_poses[k - 1], odom_poses[k])
-        elif cfg.prior == "none":
-            delta = np.zeros(3)
-        else:
-            delta = velocity
-        guess = geo.compose(poses[k - 1], delta)
-        # a second start from the constant-velocity prediction when it disagrees with the wheels
-        starts = [delta]
-        if use_odom and cfg.multi_start:
-            gap = geo.relative(delta, velocity)
-            if np.hypot(gap[0], gap[1]) > 0.02 or abs(gap[2]) > np.radians(1.0):
-                starts.append(velocity)
-        pts = points(k)
-        try:
-            if cfg.mode == "scan2scan" and (prev_target is None or len(prev_target) < cfg.icp.min_points):
-                raise RegistrationError(f"previous scan has {len(prev_pts)} usable points")
-            best = None
-            for d0 in starts:
-                if cfg.mode == "scan2scan":
-                    pri = None if info is None else (delta, info)
-                    r = icp(pts, prev_target, d0, cfg.icp, prior=pri)
-                    e = geo.compose(poses[k - 1], r.pose)
-                else:
-                    pri = None if info is None else (guess, info)
-                    r = icp(pts, local.target, geo.compose(poses[k - 1], d0), cfg.icp, prior=pri)
-                    e = r.pose
-                # more inliers wins; the RMSE breaks ties
-                if best is None or (r.n_inliers, -r.rmse) > (best[0].n_inliers, -best[0].rmse):
-                    best = (r, e)
-            res, est = best
-            if (res.degenerate and info is None) or (not res.converged and res.reason and not res.degenerate):
-                raise RegistrationError(res.reason or "did not converge")
-            if np.hypot(*(est[:2] - guess[:2])) > cfg.max_correction:
-                raise RegistrationError(
-                    f"correction {np.hypot(*(est[:2] - guess[:2])):.2f} m exceeds {cfg.max_correction} m"
-                )
-            poses[k] = est
-            rmse[k] = res.rmse
-            iters[k] = res.iterations
-        except RegistrationError as exc:
-            poses[k] = guess
-            fallback[k] = True
-            reasons[k] = str(exc)
-        velocity = geo.relative(poses[k - 1], poses[k])
-        if cfg.mode == "scan2scan":
-            prev_pts = pts
-            prev_target = ICPTarget(pts, ordered=True) if len(pts) >= 3 else None
-        else:
-            moved = geo.relative(key_pose, poses[k])
-            if np.hypot(moved[0], moved[1]) >= cfg.keyframe_distance or abs(moved[2]) >= cfg.keyframe_angle:
-                if len(pts) >= 3:
-                    local.add(geo.transform_points(poses[k], pts), poses[k])
-                    key_pose = poses[k].copy()
-                    n_key += 1
+        step = odometry.add(
+            scans.ranges[k], scans.angles, scans.range_min, scans.range_max,
+            None if odom_poses is None else odom_poses[k],
+        )  # fmt: skip
+        poses[k], rmse[k], iters[k], fallback[k] = step.pose, step.rmse, step.iterations, step.fallback
+        if step.fallback:
+            reasons[k] = step.reason
     elapsed = time.perf_counter() - t0
     cpu = time.process_time() - c0
     traj = Trajectory.from_se2(scans.stamps, poses, frame_id=frame_id, name=name)
     traj.meta.update({"config": cfg.to_dict(), "fallbacks": int(fallback.sum())})
-    return LidarOdometryResult(traj, poses, rmse, iters, fallback, reasons, n_key, elapsed, cpu, cfg)
+    return LidarOdometryResult(
+        traj, poses, rmse, iters, fallback, reasons, odometry.n_keyframes, elapsed, cpu, cfg
+    )
 
 
 def odometry_from_recording(

@@ -29,13 +29,9 @@ import numpy as np
 
 from ..errors import MarkerError
 from .convert import camera_info_from_ros, image_from_msg, marker_array_msg, pose_stamped_msg, stamp_to_sec
+from .params import declared
 from .qos import qos_profile
-from .runtime import require_rclpy
-
-try:
-    from rclpy.node import Node
-except ImportError:  # the module imports without ROS; the node needs it
-    Node = object
+from .runtime import Node, require_rclpy
 
 __all__ = ["ArucoSlamNode", "ARUCO_DEFAULTS"]
 
@@ -76,9 +72,7 @@ class ArucoSlamNode(Node):
         from .tf import StaticTransforms
 
         super().__init__(name, **kwargs)
-        for k, v in ARUCO_DEFAULTS.items():
-            self.declare_parameter(k, v)
-        p = self.p = {k: self.get_parameter(k).value for k in ARUCO_DEFAULTS}
+        p = self.p = declared(self, ARUCO_DEFAULTS)
         if p["image_type"] not in ("compressed", "raw"):
             raise ValueError(f"aruco_slam: image_type must be 'compressed' or 'raw', got {p['image_type']!r}")
         if not p["size"] > 0:

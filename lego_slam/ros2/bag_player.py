@@ -24,13 +24,9 @@ import time
 from pathlib import Path
 
 from ..errors import RecordingError
+from .params import declared
 from .qos import qos_profile
-from .runtime import require_rclpy
-
-try:
-    from rclpy.node import Node
-except ImportError:  # the module imports without ROS; the node needs it
-    Node = object
+from .runtime import Node, require_rclpy
 
 __all__ = ["BagPlayer", "PLAYER_DEFAULTS", "SENSOR_TYPES", "message_class"]
 
@@ -72,9 +68,7 @@ class BagPlayer(Node):
     def __init__(self, name: str = "bag_player", **kwargs) -> None:
         require_rclpy("the bag_player node")
         super().__init__(name, **kwargs)
-        for k, v in PLAYER_DEFAULTS.items():
-            self.declare_parameter(k, v)
-        self.p = {k: self.get_parameter(k).value for k in PLAYER_DEFAULTS}
+        self.p = declared(self, PLAYER_DEFAULTS)
         if not self.p["bag"]:
             raise RecordingError("bag_player: parameter 'bag' (a recording) is required")
         self.path = Path(self.p["bag"]).expanduser()
@@ -227,12 +221,19 @@ class BagPlayer(Node):
         """Block until reliable subscribers acknowledged everything (bounded by ``wait_timeout``).
 
         A reliable sample lost on the way is resent about a second later; a
-        player destroyed before that would lose it for good.
+        player destroyed before that would lose it for good.  Polled with a
+        zero timeout: ``Publisher.wait_for_all_acked`` holds the GIL while it
+        waits, which would freeze every other thread of the process (the
+        nodes of a test, a simulated brick) for the whole wait.
         """
         from rclpy.duration import Duration
 
         deadline = time.monotonic() + float(self.p["wait_timeout"])
         for topic, pub in self._pubs.items():
-            left = max(deadline - time.monotonic(), 0.0)
-            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
-                self.get_logger().warning(f"{topic}: not every message was acknowledged by its subscribers")
+            while not pub.wait_for_all_acked(Duration(nanoseconds=0)):
+                if time.monotonic() > deadline:
+                    self.get_logger().warning(
+                        f"{topic}: not every message was acknowledged by its subscribers"
+                    )
+                    break
+                time.sleep(0.01)

@@ -26,13 +26,9 @@ from collections import deque
 import numpy as np
 
 from .convert import occupancy_grid_msg, scan_from_msg, stamp_to_sec
+from .params import declared
 from .qos import qos_profile
-from .runtime import require_rclpy
-
-try:
-    from rclpy.node import Node
-except ImportError:  # the module imports without ROS; the node needs it
-    Node = object
+from .runtime import Node, require_rclpy
 
 __all__ = ["GridMapperNode", "GRID_DEFAULTS"]
 
@@ -76,9 +72,7 @@ class GridMapperNode(Node):
         from .tf import StaticTransforms
 
         super().__init__(name, **kwargs)
-        for k, v in GRID_DEFAULTS.items():
-            self.declare_parameter(k, v)
-        p = self.p = {k: self.get_parameter(k).value for k in GRID_DEFAULTS}
+        p = self.p = declared(self, GRID_DEFAULTS)
         if p["pose_type"] not in ("odometry", "pose"):
             raise ValueError(f"grid_mapper: pose_type must be 'odometry' or 'pose', got {p['pose_type']!r}")
         model = SensorModel.sick_lms() if p["model"] == "sick" else SensorModel()

@@ -1,11 +1,13 @@
 """Run nodes in this process on a private, loopback-only ROS domain (tests, benchmark, notebook).
 
 :class:`LiveSession` sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a
-``ROS_DOMAIN_ID`` (default: from the process id) *before* initialising its
-own rclpy context, spins every node it creates with a
-``MultiThreadedExecutor`` in a background thread, and on exit shuts the
-executor down, destroys the nodes and restores the environment — also when
-the block raised.
+``ROS_DOMAIN_ID`` (default: one reserved for this session, see
+:class:`~lego_slam.ros2.runtime.DomainReservation`, so concurrent test runs on
+the machine never share a domain) *before* initialising its own rclpy
+context, spins every node it creates with a ``MultiThreadedExecutor`` in a
+background thread, and on exit shuts the executor and its worker threads
+down, destroys the nodes and the context, releases the domain and restores
+the environment — also when the block raised.
 
 Example (as in ``tests/test_ros2_icp.py``)::
 
@@ -23,7 +25,7 @@ import threading
 import time
 from collections.abc import Callable
 
-from .runtime import domain_id_for, loopback_env, require_rclpy
+from .runtime import DomainReservation, loopback_env, require_rclpy
 
 __all__ = ["LiveSession"]
 
@@ -34,18 +36,15 @@ class LiveSession:
     Parameters
     ----------
     domain_id : int, optional
-        ``ROS_DOMAIN_ID`` (default: from the process id and a per-process session count).
+        ``ROS_DOMAIN_ID`` (default: a reserved one, released on exit).
     num_threads : int
         Executor threads.
     """
 
-    _count = 0  # sessions created in this process (each gets its own domain)
-
     def __init__(self, domain_id: int | None = None, num_threads: int = 4) -> None:
         require_rclpy("a live ROS session")
-        LiveSession._count += 1
-        seed = os.getpid() + 37 * LiveSession._count
-        self.domain_id = domain_id_for(seed) if domain_id is None else int(domain_id)
+        self._reservation = DomainReservation() if domain_id is None else None
+        self.domain_id = self._reservation.domain_id if domain_id is None else int(domain_id)
         self.num_threads = num_threads
         self.nodes: list = []
         self.context = None
@@ -127,7 +126,7 @@ class LiveSession:
 
         try:
             if self.executor is not None:
-                self.executor.shutdown(timeout_sec=2.0)
+                self.executor.shutdown(timeout_sec=5.0)
             if self._thread is not None:
                 self._thread.join(timeout=5.0)
         finally:
@@ -136,7 +135,13 @@ class LiveSession:
                     n.destroy_node()
                 except Exception:  # a node already torn down must not hide the test's own error
                     pass
+            pool = getattr(self.executor, "_executor", None)  # MultiThreadedExecutor's thread pool
+            if pool is not None:
+                pool.shutdown(wait=True, cancel_futures=True)
             rclpy.try_shutdown(context=self.context)
+            self.context.destroy()
+            if self._reservation is not None:
+                self._reservation.release()
             for k, v in self._saved_env.items():  # the process environment as it was
                 if v is None:
                     os.environ.pop(k, None)

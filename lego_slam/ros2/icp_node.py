@@ -4,9 +4,19 @@ Subscribes ``/scan`` (``sensor_msgs/LaserScan``, sensor-data QoS) and, for
 the prior, ``/odom`` (``nav_msgs/Odometry``); publishes ``nav_msgs/Odometry``
 on ``/odom_icp`` (pose of ``base_link`` in ``odom``, stamped with the scan)
 and ``nav_msgs/Path`` on ``/odom_icp/path``.  The work is
-:class:`~lego_slam.ros2.live_icp.LiveLidarOdometry`, i.e. the offline
-``lego-slam icp`` one scan at a time, so on a recording both give the same
-trajectory.
+:class:`lego_slam.icp.odometry.LidarOdometry`, the same object the offline
+``lego-slam icp`` runs over a whole recording, so on a recording both give
+the same trajectory.
+
+Keeping up: the subscription callbacks only queue the scans and odometry;
+the registration runs in the node's own processing thread, so a slow scan
+never holds up the executor (whose callbacks would otherwise wait, and a
+``/scan`` queue of ``qos_depth`` messages would overflow silently).  The
+node's scan queue holds ``queue_size`` scans; when it is full the oldest is
+dropped.  Every loss is counted and logged (at most every ``warn_period``
+seconds): ``n_dropped`` (the node's queue overflowed), ``n_lost`` (scans the
+single ``/scan`` publisher sent that never arrived: gaps in the DDS
+publication sequence numbers).
 
 Waiting instead of crashing:
 
@@ -23,23 +33,19 @@ Waiting instead of crashing:
 
 from __future__ import annotations
 
+import threading
 import time
 from collections import deque
 
 import numpy as np
 
 from .. import geometry as geo
-from ..icp.odometry import OdometryConfig
+from ..icp.odometry import LidarOdometry, OdometryConfig
 from .convert import odom_pose_from_msg, odometry_msg, pose_stamped_msg, scan_from_msg, stamp_to_sec
-from .live_icp import LiveLidarOdometry, OdomBuffer
-from .params import declare, odometry_config, odometry_defaults, values
+from .live_icp import OdomBuffer
+from .params import declared, odometry_config, odometry_defaults
 from .qos import qos_profile
-from .runtime import require_rclpy
-
-try:
-    from rclpy.node import Node
-except ImportError:  # the module imports without ROS; the node needs it
-    Node = object
+from .runtime import Node, require_rclpy
 
 __all__ = ["IcpOdometryNode", "NODE_DEFAULTS"]
 
@@ -54,6 +60,7 @@ NODE_DEFAULTS = {
     "scan_qos": "sensor_data",
     "odom_qos": "reliable",  # "sensor_data" also accepts a best-effort odometry driver
     "qos_depth": 10,
+    "queue_size": 100,  # scans waiting in the node (10 s at 10 Hz); when full the oldest is dropped
     "odom_wait": 0.5,
     "mount_wait": 2.0,
     "laser_mount": [0.0],  # [x, y, yaw] overrides TF; [0.0] (one element) means "from TF"
@@ -74,12 +81,8 @@ class IcpOdometryNode(Node):
         from .tf import StaticTransforms, TransformSink
 
         super().__init__(name, **kwargs)
-        self._algo_keys = list(odometry_defaults(OdometryConfig()))
-        declare(self, NODE_DEFAULTS)
-        declare(self, odometry_defaults(OdometryConfig()))
-        p = values(self, NODE_DEFAULTS)
-        self.p = p
-        self.config = odometry_config(values(self, self._algo_keys))
+        self.p = p = declared(self, NODE_DEFAULTS)
+        self.config = odometry_config(declared(self, odometry_defaults(OdometryConfig())))
         self.use_odom = self.config.prior in ("auto", "odom")
         depth = int(p["qos_depth"])
         self.create_subscription(LaserScan, p["scan_topic"], self._on_scan, qos_profile(p["scan_qos"], depth))
@@ -92,43 +95,128 @@ class IcpOdometryNode(Node):
         self.static_tf = StaticTransforms(self)
         self.tf_out = TransformSink(self) if p["publish_tf"] else None
         self.odom = OdomBuffer()
-        self.pending: deque = deque(maxlen=2000)  # scans waiting for odometry / the mount
-        self.odometry: LiveLidarOdometry | None = None
+        # scans waiting for odometry / the mount / the processing thread (guarded by _cv)
+        self.pending: deque = deque()
+        self.queue_size = max(1, int(p["queue_size"]))
+        self.odometry: LidarOdometry | None = None
         self.path = Path()
         self.path.header.frame_id = p["frame_id"]
         self.step_seconds: list[float] = []  # processing time of every scan (benchmark)
         self.latency_seconds: list[float] = []  # scan received → its pose published (incl. waiting for /odom)
         self.n_scans_received = 0
         self.n_published = 0
+        self.n_dropped = 0  # scans dropped because the node's queue was full
+        self.n_lost = 0  # scans the publisher sent that did not arrive (sequence-number gaps)
+        self._reported = (0, 0)  # (n_dropped, n_lost) at the last warning
+        self._last_seq: int | None = None
         self._prev: tuple[float, np.ndarray] | None = None
         self._started = time.monotonic()
         self._last_odom_wall: float | None = None  # wall time of the newest odometry message
         self._last_warn = self._started
+        self._cv = threading.Condition()
+        self._stop = False
+        self._worker = threading.Thread(target=self._run, name=f"{self.get_name()}_icp", daemon=True)
+        self._worker.start()
         self.create_timer(0.05, self._on_timer)
 
-    # ------------------------------------------------------------ callbacks
-    def _on_scan(self, msg) -> None:
-        self.n_scans_received += 1
-        self.pending.append((scan_from_msg(msg), msg.header.stamp, time.monotonic()))
-        self._process()
+    # ------------------------------------------------------------ callbacks (executor threads): queue only
+    def _on_scan(self, msg, info) -> None:
+        scan = scan_from_msg(msg)
+        with self._cv:
+            self.n_scans_received += 1
+            self._count_gap(info)
+            if len(self.pending) >= self.queue_size:
+                self.pending.popleft()
+                self.n_dropped += 1
+            self.pending.append((scan, msg.header.stamp, time.monotonic()))
+            self._cv.notify()
+
+    def _count_gap(self, info) -> None:
+        """Scans lost before the node: gaps in the publisher's sequence numbers (one publisher only)."""
+        seq = None if info is None else info.get("publication_sequence_number")
+        if not seq:
+            return
+        if self._last_seq is not None and seq > self._last_seq + 1:
+            if self.count_publishers(self.p["scan_topic"]) == 1:
+                self.n_lost += seq - self._last_seq - 1
+        self._last_seq = seq
 
     def _on_odom(self, msg) -> None:
-        self._last_odom_wall = time.monotonic()
         stamp, pose = odom_pose_from_msg(msg)
-        if not self.odom.add(stamp, pose):
+        with self._cv:
+            self._last_odom_wall = time.monotonic()
+            ok = self.odom.add(stamp, pose)
+            self._cv.notify()
+        if not ok:
             self.get_logger().warning(
                 f"{self.p['odom_topic']}: odometry at {stamp:.3f} s is not newer, ignored"
             )
-        self._process()
 
     def _on_timer(self) -> None:
-        self._process()
+        with self._cv:
+            self._cv.notify()  # time-outs (odom_wait, mount_wait) are decided in the processing thread
+            waiting = bool(self.pending)
+            lost = (self.n_dropped, self.n_lost)
         now = time.monotonic()
-        if self.n_published == 0 and not self.pending and now - self._last_warn > self.p["warn_period"]:
+        if now - self._last_warn <= self.p["warn_period"]:
+            return
+        if lost != self._reported:
+            self._last_warn, self._reported = now, lost
+            self.get_logger().warning(
+                f"{self.p['scan_topic']}: {lost[0]} scan(s) dropped by the node (queue of {self.queue_size} "
+                f"full) and {lost[1]} lost on the way, of {self.n_scans_received + lost[1]}; "
+                f"processing p95 {1e3 * self.step_p95():.1f} ms per scan"
+            )
+        elif self.n_published == 0 and not waiting:
             self._last_warn = now
             self.get_logger().warning(f"no scan received on {self.p['scan_topic']} yet; waiting")
 
-    # ------------------------------------------------------------ the work
+    def step_p95(self) -> float:
+        """95th percentile of the processing time per scan so far, seconds (0 before the first)."""
+        steps = self.step_seconds[-500:]
+        return float(np.percentile(steps, 95)) if steps else 0.0
+
+    def destroy_node(self) -> None:
+        with self._cv:
+            self._stop = True
+            self._cv.notify()
+        self._worker.join(timeout=5.0)
+        super().destroy_node()
+
+    # ------------------------------------------------------------ the work (processing thread)
+    def _run(self) -> None:
+        while True:
+            with self._cv:
+                if self._stop:
+                    return
+                job = self._next()
+                if job is None:
+                    self._cv.wait(timeout=0.1)
+                    continue
+            scan, header_stamp, received, odom_pose = job
+            res = self.odometry.add(scan.ranges, scan.angles, scan.range_min, scan.range_max, odom_pose)
+            self.step_seconds.append(res.seconds)
+            if res.fallback:
+                self.get_logger().debug(f"scan at {scan.stamp:.3f} s: fallback to the prior ({res.reason})")
+            self._publish(header_stamp, res.pose)
+            self.latency_seconds.append(time.monotonic() - received)
+
+    def _next(self):
+        """The oldest scan when it is ready (with its odometry pose), else None; called under ``_cv``."""
+        if not self.pending:
+            return None
+        scan, header_stamp, received = self.pending[0]
+        if self.odometry is None:
+            mount = self._mount(scan.frame_id, time.monotonic() - received)
+            if mount is None:
+                return None
+            self.odometry = LidarOdometry(self.config, mount)
+        ready, odom_pose = self._odom_for(scan.stamp, received)
+        if not ready:
+            return None
+        self.pending.popleft()
+        return scan, header_stamp, received, odom_pose
+
     def _mount(self, frame: str, waited: float):
         lm = list(self.p["laser_mount"])
         if len(lm) == 3:
@@ -147,9 +235,9 @@ class IcpOdometryNode(Node):
     def _odom_for(self, stamp: float, received: float):
         """(ready, pose or None) for a scan at ``stamp`` received at wall time ``received``.
 
-        The scan waits while odometry flows (a backlog of callbacks under load
-        delays it but does not release it early); it is released without
-        coverage once no odometry message came for ``odom_wait`` seconds.
+        The scan waits while odometry flows (a backlog under load delays it
+        but does not release it early); it is released without coverage once
+        no odometry message came for ``odom_wait`` seconds.
         """
         if not self.use_odom:
             return True, None
@@ -162,25 +250,6 @@ class IcpOdometryNode(Node):
         if len(self.odom) == 0:
             return True, None
         return True, self.odom.at(stamp)
-
-    def _process(self) -> None:
-        while self.pending:
-            scan, header_stamp, received = self.pending[0]
-            if self.odometry is None:
-                mount = self._mount(scan.frame_id, time.monotonic() - self.pending[0][2])
-                if mount is None:
-                    return
-                self.odometry = LiveLidarOdometry(self.config, mount)
-            ready, odom_pose = self._odom_for(scan.stamp, received)
-            if not ready:
-                return
-            self.pending.popleft()
-            res = self.odometry.step(scan.ranges, scan.angles, scan.range_min, scan.range_max, odom_pose)
-            self.step_seconds.append(res.seconds)
-            self.latency_seconds.append(time.monotonic() - received)
-            if res.fallback:
-                self.get_logger().debug(f"scan at {scan.stamp:.3f} s: fallback to the prior ({res.reason})")
-            self._publish(header_stamp, res.pose)
 
     def _publish(self, header_stamp, pose: np.ndarray) -> None:
         t = stamp_to_sec(header_stamp)

@@ -2,7 +2,9 @@
 
 Every node declares its parameters with the library's defaults
 (:class:`~lego_slam.icp.odometry.OdometryConfig`, ...), so ``ros2 param
-list`` shows the same numbers as ``lego-slam icp --save-config``.
+list`` shows the same numbers as ``lego-slam icp --save-config``; the nodes
+(``icp_odometry``, ``grid_mapper``, ``aruco_slam``, ``bag_player``,
+``lego_driver``) all read theirs with :func:`declared`.
 
 Examples
 --------
@@ -21,7 +23,7 @@ from dataclasses import fields, replace
 from ..icp.config import ICPConfig
 from ..icp.odometry import OdometryConfig
 
-__all__ = ["ICP_KEYS", "odometry_defaults", "odometry_config", "declare", "values"]
+__all__ = ["ICP_KEYS", "odometry_defaults", "odometry_config", "declare", "values", "declared"]
 
 # ICPConfig fields exposed as node parameters (the rest keep their defaults)
 ICP_KEYS = (
@@ -72,3 +74,13 @@ def declare(node, defaults: dict) -> None:
 def values(node, names) -> dict:
     """Current values of parameters ``names`` of ``node``."""
     return {n: node.get_parameter(n).value for n in names}
+
+
+def declared(node, defaults: dict) -> dict:
+    """Declare ``defaults`` as ROS parameters of ``node`` (:func:`declare`); returns their current values.
+
+    The values are the defaults overridden by ``parameter_overrides``,
+    ``--ros-args -p`` or a launch file, as the node sees them.
+    """
+    declare(node, defaults)
+    return values(node, defaults)

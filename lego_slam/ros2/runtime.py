@@ -11,21 +11,33 @@ Examples
 ('LOCALHOST', '7')
 >>> 0 <= domain_id_for(123456) <= 101
 True
+>>> with DomainReservation() as d:   # a domain no other kit process on this machine holds
+...     1 <= d.domain_id <= 101
+True
 """
 
 from __future__ import annotations
 
 import os
+import tempfile
+from pathlib import Path
 
 from ..errors import LegoSlamError
 
+try:  # the base class of the kit's nodes; without rclpy the modules still import (require_rclpy raises)
+    from rclpy.node import Node
+except ImportError:
+    Node = object
+
 __all__ = [
+    "Node",
     "INSTALL_HINT",
     "ROSUnavailableError",
     "rclpy_available",
     "require_rclpy",
     "loopback_env",
     "domain_id_for",
+    "DomainReservation",
 ]
 
 INSTALL_HINT = (
@@ -74,3 +86,51 @@ def loopback_env(domain_id: int | None = None, base: dict | None = None) -> dict
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(int(domain_id))
     return env
+
+
+class DomainReservation:
+    """A ROS domain id held by this process alone among the kit's processes on this machine.
+
+    Loopback-only discovery still connects every process of the machine on
+    the same ``ROS_DOMAIN_ID``: two people running the live tests at once on
+    domain ids drawn from their process ids would see each other's topics.
+    Each id 1..101 has a lock file in the temporary directory; the first id
+    (from ``seed``, default the process id, on) whose lock this process gets
+    (``fcntl.flock``, released on :meth:`release` or when the process dies,
+    also when killed) is the reservation.  A context manager.
+
+    Raises
+    ------
+    LegoSlamError
+        When all 101 ids are held.
+    """
+
+    def __init__(self, seed: int | None = None) -> None:
+        import fcntl
+
+        start = domain_id_for(os.getpid() if seed is None else seed) - 1
+        folder = Path(tempfile.gettempdir())
+        self._fd: int | None = None
+        for k in range(101):
+            domain = 1 + (start + k) % 101
+            fd = os.open(folder / f"lego-slam-ros-domain-{domain}.lock", os.O_RDWR | os.O_CREAT, 0o666)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                os.close(fd)
+                continue
+            self._fd, self.domain_id = fd, domain
+            return
+        raise LegoSlamError(f"every ROS domain id 1..101 is held by another lego-slam process ({folder})")
+
+    def release(self) -> None:
+        """Give the id back (idempotent)."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> DomainReservation:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
