@@ -13,6 +13,48 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from .errors import LegoSlamError
+
+__all__ = ["OutputPathError", "atomic_path", "check_target", "write_text"]
+
+
+class OutputPathError(LegoSlamError, OSError):
+    """An output path cannot be written: a folder where a file is expected, or the other way round.
+
+    Also an :class:`OSError`, as the failed rename it replaces would have been.
+    """
+
+
+def check_target(target: str | os.PathLike[str], *, directory: bool = False) -> Path:
+    """Raise :class:`OutputPathError` unless ``target`` can become a file (or a folder); return it as a Path.
+
+    A file target must not be an existing folder; a folder target
+    (``directory=True``) must not be an existing file; the parent must be a
+    folder or not exist yet.  Nothing is created.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> check_target(d / "out.txt") == d / "out.txt"
+    True
+    >>> check_target(d)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    lego_slam.atomic.OutputPathError: ...: is a folder; give a file name
+    """
+    target = Path(target)
+    if not directory and target.is_dir():
+        raise OutputPathError(f"{target}: is a folder; give a file name")
+    if directory and target.exists() and not target.is_dir():
+        raise OutputPathError(f"{target}: is a file; give a folder name")
+    for parent in target.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise OutputPathError(f"{target}: {parent} is a file, not a folder")
+            break
+    return target
+
 
 @contextlib.contextmanager
 def atomic_path(target: str | os.PathLike[str], *, directory: bool = False) -> Iterator[Path]:
@@ -25,6 +67,12 @@ def atomic_path(target: str | os.PathLike[str], *, directory: bool = False) -> I
     directory : bool
         The output is a folder (e.g. a ROS 2 bag folder) rather than a file.
 
+    Raises
+    ------
+    OutputPathError
+        ``target`` is a folder where a file is expected (or a file where a
+        folder is), or its parent is a file; checked before anything is written.
+
     Examples
     --------
     >>> import tempfile, pathlib
@@ -34,7 +82,7 @@ def atomic_path(target: str | os.PathLike[str], *, directory: bool = False) -> I
     >>> (d / "out.txt").read_text()
     'hello'
     """
-    target = Path(target)
+    target = check_target(target, directory=directory)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmpdir = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
     tmp = tmpdir / target.name
@@ -49,7 +97,11 @@ def atomic_path(target: str | os.PathLike[str], *, directory: bool = False) -> I
             os.replace(tmp, target)
             shutil.rmtree(backup, ignore_errors=True)
         else:
-            os.replace(tmp, target)
+            try:
+                os.replace(tmp, target)
+            except (IsADirectoryError, NotADirectoryError):  # appeared while writing
+                check_target(target, directory=directory)
+                raise
     finally:
         shutil.rmtree(tmpdir, ignore_errors=True)
 

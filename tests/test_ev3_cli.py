@@ -7,6 +7,8 @@ import threading
 import time
 from pathlib import Path
 
+import pytest
+
 from lego_slam.cli import main as cli_main
 from lego_slam.ev3.client import EV3Client
 
@@ -57,3 +59,40 @@ def test_cli_drive_without_rclpy_is_one_line_not_a_traceback(monkeypatch, capsys
     assert cli_main(["ev3", "drive", "--host", "127.0.0.1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("lego-slam ev3: error: lego_driver needs rclpy")
+
+
+def test_sim_brick_on_a_port_in_use_is_one_line(capsys):
+    import socket
+
+    with socket.socket() as s:  # another program listening on the port
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        assert cli_main(["ev3", "sim-brick", "--port", str(port), "--duration", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        f"lego-slam ev3: error: 127.0.0.1:{port}: cannot listen (Address already in use); "
+        "is another sim-brick running? try --port"
+    ]
+
+
+def test_ev3_out_of_range_values_are_one_line(tmp_path, capsys):
+    for argv, message in (
+        (["sim-brick", "--port", "99999"], "--port must be a TCP port 0..65535, got 99999"),
+        (["sim-brick", "--seed", "-1"], "--seed must be at least 0, got -1"),
+        (["sim-brick", "--rate", "0"], "--rate must be a finite positive number, got 0"),
+        (["record", "--sim", "--seed", "-2", "--out", str(tmp_path / "o")], "--seed must be at least 0, got -2"),
+        (["record", "--host", "h", "--port", "-1", "--out", str(tmp_path / "o")], "--port must be a TCP port 0..65535, got -1"),
+    ):  # fmt: skip
+        assert cli_main(["ev3", *argv]) == 2
+        assert capsys.readouterr().err.strip().splitlines() == [f"lego-slam ev3: error: {message}"]
+    assert not (tmp_path / "o").exists()
+
+
+def test_every_ev3_action_has_a_description(capsys):
+    for action in ("files", "sim-brick", "drive", "record"):
+        with pytest.raises(SystemExit):
+            cli_main(["ev3", action, "--help"])
+        usage, description = capsys.readouterr().out.split("\n\n")[:2]
+        assert usage.startswith(f"usage: lego-slam ev3 {action}")
+        assert not description.startswith("options:") and len(description) > 20

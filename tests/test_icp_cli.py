@@ -7,7 +7,12 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
+from lego_slam import data
+from lego_slam.cli import main
+from lego_slam.errors import ConfigError
+from lego_slam.icp import ICPConfig
 from lego_slam.trajectory import read_tum
 
 
@@ -46,3 +51,48 @@ def test_cli_bad_input_one_line_and_exit_2(tmp_path):
     assert p.returncode == 2
     assert len(p.stderr.strip().splitlines()) == 1 and "missing.bag" in p.stderr
     assert not (tmp_path / "t.tum").exists()
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [
+        ("--max-distance", "-1", "--max-distance must be positive, got -1"),
+        ("--max-iterations", "0", "--max-iterations must be at least 1, got 0"),
+        ("--voxel", "-1", "--voxel must be a finite number >= 0, got -1"),
+    ],
+)
+def test_cli_out_of_range_option_is_one_line_exit_2(tmp_path, capsys, option, value, message):
+    out = tmp_path / "t.tum"
+    assert main(["icp", str(data.path("bags/room_loop")), "--out", str(out), "--quiet", option, value]) == 2
+    assert capsys.readouterr().err.strip() == f"lego-slam icp: error: {message}"
+    assert not out.exists()
+
+
+def test_cli_turns_a_plain_valueerror_of_the_config_into_one_line(tmp_path, capsys, monkeypatch):
+    from lego_slam.icp.odometry import OdometryConfig
+
+    def refuse(cls, name):
+        raise ValueError("OdometryConfig.submap_keyframes must be >= 1")
+
+    monkeypatch.setattr(OdometryConfig, "preset", classmethod(refuse))
+    out = tmp_path / "t.tum"
+    assert main(["icp", str(data.path("bags/room_loop")), "--out", str(out), "--quiet"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "lego-slam icp: error: OdometryConfig.submap_keyframes must be >= 1"
+    )
+    assert not out.exists()
+
+
+def test_cli_out_is_a_folder_refused_before_the_work(tmp_path, capsys):
+    folder = tmp_path / "emptydir"
+    folder.mkdir()
+    assert main(["icp", str(data.path("bags/room_loop")), "--out", str(folder), "--quiet"]) == 2
+    assert capsys.readouterr().err.strip() == f"lego-slam icp: error: {folder}: is a folder; give a file name"
+    assert list(folder.iterdir()) == []
+
+
+def test_icp_config_range_errors_are_config_errors_and_still_value_errors():
+    with pytest.raises(ConfigError, match="max_distance must be positive, got -1"):
+        ICPConfig(max_distance=-1.0)
+    with pytest.raises(ValueError, match="max_iterations must be >= 1, got 0"):
+        ICPConfig(max_iterations=0)

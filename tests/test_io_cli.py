@@ -74,3 +74,12 @@ def test_info_bad_input_one_line_exit_2(tmp_path, capsys):
     assert err == "lego-slam info: error: junk.mcap: not a valid mcap file (its header is missing or corrupt)"
     assert main(["info", str(tmp_path / "missing")]) == 2
     assert "missing: no such file or folder" in capsys.readouterr().err
+
+
+def test_groundtruth_out_folder_is_one_line_without_a_temporary_path(tmp_path, capsys):
+    folder = tmp_path / "emptydir"
+    folder.mkdir()
+    assert main(["groundtruth", str(_bag(tmp_path / "demo")), "--out", str(folder)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"lego-slam groundtruth: error: {folder}: is a folder; give a file name"
+    assert list(folder.iterdir()) == [] and ".tmp" not in err

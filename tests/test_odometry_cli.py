@@ -63,3 +63,16 @@ def test_odometry_cli_errors_are_one_line(tmp_path, capsys, shared_data):
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and err.startswith("lego-slam odometry: error:"), err
     assert not (tmp_path / "x.tum").exists()
+
+
+def test_odometry_cli_out_folder_is_refused_before_the_work(bag, tmp_path, capsys):
+    folder = tmp_path / "emptydir"
+    folder.mkdir()
+    assert main(["odometry", str(bag), "--out", str(folder)]) == 2
+    assert (
+        capsys.readouterr().err.strip()
+        == f"lego-slam odometry: error: {folder}: is a folder; give a file name"
+    )
+    assert main(["odometry", str(bag), "--out", str(tmp_path / "o.tum"), "--save-robot", str(folder)]) == 2
+    assert capsys.readouterr().err.strip().endswith(f"{folder}: is a folder; give a file name")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["emptydir"] and list(folder.iterdir()) == []

@@ -36,8 +36,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..atomic import check_target
     from ..calibration import calibrate
 
+    for path in (args.out, args.coverage):
+        if path:
+            check_target(path)
     result = calibrate(
         args.images,
         args.board,

@@ -23,44 +23,57 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..ev3.protocol import DEFAULT_PORT
 
     sub = parser.add_subparsers(dest="ev3_command", metavar="ACTION", required=True)
-    sub.add_parser(
-        "files", help="print the paths of protocol.py, brick_server.py and brick.py (scp them to the brick)"
-    )
 
-    p = sub.add_parser("sim-brick", help="run a simulated EV3 brick on this machine (the kit's robot model)")
+    def action(name: str, text: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=text, description=text)
+
+    action("files", "print the paths of protocol.py, brick_server.py and brick.py (scp them to the brick)")
+
+    p = action("sim-brick", "run a simulated EV3 brick on this machine (the kit's robot model)")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
-    p.add_argument("--port", type=int, default=DEFAULT_PORT, help="TCP port (default %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the slip and gyro noise")
-    p.add_argument("--rate", type=float, default=50.0, help="STATE frames per second")
+    p.add_argument(
+        "--port", type=int, default=DEFAULT_PORT, help="TCP port, 0: any free one (default %(default)s)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the slip and gyro noise, >= 0")
+    p.add_argument("--rate", type=float, default=50.0, help="STATE frames per second (default 50)")
     p.add_argument("--watchdog", type=float, default=0.5, help="motors stop after this silence, s")
     p.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
 
-    p = sub.add_parser(
-        "drive", help="run the lego_driver ROS 2 node (/cmd_vel in; /odom, /joint_states, /imu out)"
-    )
+    p = action("drive", "run the lego_driver ROS 2 node (/cmd_vel in; /odom, /joint_states, /imu out)")
     p.add_argument("--host", default="ev3dev.local", help="the brick's address (default ev3dev.local)")
-    p.add_argument("--port", type=int, default=DEFAULT_PORT)
+    p.add_argument(
+        "--port", type=int, default=DEFAULT_PORT, help="the brick's TCP port (default %(default)s)"
+    )
     p.add_argument(
         "-p", "--param", action="append", default=[], metavar="NAME:=VALUE",
         help="ROS parameter of lego_driver (repeatable), e.g. -p max_speed:=0.2",
     )  # fmt: skip
 
-    p = sub.add_parser("record", help="drive a script through the driver chain and write a ROS 2 bag")
+    p = action("record", "drive a script through the driver chain and write a ROS 2 bag")
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument(
         "--sim", action="store_true", help="start a simulated brick (adds /scan and /ground_truth)"
     )
     where.add_argument("--host", help="record from the brick at this address")
-    p.add_argument("--port", type=int, default=DEFAULT_PORT)
+    p.add_argument("--port", type=int, default=DEFAULT_PORT, help="the brick's TCP port with --host")
     p.add_argument("--out", required=True, help="output bag folder (truth.yaml inside with --sim)")
     p.add_argument(
         "--script", default=None, help="text file of 'duration v w' lines (default: a 0.5 m square)"
     )
     p.add_argument("--world", default=None, help="world YAML for --sim (default data/worlds/room.yaml)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of every random process of --sim, >= 0")
     p.add_argument("--no-scan", action="store_true", help="leave out the simulated /scan")
-    p.add_argument("--storage", default="mcap", choices=["mcap", "sqlite3"])
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument(
+        "--storage", default="mcap", choices=["mcap", "sqlite3"], help="bag storage (default mcap)"
+    )
+    p.add_argument("--quiet", action="store_true", help="no summary line")
+
+
+def _check_port(args: argparse.Namespace) -> None:
+    from ..errors import ConfigError
+
+    if not 0 <= args.port <= 65535:
+        raise ConfigError(f"--port must be a TCP port 0..65535, got {args.port}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -77,12 +90,33 @@ def _files(args: argparse.Namespace) -> int:
 
 
 def _sim_brick(args: argparse.Namespace) -> int:
+    import errno
+    import socket
     import threading
 
+    from ..errors import LegoSlamError
     from ..ev3.sim_brick import SimBrick
+    from ._checks import at_least, non_negative, positive
 
+    _check_port(args)
+    at_least("--seed", args.seed, 0)
+    positive("--rate", args.rate, allow_inf=False)
+    positive("--watchdog", args.watchdog, allow_inf=False)
+    non_negative("--duration", args.duration)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
-    brick = SimBrick(seed=args.seed, host=args.host, port=args.port, rate=args.rate, watchdog_s=args.watchdog)
+    try:
+        brick = SimBrick(
+            seed=args.seed, host=args.host, port=args.port, rate=args.rate, watchdog_s=args.watchdog
+        )
+    except (OSError, OverflowError) as exc:
+        why = getattr(exc, "strerror", None) or str(exc)
+        if isinstance(exc, socket.gaierror):
+            hint = "check --host"
+        elif getattr(exc, "errno", None) == errno.EADDRINUSE:
+            hint = "is another sim-brick running? try --port"
+        else:
+            hint = "try another --port or --host"
+        raise LegoSlamError(f"{args.host}:{args.port}: cannot listen ({why}); {hint}") from None
     print(f"simulated EV3 brick listening on {args.host}:{brick.server.port} (Ctrl-C stops it)", flush=True)
     done = threading.Event()
     brick.start()
@@ -98,6 +132,7 @@ def _sim_brick(args: argparse.Namespace) -> int:
 def _drive(args: argparse.Namespace) -> int:
     from ..ev3.driver_node import main
 
+    _check_port(args)
     ros_args = ["lego_driver", "--ros-args", "-p", f"host:={args.host}", "-p", f"port:={args.port}"]
     for p in args.param:
         ros_args += ["-p", p]
@@ -108,7 +143,10 @@ def _record(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ..ev3.record import DEFAULT_SCRIPT, parse_script, record_brick, record_sim
+    from ._checks import at_least
 
+    _check_port(args)
+    at_least("--seed", args.seed, 0)
     if args.script:
         path = Path(args.script)
         try:

@@ -10,14 +10,30 @@ HELP = "score trajectories (TUM) against ground truth (ATE/RPE/drift) or a relat
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("estimates", nargs="+", help="estimated trajectories (TUM files)")
+    parser.add_argument("estimates", nargs="+", metavar="ESTIMATE", help="estimated trajectories (TUM files)")
     parser.add_argument("--gt", help="reference: a TUM file, or a recording with /ground_truth")
     parser.add_argument("--relations", help="relations file (t1 t2 x y z roll pitch yaw per line)")
-    parser.add_argument("--align", choices=("se3", "sim3", "se2", "first", "none"), default="se3")
-    parser.add_argument("--delta", type=float, default=1.0, help="RPE delta (default 1)")
-    parser.add_argument("--delta-unit", choices=("m", "s", "frames"), default="m")
+    parser.add_argument(
+        "--align",
+        choices=("se3", "sim3", "se2", "first", "none"),
+        default="se3",
+        help="ATE alignment: rigid 3-D, with scale, planar, first pose on first pose, or none (default se3)",
+    )
+    parser.add_argument("--delta", type=float, default=1.0, help="RPE delta in --delta-unit (default 1)")
+    parser.add_argument(
+        "--delta-unit",
+        choices=("m", "s", "frames"),
+        default="m",
+        help="RPE delta measured as travelled distance, time or poses along the reference (default m)",
+    )
     parser.add_argument("--all-pairs", action="store_true", help="RPE over all pairs, not consecutive ones")
-    parser.add_argument("--method", choices=("interpolate", "nearest"), default="interpolate")
+    parser.add_argument(
+        "--method",
+        choices=("interpolate", "nearest"),
+        default="interpolate",
+        help="time association: interpolate the reference at each estimate stamp, or take the nearest "
+        "pose within --max-dt (default interpolate)",
+    )
     parser.add_argument("--max-dt", type=float, default=0.02, help="nearest-neighbour tolerance, s")
     parser.add_argument("--plot", help="save a top-view plot of the aligned trajectories (PNG/PDF/SVG)")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
@@ -40,13 +56,38 @@ def _reference(path: str):
     return rec.ground_truth.with_name(f"{p.name} ground truth")
 
 
+def _rpe_skipped(est, ref, args: argparse.Namespace, assoc: dict) -> str | None:
+    """Why RPE is skipped for ``est`` (the reference is shorter than ``--delta``), or None."""
+    from ..evaluation import associate
+    from ..evaluation.rpe import pair_indices, pair_span
+
+    base = associate(est, ref, **assoc).ref
+    modes = {args.all_pairs, False}  # compare() (the table) uses consecutive pairs
+    if all(len(pair_indices(base, args.delta, args.delta_unit, all_pairs=m)) for m in modes):
+        return None
+    span = pair_span(base, args.delta_unit)
+    hint = "a smaller --delta" + (" or --delta-unit frames" if args.delta_unit != "frames" else "")
+    return (
+        f"RPE skipped: the reference spans {span:.3g} {args.delta_unit} where it overlaps the estimate, "
+        f"less than --delta {args.delta:g} {args.delta_unit}; give {hint}"
+    )
+
+
 def run(args: argparse.Namespace) -> int:
+    from ..atomic import check_target
     from ..errors import TrajectoryError
     from ..evaluation import ate, compare, drift, read_relations, relations_error, rpe
     from ..trajectory import read_tum
+    from ._checks import positive
 
     if not args.gt and not args.relations:
         raise TrajectoryError("give --gt REFERENCE and/or --relations FILE")
+    if args.plot:
+        check_target(args.plot)
+    positive("--delta", args.delta, allow_inf=False)
+    if args.delta_unit == "frames" and args.delta != int(args.delta):
+        raise TrajectoryError(f"--delta must be a whole number with --delta-unit frames, got {args.delta:g}")
+    positive("--max-dt", args.max_dt)
     ests = [read_tum(p) for p in args.estimates]
     names = [e.name for e in ests]
     if len(set(names)) != len(names):
@@ -55,19 +96,25 @@ def run(args: argparse.Namespace) -> int:
     rel = read_relations(args.relations) if args.relations else None
     assoc = {"method": args.method, "max_dt": args.max_dt}
     out: dict = {"estimates": []}
+    rpe_ok = True
     for est in ests:
         entry: dict = {"name": est.name}
         if ref is not None:
             entry["ate"] = ate(est, ref, align=args.align, **assoc).to_dict()
-            entry["rpe"] = rpe(
-                est, ref, delta=args.delta, unit=args.delta_unit, all_pairs=args.all_pairs, **assoc
-            ).to_dict()
+            skipped = _rpe_skipped(est, ref, args, assoc)
+            if skipped is None:
+                entry["rpe"] = rpe(
+                    est, ref, delta=args.delta, unit=args.delta_unit, all_pairs=args.all_pairs, **assoc
+                ).to_dict()
+            else:
+                entry["rpe"], entry["rpe_skipped"] = None, skipped
+                rpe_ok = False
             entry["drift"] = drift(est, ref, **assoc).to_dict()
         if rel is not None:
             entry["relations"] = relations_error(est, rel).to_dict()
         out["estimates"].append(entry)
     table = compare(
-        ests, ref, relations=rel, align=args.align, rpe_delta=args.delta if ref is not None else None,
+        ests, ref, relations=rel, align=args.align, rpe_delta=args.delta if ref is not None and rpe_ok else None,
         rpe_unit=args.delta_unit, **assoc,
     )  # fmt: skip
     out["table"] = table.to_dict()
@@ -94,10 +141,14 @@ def run(args: argparse.Namespace) -> int:
                 f"max {a['translation_m']['max']:.4f} m, rotation rmse {a['rotation_deg']['rmse']:.3f} deg "
                 f"({a['settings']['n_pairs']} pairs)"
             )
-            print(
-                f"  RPE (delta {args.delta:g} {args.delta_unit}): translation rmse {r['translation_m']['rmse']:.4f} m, "
-                f"rotation rmse {r['rotation_deg']['rmse']:.3f} deg ({r['settings']['n_pairs']} pairs)"
-            )
+            if r is None:
+                print(f"  {e['rpe_skipped']}")
+            else:
+                print(
+                    f"  RPE (delta {args.delta:g} {args.delta_unit}): translation rmse "
+                    f"{r['translation_m']['rmse']:.4f} m, rotation rmse {r['rotation_deg']['rmse']:.3f} deg "
+                    f"({r['settings']['n_pairs']} pairs)"
+                )
             print(
                 f"  drift: {d['final_error']:.4f} m after {d['path_length']:.2f} m = {d['drift_percent']:.2f} %, "
                 f"final heading error {d['final_heading_error_deg']:+.3f} deg"

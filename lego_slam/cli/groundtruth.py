@@ -9,15 +9,19 @@ HELP = "write the ground truth (/ground_truth, base_link in map) of a recording 
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("source", help="recording (ROS 2 bag folder, .mcap, .db3, ROS 1 .bag)")
+    parser.add_argument(
+        "source", metavar="SOURCE", help="recording (ROS 2 bag folder, .mcap, .db3, ROS 1 .bag)"
+    )
     parser.add_argument("--out", required=True, help="TUM file to write (t x y z qx qy qz qw)")
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..atomic import check_target
     from ..errors import RecordingError
     from ..io import open_recording
     from ..trajectory import write_tum
 
+    check_target(args.out)
     rec = open_recording(args.source)
     gt = rec.ground_truth
     if gt is None or len(gt) == 0:

@@ -10,7 +10,9 @@ HELP = "lidar odometry by ICP scan matching (scan-to-scan or scan-to-map) into a
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("source", help="recording: ROS 2 bag folder, ROS 1 .bag, CARMEN .clf/.log[.gz|.bz2]")
+    parser.add_argument(
+        "source", metavar="SOURCE", help="recording: ROS 2 bag folder, ROS 1 .bag, CARMEN .clf/.log[.gz|.bz2]"
+    )
     parser.add_argument("--out", required=True, help="output TUM file (written atomically)")
     parser.add_argument(
         "--preset",
@@ -29,9 +31,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--correspondence", choices=("nn", "unique", "mutual"), default=None, help="correspondence rule"
     )
     parser.add_argument(
-        "--max-distance", type=float, default=None, help="correspondence rejection distance, m"
+        "--max-distance", type=float, default=None, help="correspondence rejection distance, m (> 0)"
     )
-    parser.add_argument("--max-iterations", type=int, default=None)
+    parser.add_argument(
+        "--max-iterations",
+        type=int,
+        default=None,
+        help="most ICP iterations per scan (default: the preset's)",
+    )
     parser.add_argument("--voxel", type=float, default=None, help="voxel filter of each scan, m (0: none)")
     parser.add_argument(
         "--prior",
@@ -48,16 +55,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from ..atomic import write_text
+    from ..atomic import check_target, write_text
+    from ..errors import ConfigError
     from ..icp.odometry import OdometryConfig, odometry_from_recording
     from ..io import open_recording
     from ..trajectory import write_tum
+    from ._checks import at_least, non_negative, positive
 
+    check_target(args.out)
+    if args.save_config:
+        check_target(args.save_config)
+    positive("--max-distance", args.max_distance)
+    at_least("--max-iterations", args.max_iterations, 1)
+    non_negative("--voxel", args.voxel)
     rec = open_recording(args.source)
     preset = args.preset
     if preset == "auto":
         preset = "carmen" if rec.format == "carmen" else "default"
-    cfg = replace(OdometryConfig.preset(preset), mode=args.mode, prior=args.prior)
     icp_changes = {"method": args.method}
     if args.correspondence is not None:
         icp_changes["correspondence"] = args.correspondence
@@ -65,9 +79,15 @@ def run(args: argparse.Namespace) -> int:
         icp_changes["max_distance"] = args.max_distance
     if args.max_iterations is not None:
         icp_changes["max_iterations"] = args.max_iterations
-    cfg = replace(cfg, icp=cfg.icp.with_(**icp_changes))
-    if args.voxel is not None:
-        cfg = replace(cfg, voxel=args.voxel)
+    try:
+        cfg = replace(OdometryConfig.preset(preset), mode=args.mode, prior=args.prior)
+        cfg = replace(cfg, icp=cfg.icp.with_(**icp_changes))
+        if args.voxel is not None:
+            cfg = replace(cfg, voxel=args.voxel)
+    except ConfigError:
+        raise
+    except ValueError as exc:  # OdometryConfig's own checks raise a plain ValueError
+        raise ConfigError(str(exc)) from None
 
     res = odometry_from_recording(
         rec,

@@ -17,7 +17,9 @@ _FORMATS = {
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("source", help="bag folder, .mcap, .db3, .bag, .clf/.log[.gz|.bz2] or .dat")
+    parser.add_argument(
+        "source", metavar="SOURCE", help="bag folder, .mcap, .db3, .bag, .clf/.log[.gz|.bz2] or .dat"
+    )
 
 
 def _rate(count: int, first: float, last: float) -> str:

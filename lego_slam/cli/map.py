@@ -49,8 +49,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--model", choices=["auto", "urg", "sick"], default="auto",
                         help="sensor model preset (auto: sick for CARMEN logs, urg otherwise)")  # fmt: skip
-    parser.add_argument("--max-range", type=float, help="returns beyond this only clear free space (metres)")
-    parser.add_argument("--clear-range", type=float, help="how far beams without a return clear (metres)")
+    parser.add_argument(
+        "--max-range", type=float, help="returns beyond this only clear free space (metres, > 0)"
+    )
+    parser.add_argument(
+        "--clear-range", type=float, help="how far beams without a return clear (metres, 0: not at all)"
+    )
     parser.add_argument("--no-deskew", action="store_true", help="one pose per scan instead of one per beam")
     parser.add_argument(
         "--flavor", choices=["nav2", "ros1"], default="nav2", help="which map_saver to imitate"
@@ -109,13 +113,20 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
     import yaml
 
-    from ..atomic import write_text
+    from ..atomic import check_target, write_text
     from ..errors import MapError
     from ..grid import GridSpec, SensorModel, build_map, save_map, score_map, visible_truth, world_map
     from ..io import open_recording
+    from ._checks import non_negative, positive
 
-    if not args.resolution > 0:
-        raise MapError(f"--resolution must be positive, got {args.resolution}")
+    check_target(args.out)
+    if args.bag:
+        check_target(args.bag, directory=True)
+    positive("--resolution", args.resolution, allow_inf=False)
+    positive("--max-range", args.max_range)
+    non_negative("--clear-range", args.clear_range, allow_inf=True)
+    for size in args.size or ():
+        positive("--size", size, allow_inf=False)
     rec = open_recording(args.source)
     scans = rec.scan(args.topic)
     start, end, frame, what = _poses(args, rec, scans)

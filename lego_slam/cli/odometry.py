@@ -10,14 +10,22 @@ HELP = "integrate wheel encoders (optionally fused with the gyro) of a recording
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("source", help="recording: ROS 2 bag folder, ROS 1 .bag, BreezySLAM .dat")
+    parser.add_argument(
+        "source", metavar="SOURCE", help="recording: ROS 2 bag folder, ROS 1 .bag, BreezySLAM .dat"
+    )
     parser.add_argument("--out", required=True, help="output TUM file (written atomically)")
     parser.add_argument("--robot", help="robot geometry YAML (DiffDriveParams, robot file or truth.yaml)")
     parser.add_argument(
         "--robot-which", choices=("nominal", "true"), default="nominal", help="which geometry of --robot"
     )
     parser.add_argument("--gyro", action="store_true", help="fuse the gyro heading (Kalman filter with bias)")
-    parser.add_argument("--method", choices=("exact", "midpoint", "euler"), default="exact")
+    parser.add_argument(
+        "--method",
+        choices=("exact", "midpoint", "euler"),
+        default="exact",
+        help="integration of each encoder step: exact arc, midpoint heading or Euler (default exact; "
+        "not used with --gyro)",
+    )
     parser.add_argument(
         "--calibrate",
         action="store_true",
@@ -26,19 +34,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--save-robot", help="write the geometry used (e.g. calibrated) to this YAML file")
     parser.add_argument("--joints", help="joint-state topic (default: the only one)")
     parser.add_argument("--imu", help="IMU topic (default: the only one)")
-    parser.add_argument("--left", default="left_wheel_joint")
-    parser.add_argument("--right", default="right_wheel_joint")
+    parser.add_argument(
+        "--left", default="left_wheel_joint", help="left wheel joint name (default %(default)s)"
+    )
+    parser.add_argument(
+        "--right", default="right_wheel_joint", help="right wheel joint name (default %(default)s)"
+    )
     parser.add_argument("--json", action="store_true", help="print a JSON summary instead of text")
 
 
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from ..atomic import check_target
     from ..errors import RecordingError
     from ..io import open_recording
     from ..odometry import DiffDriveParams, odometry_from_joints, wheel_positions
     from ..trajectory import write_tum
 
+    for path in (args.out, args.save_robot):
+        if path:
+            check_target(path)
     rec = open_recording(args.source)
     params = (
         DiffDriveParams.from_yaml(args.robot, which=args.robot_which) if args.robot else DiffDriveParams()

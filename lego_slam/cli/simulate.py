@@ -19,10 +19,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="loop (1.5-3 min drive), spin (380 deg on the spot), short (a few seconds) "
         "or calibration (board images, not a bag); default loop",
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of every random process (default 0)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of every random process, >= 0 (default 0)")
     parser.add_argument("--out", required=True, help="output folder (a bag folder with truth.yaml inside)")
     parser.add_argument("--no-camera", action="store_true", help="leave out the camera (much faster)")
-    parser.add_argument("--camera-fps", type=float, default=None, help="override the scenario's frame rate")
+    parser.add_argument(
+        "--camera-fps", type=float, default=None, help="override the scenario's frame rate, Hz (> 0)"
+    )
     parser.add_argument(
         "--storage", default="mcap", choices=["mcap", "sqlite3"], help="bag storage (default mcap)"
     )
@@ -47,6 +49,10 @@ def _command_line(args: argparse.Namespace) -> str:
 def run(args: argparse.Namespace) -> int:
     from .. import data
     from ..sim.world import load_world
+    from ._checks import at_least, positive
+
+    at_least("--seed", args.seed, 0)
+    positive("--camera-fps", args.camera_fps, allow_inf=False)
 
     world_path = args.world or data.path("worlds/room.yaml")
     world = load_world(world_path)

@@ -150,6 +150,26 @@ def relative_errors(est_T: np.ndarray, ref_T: np.ndarray, pairs: np.ndarray) -> 
     return np.linalg.norm(E[:, :3, 3], axis=1), rotation_angle_deg(E[:, :3, :3]).reshape(-1)
 
 
+def pair_span(traj: Trajectory, unit: str = "m") -> float:
+    """How far ``traj`` reaches in RPE ``unit``: path length (m), duration (s) or poses after the first (frames).
+
+    A delta beyond this yields no pair (:func:`pair_indices`).
+
+    Examples
+    --------
+    >>> t = Trajectory.from_se2(np.arange(5.0), np.c_[0.1 * np.arange(5.0), np.zeros((5, 2))])
+    >>> round(pair_span(t, "m"), 3), pair_span(t, "s"), pair_span(t, "frames")
+    (0.4, 4.0, 4.0)
+    """
+    if unit not in DELTA_UNITS:
+        raise TrajectoryError(f"unknown RPE delta unit {unit!r}; use one of {DELTA_UNITS}")
+    if unit == "m":
+        return float(traj.path_length)
+    if unit == "s":
+        return float(traj.duration)
+    return float(max(len(traj) - 1, 0))
+
+
 def rpe(
     est: Trajectory,
     ref: Trajectory,
@@ -184,10 +204,11 @@ def rpe(
     base = a.ref if pairs_from == "reference" else a.est
     pairs = pair_indices(base, delta, unit, all_pairs=all_pairs, rel_tol=rel_tol)
     if len(pairs) == 0:
-        span = base.path_length if unit == "m" else base.duration if unit == "s" else len(base)
+        span = pair_span(base, unit)
         raise TrajectoryError(
-            f"RPE of {est.name or 'estimate'!r}: delta {delta} {unit} yields no pose pair "
-            f"(the {pairs_from} spans {span:.3f} {unit})"
+            f"RPE of {est.name or 'estimate'!r}: delta {delta:g} {unit} yields no pose pair "
+            f"(the {pairs_from} spans {span:.3f} {unit}); use a smaller delta, below {span:.3g} {unit}, "
+            "or the unit 'frames'"
         )
     te, re_ = relative_errors(a.est.matrices, a.ref.matrices, pairs)
     settings = {

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, replace
 
+from ..errors import ConfigError
+
 __all__ = ["ICPConfig", "METHODS", "CORRESPONDENCES", "ROBUST_KERNELS"]
 
 METHODS = ("p2p", "p2l")
@@ -88,25 +90,25 @@ class ICPConfig:
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
-            raise ValueError(f"ICPConfig.method must be one of {METHODS}, got {self.method!r}")
+            raise ConfigError(f"ICPConfig.method must be one of {METHODS}, got {self.method!r}")
         if self.correspondence not in CORRESPONDENCES:
-            raise ValueError(
+            raise ConfigError(
                 f"ICPConfig.correspondence must be one of {CORRESPONDENCES}, got {self.correspondence!r}"
             )
         if self.robust not in ROBUST_KERNELS:
-            raise ValueError(f"ICPConfig.robust must be one of {ROBUST_KERNELS}, got {self.robust!r}")
+            raise ConfigError(f"ICPConfig.robust must be one of {ROBUST_KERNELS}, got {self.robust!r}")
         if not 0.0 < self.trim_fraction <= 1.0:
-            raise ValueError(f"ICPConfig.trim_fraction must be in (0, 1], got {self.trim_fraction}")
+            raise ConfigError(f"ICPConfig.trim_fraction must be in (0, 1], got {self.trim_fraction}")
         if not self.max_distance > 0:
-            raise ValueError(f"ICPConfig.max_distance must be positive, got {self.max_distance}")
+            raise ConfigError(f"ICPConfig.max_distance must be positive, got {self.max_distance}")
         if self.max_iterations < 1:
-            raise ValueError(f"ICPConfig.max_iterations must be >= 1, got {self.max_iterations}")
+            raise ConfigError(f"ICPConfig.max_iterations must be >= 1, got {self.max_iterations}")
         if self.fine_iterations < 0:
-            raise ValueError(f"ICPConfig.fine_iterations must be >= 0, got {self.fine_iterations}")
+            raise ConfigError(f"ICPConfig.fine_iterations must be >= 0, got {self.fine_iterations}")
         if self.coarse_stride < 1:
-            raise ValueError(f"ICPConfig.coarse_stride must be >= 1, got {self.coarse_stride}")
+            raise ConfigError(f"ICPConfig.coarse_stride must be >= 1, got {self.coarse_stride}")
         if self.robust != "none" and not self.robust_scale > 0:
-            raise ValueError(f"ICPConfig.robust_scale must be positive, got {self.robust_scale}")
+            raise ConfigError(f"ICPConfig.robust_scale must be positive, got {self.robust_scale}")
 
     def with_(self, **changes) -> ICPConfig:
         """A copy with some fields changed (validated again)."""

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import WorldError
+from ..errors import ConfigError, WorldError
 from .teleop import TeleopParams, loop_plan, spin_plan
 from .world import World
 
@@ -73,7 +73,15 @@ def make_scenario(
     ------
     WorldError
         Unknown scenario, or the world lacks what it needs (``routes.loop``).
+    ConfigError
+        ``camera_fps`` is not a finite positive rate (None: the scenario's own rate).
     """
+    if camera_fps is not None and not (np.isfinite(camera_fps) and camera_fps > 0):
+        raise ConfigError(f"camera_fps must be a finite positive frame rate (Hz), got {camera_fps}")
+
+    def fps(default: float) -> float:
+        return default if camera_fps is None else float(camera_fps)
+
     tp = TeleopParams.from_robot(world.robot)
     if name == "loop":
         if "loop" not in world.routes:
@@ -86,15 +94,15 @@ def make_scenario(
             start = world.start.copy()
         plan = loop_plan(route, start[2], rng, tp)
         return Scenario(
-            "loop", start, plan, camera_fps or 5.0, 60, "drive around the room through routes.loop and back"
+            "loop", start, plan, fps(5.0), 60, "drive around the room through routes.loop and back"
         )
     if name == "spin":
         where = world.spin_at if world.spin_at is not None else _free_centre(world)
         start = np.array([where[0], where[1], world.start[2]])
-        return Scenario("spin", start, spin_plan(380.0), camera_fps or 15.0, 70, "380 deg turn on the spot")
+        return Scenario("spin", start, spin_plan(380.0), fps(15.0), 70, "380 deg turn on the spot")
     if name == "short":
         start = world.start.copy()
         ahead = start[:2] + 0.5 * np.array([np.cos(start[2]), np.sin(start[2])])
         plan = [("pause", 1.0), ("goto", ahead), ("turn_to", start[2] + np.pi / 2), ("pause", 1.0)]
-        return Scenario("short", start, plan, camera_fps or 5.0, 70, "0.5 m ahead, a quarter turn left")
+        return Scenario("short", start, plan, fps(5.0), 70, "0.5 m ahead, a quarter turn left")
     raise WorldError(f"unknown scenario {name!r} (known: {', '.join(SCENARIO_NAMES)})")
