@@ -12,7 +12,8 @@ simulated bags):
   (:func:`lego_slam.slam_pipeline.run_slam`; its front end is the gyro-fused
   odometry on the kit's bags);
 * **ArUco localisation** — each camera frame located against the surveyed marker
-  map of the world (:func:`lego_slam.marker_slam.localize`), kept planar
+  map of the world (:func:`lego_slam.marker_slam.localize`), all frames then
+  smoothed together (:func:`lego_slam.marker_slam.smooth_localization`), kept planar
   (``x, y, yaw`` of ``base_link``: the robot drives on the floor);
 
 and, for the map column, the **ground-truth poses** themselves.
@@ -195,13 +196,14 @@ def compare_methods(
     runs[METHODS[2]] = MethodRun(METHODS[2], lidar.trajectory.with_name(METHODS[2]), t, n_scans)
     runs[METHODS[3]] = MethodRun(METHODS[3], slam.trajectory.with_name(METHODS[3]), slam.wall_time, n_scans)
     if aruco:
-        from .marker_slam import localize, observe_recording, true_map
+        from .marker_slam import localize, observe_recording, smooth_localization, true_map
 
         surveyed = true_map(world)
 
         def visual():
             obs = observe_recording(rec, surveyed.size, surveyed.dictionary, progress=progress)
-            located = localize(obs, surveyed).base_trajectory(METHODS[4])
+            # per-frame PnP over all visible markers, then every frame smoothed together
+            located = smooth_localization(obs, surveyed, localize(obs, surveyed)).base_trajectory(METHODS[4])
             # a planar robot: keep x, y, yaw (the camera's height and tilt errors are not the robot's)
             return obs, Trajectory.from_se2(located.stamps, located.se2, frame_id="map", name=METHODS[4])
 

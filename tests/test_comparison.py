@@ -37,6 +37,7 @@ def test_slam_beats_icp_odometry_threefold(loop):
     assert rows["wheel odometry"]["ate_rmse_m"] > 3 * rows["gyro-fused odometry"]["ate_rmse_m"]
     assert rows["pose-graph SLAM"]["ate_rmse_m"] < rows["gyro-fused odometry"]["ate_rmse_m"]
     assert rows["ArUco localisation"]["ate_rmse_m"] < rows["wheel odometry"]["ate_rmse_m"]
+    assert rows["ArUco localisation"]["ate_rmse_m"] <= 0.02  # issue 8: within 2 cm (measured 0.8)
 
 
 def test_slam_map_close_to_ground_truth_pose_map(loop):
