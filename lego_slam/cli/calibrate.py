@@ -38,10 +38,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..atomic import check_target
     from ..calibration import calibrate
+    from ._checks import at_least, non_negative
 
     for path in (args.out, args.coverage):
         if path:
             check_target(path)
+    at_least("--min-views", args.min_views, 1)
+    non_negative("--reject-factor", args.reject_factor)
     result = calibrate(
         args.images,
         args.board,
