@@ -190,6 +190,16 @@ def test_files_round_trip(tmp_path, circle, truth):
     rec = open_recording(tmp_path / "bag")
     i = int(mm.ids[5])
     np.testing.assert_allclose(rec.tf.lookup("first_marker", f"marker_{i}", 10.0), mm.pose(i), atol=1e-6)
+    import yaml
+
+    meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    durability = {  # rmw: 1 transient local (latched), 2 volatile
+        m["topic_metadata"]["name"]: yaml.safe_load(m["topic_metadata"]["offered_qos_profiles"])[0][
+            "durability"
+        ]
+        for m in meta["topics_with_message_count"]
+    }
+    assert durability["/markers"] == 1 and durability["/tf_static"] == 1 and durability["/camera_pose"] == 2
 
 
 def test_same_id_twice_in_one_frame_is_reported(circle):

@@ -116,13 +116,18 @@ def marker_visuals(mm: MarkerMap, frame_id: str = "map") -> list[dict]:
 
 
 def write_map_bag(path: str | os.PathLike[str], mm: MarkerMap, stamp: float = 0.0, localization=None) -> Path:
-    """ROS 2 bag folder with the map (``/tf``, ``/markers``) and optionally the camera."""
+    """ROS 2 bag folder with the map and optionally the camera.
+
+    The marker frames go on ``/tf_static`` and the ``MarkerArray`` on ``/markers``, both
+    recorded transient-local (latched), so RViz2 or Foxglove show the map at any point of
+    playback.
+    """
     from ..io.writer import BagWriter
 
     frame = mm.frame_id
     tfs = [(frame, f"marker_{int(i)}", T) for i, T in zip(mm.ids, mm.T)]
-    with BagWriter(path) as w:
-        w.tf(stamp, tfs)
+    with BagWriter(path, latched_topics=["/markers"]) as w:
+        w.tf(stamp, tfs, static=True)
         w.marker_array("/markers", stamp, marker_visuals(mm, frame))
         if localization is not None:
             ok = localization.located
