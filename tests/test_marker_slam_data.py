@@ -151,10 +151,16 @@ def test_cli_markers_loop_with_motion(tmp_path, loop):
 
 def test_cli_wrong_dictionary_exits_2(tmp_path, capsys):
     bag = str(data.path("bags/room_spin"))
-    code = main(["markers", bag, "--out", str(tmp_path / "x"), "--dictionary", "DICT_6X6_50", "--step", "24"])
+    code = main(
+        ["markers", bag, "--out", str(tmp_path / "x"), "--dictionary", "DICT_6X6_50", "--step", "24", "-q"]
+    )
     assert code == 2
     err = capsys.readouterr().err
     assert "no DICT_6X6_50 marker detected in any of 12 frames" in err and err.count("\n") == 1
     assert main(["markers", bag, "--out", str(tmp_path / "y"), "--dictionary", "DICT_NOPE"]) == 2
     assert "unknown ArUco dictionary" in capsys.readouterr().err
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+    for bad in (["--step", "0"], ["--keyframe-step", "0"], ["--size", "-0.1"]):
+        assert main(["markers", bag, "--out", str(tmp_path / "z"), *bad]) == 2
+        assert bad[0] in capsys.readouterr().err
+    assert not (tmp_path / "z").exists()

@@ -4,8 +4,8 @@ Writes into ``--out DIR``: ``markers.csv`` (id, x, y, z, qx, qy, qz, qw),
 ``markers.yaml`` (the same with dictionary, size, frame and run settings),
 ``camera.tum`` (optical frame in the map) and ``base.tum`` (base_link, via
 the recording's static camera mount), and ``bag/`` — a ROS 2 bag with the
-markers on ``/tf``, a ``/markers`` MarkerArray and the camera
-pose, for RViz2 or Foxglove.  The camera is localised in 6 DOF frame by
+marker frames on ``/tf_static``, a ``/markers`` MarkerArray (both latched)
+and the camera pose, for RViz2 or Foxglove.  The camera is localised in 6 DOF frame by
 frame, then all poses are smoothed together with a constant-velocity prior
 (``--no-smooth``: frame by frame only).  ``--planar`` localises the robot with three
 degrees of freedom on the floor (and a motion prior).  ``--baseline`` runs the report's ``updateMap``
@@ -50,13 +50,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-smooth", action="store_true",
                         help="6-DOF poses frame by frame only (no constant-velocity smoother over all frames)")  # fmt: skip
     parser.add_argument("--no-bag", action="store_true", help="do not write the bag")
-    parser.add_argument("--progress", action="store_true", help="progress bar while detecting")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from ..errors import MarkerError
     from ..io import open_recording
     from ..marker_slam import (
         BundleOptions,
@@ -69,11 +68,13 @@ def run(args: argparse.Namespace) -> int:
     )
     from ..marker_slam.io import write_map_bag, write_markers_csv, write_markers_yaml
     from ..trajectory import write_tum
+    from ._checks import at_least, positive
 
-    if args.size <= 0:
-        raise MarkerError(f"--size must be positive, got {args.size}")
+    positive("--size", args.size, allow_inf=False)
+    at_least("--step", args.step, 1)
+    at_least("--keyframe-step", args.keyframe_step, 1)
     rec = open_recording(args.source)
-    obs = observe_recording(rec, args.size, args.dictionary, step=args.step, progress=args.progress)
+    obs = observe_recording(rec, args.size, args.dictionary, step=args.step, progress=not args.quiet)
     out = Path(args.out)
     run_info = {"source": str(args.source), "frames": obs.n_frames, "sightings": len(obs), "step": args.step}
     if args.baseline:
