@@ -13,16 +13,9 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from .errors import LegoSlamError
+from .errors import OutputPathError
 
 __all__ = ["OutputPathError", "atomic_path", "check_target", "write_text"]
-
-
-class OutputPathError(LegoSlamError, OSError):
-    """An output path cannot be written: a folder where a file is expected, or the other way round.
-
-    Also an :class:`OSError`, as the failed rename it replaces would have been.
-    """
 
 
 def check_target(target: str | os.PathLike[str], *, directory: bool = False) -> Path:
@@ -41,7 +34,7 @@ def check_target(target: str | os.PathLike[str], *, directory: bool = False) -> 
     >>> check_target(d)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    lego_slam.atomic.OutputPathError: ...: is a folder; give a file name
+    lego_slam.errors.OutputPathError: ...: is a folder; give a file name
     """
     target = Path(target)
     if not directory and target.is_dir():

@@ -45,3 +45,10 @@ class PoseGraphError(LegoSlamError):
 
 class ConfigError(LegoSlamError, ValueError):
     """A parameter is out of its valid range (still a ``ValueError`` for callers that catch that)."""
+
+
+class OutputPathError(LegoSlamError, OSError):
+    """An output path cannot be written: a folder where a file is expected, or the other way round.
+
+    Also an :class:`OSError`, as the failed rename it replaces would have been.
+    """
