@@ -314,20 +314,23 @@ def test_edges_refinement_on_oblique_marker():
     rng = np.random.default_rng(3)
     lines = MarkerDetector("DICT_4X4_100")
     edges = MarkerDetector("DICT_4X4_100", refinement="edges", camera=CAM)
-    err = {"lines": [], "edges": []}
+    offsets = MarkerDetector("DICT_4X4_100", refinement="edges", camera=CAM, edge_offsets=True)
+    err = {"lines": [], "edges": [], "offsets": []}
     for angle in (15.0, 30.0):
         T = make_transform(FACING @ cv2.Rodrigues(np.radians([0.0, angle, 0.0]))[0], [0.05, -0.03, 2.0])
         truth = CAM.project(marker_object_points(0.12) @ T[:3, :3].T + T[:3, 3])
         for _ in range(3):
             img = render_marker(CAM, T, 11, 0.12, rng=rng)
-            for name, det in (("lines", lines), ("edges", edges)):
+            for name, det in (("lines", lines), ("edges", edges), ("offsets", offsets)):
                 c = det.detect(img).corners_of(11)
                 p = estimate_pose(c, 0.12, CAM, prior=T)
                 ang = np.degrees(rotation_angle(T[:3, :3].T @ p.T_cam_m[:3, :3]))
                 err[name].append((np.sqrt(np.mean(np.sum((c - truth) ** 2, axis=1))), ang))
-    e, li = np.array(err["edges"]), np.array(err["lines"])
+    e, li, o = np.array(err["edges"]), np.array(err["lines"]), np.array(err["offsets"])
     assert e[:, 0].mean() < 0.75 * li[:, 0].mean(), (e[:, 0], li[:, 0])
     assert e[:, 1].max() < 0.6 and e[:, 1].mean() < li[:, 1].mean(), (e[:, 1], li[:, 1])
+    # only the inner edges' directions (their offsets free): the corners improve as much
+    assert o[:, 0].mean() < 0.75 * li[:, 0].mean() and o[:, 1].mean() < li[:, 1].mean(), (o, li)
 
 
 def test_tilt_floor_and_covariance_face_on():

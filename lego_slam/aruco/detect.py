@@ -112,10 +112,12 @@ class MarkerDetector:
         refinement: str = "lines",
         gamma: float = 2.2,
         camera=None,
+        edge_offsets: bool = False,
         **params,
     ) -> None:
         self.dictionary_name = dictionary
         self.camera = camera
+        self.edge_offsets = bool(edge_offsets)
         self.refinement = refinement
         self.gamma = float(gamma)
         self.dictionary = get_dictionary(dictionary)
@@ -150,7 +152,13 @@ class MarkerDetector:
             c = refined
             if self.refinement == "edges":
                 c, _ = refine_corners_edges(
-                    gray, c, ids.ravel(), self.dictionary_name, camera=self.camera, gamma=self.gamma
+                    gray,
+                    c,
+                    ids.ravel(),
+                    self.dictionary_name,
+                    camera=self.camera,
+                    gamma=self.gamma,
+                    inner_offsets=self.edge_offsets,
                 )
         return MarkerDetection(
             np.zeros(0, np.int32) if ids is None else ids.ravel().astype(np.int32), c, len(rejected), r

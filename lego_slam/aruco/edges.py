@@ -47,11 +47,17 @@ class EdgeModel:
         Unit normals of those boundaries, towards the *lighter* side.
     cells : int
         Cells across the black square (bits + 2 border cells).
+    run : (S,) int
+        Index of the straight run of boundary (one edge, one polarity) each point lies on.
+    inner : (S,) bool
+        Points inside the black square (not on its four outer sides).
     """
 
     points: np.ndarray
     normals: np.ndarray
     cells: int
+    run: np.ndarray | None = None
+    inner: np.ndarray | None = None
 
 
 def marker_grid(dictionary: str, marker_id: int) -> np.ndarray:
@@ -82,7 +88,7 @@ def edge_model(dictionary: str, marker_id: int, per_cell: int = 4) -> EdgeModel:
     """
     g = marker_grid(dictionary, marker_id)  # (c + 2, c + 2)
     cells = g.shape[0] - 2
-    pts, nrm = [], []
+    pts, nrm, runs, inner, starts = [], [], [], [], []
     for transpose in (False, True):
         a = g.T if transpose else g
         # vertical boundaries x = j (between padded columns j and j + 1), rows y in [i, i + 1]
@@ -109,8 +115,13 @@ def edge_model(dictionary: str, marker_id: int, per_cell: int = 4) -> EdgeModel:
                 for y in ys:
                     pts.append((y, j) if transpose else (j, y))
                     nrm.append((0.0, sign) if transpose else (sign, 0.0))
+                    runs.append(len(starts))
+                    inner.append(0 < j < cells)
+                starts.append(len(pts))
                 i = k + 1
-    return EdgeModel(np.array(pts, float) / cells, np.array(nrm, float), cells)
+    return EdgeModel(
+        np.array(pts, float) / cells, np.array(nrm, float), cells, np.array(runs), np.array(inner)
+    )
 
 
 def refine_corners_edges(
@@ -123,6 +134,7 @@ def refine_corners_edges(
     gamma: float = 1.0,
     passes: int = 2,
     iterations: int = 2,
+    inner_offsets: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Corners of decoded markers from a homography fitted to all their black/white edges.
 
@@ -141,6 +153,12 @@ def refine_corners_edges(
         Encoding gamma of ``gray`` (intensities are linearised with it).
     passes, iterations : int
         Re-sampling passes around the current fit, and Gauss–Newton steps per pass.
+    inner_offsets : bool
+        Give every straight run of inner edge a free offset across it, so that only its
+        direction counts (the outer sides keep their positions): robust to edge-position
+        errors that differ from edge to edge (printer dot gain, the simulator's
+        quantisation of edges lying along the pixel grid), at the price of the information
+        in the inner edges' positions.
 
     Returns
     -------
@@ -174,6 +192,11 @@ def refine_corners_edges(
     start = np.concatenate([[0], np.cumsum(counts)[:-1]])
     P = np.concatenate([models[i].points for i in idx]) - 0.5  # centred unit square
     N = np.concatenate([models[i].normals for i in idx])
+    nruns = np.array([models[i].run.max() + 1 for i in idx])
+    run = np.concatenate(
+        [models[i].run + o for i, o in zip(idx, np.concatenate([[0], np.cumsum(nruns)[:-1]]))]
+    )
+    inner = np.concatenate([models[i].inner for i in idx]) if inner_offsets else np.zeros(len(P), bool)
     owner = np.repeat(np.arange(len(idx)), counts)
     # conditioned homographies: centred unit square -> (x - centre) / scale in the fit's coordinates
     q0 = lens.to_plane(quads[idx].reshape(-1, 2)).reshape(-1, 4, 2)
@@ -187,7 +210,9 @@ def refine_corners_edges(
     for _ in range(passes):
         target, valid, weight = _measure(img, lens, Hc, P, N, owner, centre, scale, cells, start)
         for _ in range(iterations):
-            Hc, res_sigma = _gauss_newton(Hc, P, N, owner, target, valid, weight, start, px_per_unit)
+            Hc, res_sigma = _gauss_newton(
+                Hc, P, N, owner, target, valid, weight, start, px_per_unit, run, inner
+            )
         enough = np.add.reduceat(valid.astype(int), start) >= 0.5 * counts
         ok &= enough
     unit = np.broadcast_to(UNIT_CORNERS - 0.5, (len(idx), 4, 2))
@@ -287,7 +312,17 @@ def _measure(img, lens, Hc, P, N, owner, centre, scale, cell_count, start):
     return target, valid, weight
 
 
-def _gauss_newton(Hc, P, N, owner, target, valid, weight, start, px_per_unit):
+def _centre_runs(values, run, inner, W):
+    """``values`` (S,) or (S, k) minus their W-weighted mean over each run, on inner samples only."""
+    n = run.max() + 1
+    wsum = np.maximum(np.bincount(run, weights=W, minlength=n), 1e-12)
+    v = values if values.ndim == 2 else values[:, None]
+    mean = np.stack([np.bincount(run, weights=W * v[:, k], minlength=n) for k in range(v.shape[1])], axis=1)
+    out = v - np.where(inner[:, None], (mean / wsum[:, None])[run], 0.0)
+    return out if values.ndim == 2 else out[:, 0]
+
+
+def _gauss_newton(Hc, P, N, owner, target, valid, weight, start, px_per_unit, run, inner):
     """One Huber-weighted Gauss–Newton step of the point-to-line fit; returns Hc and residual sigma (px)."""
     H = Hc[owner]
     X, Y = P[:, 0], P[:, 1]
@@ -301,6 +336,8 @@ def _gauss_newton(Hc, P, N, owner, target, valid, weight, start, px_per_unit):
     nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
     r = ((uv - target) * nrm).sum(axis=1)
+    if inner.any():  # inner runs: only their direction counts, their offset is a free parameter
+        r = _centre_runs(r, run, inner, weight * valid)
     ru = r * px_per_unit[owner]
     # robust scale per marker (1.25 x the mean absolute residual, at least 0.02 px), Huber weights at 1.5 sigma
     n_valid = np.maximum(np.add.reduceat(valid.astype(float), start), 1.0)
@@ -314,6 +351,9 @@ def _gauss_newton(Hc, P, N, owner, target, valid, weight, start, px_per_unit):
     J[:, 3], J[:, 4], J[:, 5] = nv * X, nv * Y, nv
     corr = -(nu * uv[:, 0] + nv * uv[:, 1])
     J[:, 6], J[:, 7] = corr * X, corr * Y
+    if inner.any():
+        J = _centre_runs(J, run, inner, W)
+        r = _centre_runs(r, run, inner, W)
     JW = J * W[:, None]
     A = np.add.reduceat(JW[:, :, None] * J[:, None, :], start, axis=0)
     b = np.add.reduceat(JW * r[:, None], start, axis=0)
