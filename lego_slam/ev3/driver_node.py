@@ -34,16 +34,9 @@ import time
 
 from .. import geometry as geo
 from ..ros2.runtime import INSTALL_HINT, ROSUnavailableError
+from . import convert as cov  # the covariances of the simulated bags (as `lego-slam ev3 record` writes)
 from .client import EV3Client, Limits
-from .convert import (
-    IMU_ANGULAR_VELOCITY_COV,
-    IMU_NO_ACCELERATION,
-    IMU_ORIENTATION_COV,
-    ODOM_POSE_COV,
-    ODOM_TWIST_COV,
-    Sample,
-    StateConverter,
-)
+from .convert import Sample, StateConverter
 from .protocol import DEFAULT_PORT
 
 LOG = logging.getLogger("lego_slam.ev3.driver")
@@ -75,6 +68,7 @@ def _make_node_class():
         from rclpy.node import Node
 
         from ..ros2.convert import to_stamp
+        from ..ros2.params import declared
         from ..ros2.tf import TransformSink
     except ImportError as exc:
         raise ROSUnavailableError(f"lego_driver needs rclpy ({exc}): {INSTALL_HINT}") from None
@@ -93,10 +87,7 @@ def _make_node_class():
                 raise ValueError(
                     f"unknown lego_driver parameter(s) {unknown}; known: {sorted(DRIVER_DEFAULTS)}"
                 )
-            for name, default in DRIVER_DEFAULTS.items():
-                self.declare_parameter(name, overrides.get(name, default))
-            p = {name: self.get_parameter(name).value for name in DRIVER_DEFAULTS}
-            self.params = p
+            self.params = p = declared(self, {k: overrides.get(k, v) for k, v in DRIVER_DEFAULTS.items()})
             self.client = EV3Client(
                 p["host"], int(p["port"]),
                 limits=Limits(p["max_speed"], p["max_turn_rate"], p["accel"], p["turn_accel"]),
@@ -172,9 +163,9 @@ def _make_node_class():
             od.pose.pose.position.x, od.pose.pose.position.y = float(s.pose[0]), float(s.pose[1])
             o = od.pose.pose.orientation
             o.x, o.y, o.z, o.w = (float(v) for v in q)
-            od.pose.covariance = [float(v) for v in ODOM_POSE_COV.ravel()]
+            od.pose.covariance = [float(v) for v in cov.ODOM_POSE_COV.ravel()]
             od.twist.twist.linear.x, od.twist.twist.angular.z = float(s.velocity[0]), float(s.velocity[2])
-            od.twist.covariance = [float(v) for v in ODOM_TWIST_COV.ravel()]
+            od.twist.covariance = [float(v) for v in cov.ODOM_TWIST_COV.ravel()]
             self.pub_odom.publish(od)
 
             imu = Imu()
@@ -182,10 +173,10 @@ def _make_node_class():
             imu.header.frame_id = p["imu_frame"]
             o = imu.orientation
             o.x, o.y, o.z, o.w = (float(v) for v in geo.quat_from_yaw(s.gyro_yaw))
-            imu.orientation_covariance = [float(v) for v in IMU_ORIENTATION_COV.ravel()]
+            imu.orientation_covariance = [float(v) for v in cov.IMU_ORIENTATION_COV.ravel()]
             imu.angular_velocity.z = s.gyro_rate
-            imu.angular_velocity_covariance = [float(v) for v in IMU_ANGULAR_VELOCITY_COV.ravel()]
-            imu.linear_acceleration_covariance = [float(v) for v in IMU_NO_ACCELERATION]
+            imu.angular_velocity_covariance = [float(v) for v in cov.IMU_ANGULAR_VELOCITY_COV.ravel()]
+            imu.linear_acceleration_covariance = [float(v) for v in cov.IMU_NO_ACCELERATION]
             self.pub_imu.publish(imu)
 
             if self._tf is not None:

@@ -108,6 +108,7 @@ class IcpOdometryNode(Node):
         self.n_dropped = 0  # scans dropped because the node's queue was full
         self.n_lost = 0  # scans the publisher sent that did not arrive (sequence-number gaps)
         self._reported = (0, 0)  # (n_dropped, n_lost) at the last warning
+        self.first_seq: int | None = None  # publication sequence number of the first scan received
         self._last_seq: int | None = None
         self._prev: tuple[float, np.ndarray] | None = None
         self._started = time.monotonic()
@@ -136,6 +137,8 @@ class IcpOdometryNode(Node):
         seq = None if info is None else info.get("publication_sequence_number")
         if not seq:
             return
+        if self.first_seq is None:
+            self.first_seq = seq
         if self._last_seq is not None and seq > self._last_seq + 1:
             if self.count_publishers(self.p["scan_topic"]) == 1:
                 self.n_lost += seq - self._last_seq - 1

@@ -15,7 +15,9 @@ does with ``lego-slam ros play`` and ``lego-slam ros icp``).  Measured:
 * latency per scan: from the scan's callback to its ``/odom_icp`` being
   published, which includes waiting for the ``/odom`` message after the scan
   (the prior interpolates between the two around it; ``/odom`` is 30 Hz);
-* scans lost: received but not published, and published against recorded;
+* scans lost: received but not published, and published against recorded,
+  and the node's own counters (``n_dropped``: its queue overflowed;
+  ``n_lost``: gaps in the publisher's sequence numbers);
 * the same scans through the offline ``lidar_odometry`` in the same run:
   the per-scan cost of running live (executor, messages, conversions).
 """
@@ -60,15 +62,16 @@ def test_live_icp_keeps_up_with_10hz():
     with LiveSession() as ses:
         node = ses.node(IcpOdometryNode)  # the defaults: sensor-data QoS on /scan
         got = ses.collect("/odom_icp", Odometry, qos=qos_profile("reliable", 100))
-        ses.node(BagPlayer, spin=False, bag=str(bag), rate=1.0, duration=SECONDS, wait_for_subscribers=1,
-                 topics=["/scan", "/odom", "/tf_static"]).play()  # fmt: skip
+        played = ses.node(BagPlayer, spin=False, bag=str(bag), rate=1.0, duration=SECONDS, wait_for_subscribers=1,
+                          topics=["/scan", "/odom", "/tf_static"]).play()["/scan"]  # fmt: skip
         ses.wait_for(lambda: len(got) >= node.n_scans_received, timeout=5)
         step = np.array(node.step_seconds)
         lat = np.array(node.latency_seconds)
-        received = node.n_scans_received
+        received, dropped, lost, first = node.n_scans_received, node.n_dropped, node.n_lost, node.first_seq
     p50, p95, pmax = np.percentile(step, 50), np.percentile(step, 95), step.max()
     print(f"\nlive icp_odometry on {SECONDS:.0f} s of room_loop at rate 1 ({n} scans recorded):")
-    print(f"  received {received}, published {len(got)}, lost {n - len(got)}")
+    print(f"  played {played}, received {received}, published {len(got)}, missing {n - len(got)} "
+          f"(node counters: {dropped} dropped from its queue, {lost} lost on the way, first sequence number {first})")  # fmt: skip
     print(
         f"  processing per scan: median {p50 * 1e3:.1f} ms, p95 {p95 * 1e3:.1f} ms, max {pmax * 1e3:.1f} ms"
     )
@@ -78,5 +81,6 @@ def test_live_icp_keeps_up_with_10hz():
     print(f"  offline lidar_odometry on the same scans: {offline_per_scan * 1e3:.1f} ms per scan; "
           f"live mean / offline mean = {step.mean() / offline_per_scan:.2f}")  # fmt: skip
     assert received == n and len(got) == n  # nothing lost at 10 Hz with best-effort /scan
+    assert dropped == 0 and lost == 0  # and the node's own counters agree
     assert PERIOD / p95 >= 3.0  # keeps up with headroom: the 95th percentile under a third of the period
     assert np.percentile(lat, 95) < PERIOD  # a pose comes out before the next scan arrives
