@@ -54,17 +54,22 @@ def _sweep_table(world, params, jpeg=None, repeats=10):
             ANGLES,
             np.random.default_rng(5),
             repeats=repeats,
-            detector=MarkerDetector("DICT_4X4_100", refinement=m, camera=cam),
+            detector=MarkerDetector(
+                "DICT_4X4_100",
+                refinement="lines" if m == "lines" else "edges",
+                camera=cam,
+                edge_offsets=m == "offsets",
+            ),
             jpeg_quality=jpeg,
         )
-        for m in ("lines", "edges")
+        for m in ("lines", "edges", "offsets")
     }
     rows = ["| distance | " + " | ".join(f"{a:.0f}°" for a in ANGLES) + " |", "|---|" + "---|" * len(ANGLES)]
     for d in DISTANCES:
         cells = []
         for a in ANGLES:
             s = []
-            for m in ("lines", "edges"):
+            for m in ("lines", "edges", "offsets"):
                 r = res[m]
                 at = (r["distance"] == d) & (r["angle"] == a)
                 k = at & r["detected"]
@@ -77,11 +82,13 @@ def _sweep_table(world, params, jpeg=None, repeats=10):
                         int((~r["detected"][at]).sum()),
                     )
                 )
-            li, e = s
-            miss = f" ({li[4]}/{e[4]} missed)" if li[4] or e[4] else ""
+            miss = sum(x[4] for x in s)
             cells.append(
-                f"{li[0]:.2f} / {li[1]:.2f} → **{e[0]:.2f} / {e[1]:.2f}**°; "
-                f"{li[2]:.2f} → {e[2]:.2f} cm; {li[3]:.2f} → {e[3]:.2f} px{miss}"
+                " · ".join(f"{x[0]:.2f}/{x[1]:.2f}" for x in s)
+                + "°; "
+                + "/".join(f"{x[2]:.2f}" for x in s)
+                + " cm"
+                + (f" ({miss} missed)" if miss else "")
             )
         rows.append(f"| {d:.1f} m | " + " | ".join(cells) + " |")
     return res, "\n".join(rows)
@@ -102,8 +109,8 @@ def test_bench_pose_accuracy_by_distance_and_angle():
         res, table = _sweep_table(world, params, jpeg)
         out[name] = res
         print(
-            f"\n**{name}** — orientation error median / max, lines → **edges**; "
-            f"max position error; mean corner RMS error (10 frames per cell)\n\n{table}"
+            f"\n**{name}** — orientation error median/max for lines · edges · edges with inner "
+            f"offsets free; max position error, same order (10 frames per cell)\n\n{table}"
         )
     for name, res in out.items():
         li = res["lines"]
@@ -113,6 +120,11 @@ def test_bench_pose_accuracy_by_distance_and_angle():
         e = res["edges"]
         far = e["detected"] & (e["distance"] == 2.0) & (e["angle"] >= 15.0) & (e["angle"] <= 45.0)
         assert e["angle_error"][far].mean() < 0.8 * li["angle_error"][far].mean(), name
+        o = res["offsets"]
+        if "supersample 3" not in name:  # the simulator's default frames: face-on better than lines
+            for d in DISTANCES:
+                at = o["detected"] & (o["distance"] == d) & (o["angle"] == 0.0)
+                assert np.median(o["angle_error"][at]) < np.median(li["angle_error"][at]), (name, d)
 
 
 def test_bench_corner_error_per_refinement():
