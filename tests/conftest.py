@@ -7,13 +7,14 @@ from pathlib import Path
 
 import pytest
 
+from lego_slam import data
+
 REPO = Path(__file__).resolve().parents[1]
 
 
 def shared_data_root() -> Path:
     """``../shared/data`` beside the checkout (override with ``LEGO_SLAM_SHARED_DATA``)."""
-    env = os.environ.get("LEGO_SLAM_SHARED_DATA")
-    return Path(env) if env else REPO.parent / "shared" / "data"
+    return data.shared_root()
 
 
 @pytest.fixture(scope="session")
