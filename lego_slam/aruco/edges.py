@@ -133,7 +133,7 @@ def refine_corners_edges(
     camera=None,
     gamma: float = 1.0,
     passes: int = 2,
-    iterations: int = 2,
+    iterations: int = 1,
     inner_offsets: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Corners of decoded markers from a homography fitted to all their black/white edges.
@@ -242,6 +242,13 @@ class _Lens:
         pts = np.column_stack([xy, np.ones(len(xy))])
         return self.camera.project(pts)
 
+    def jacobians(self, xy: np.ndarray, h: float = 1e-4) -> np.ndarray:
+        """(M, 2, 2) derivatives of the pixels with respect to the fit's coordinates at ``xy`` (M, 2)."""
+        if self.camera is None:
+            return np.broadcast_to(np.eye(2), (len(xy), 2, 2))
+        px = self.to_pixels(np.concatenate([xy, xy + [h, 0.0], xy + [0.0, h]])).reshape(3, -1, 2)
+        return np.stack([px[1] - px[0], px[2] - px[0]], axis=-1) / h
+
     def pixels_per_unit(self, xy: np.ndarray) -> np.ndarray:
         if self.camera is None:
             return np.ones(len(xy))
@@ -278,18 +285,21 @@ def _apply(H: np.ndarray, P: np.ndarray) -> np.ndarray:
 def _measure(img, lens, Hc, P, N, owner, centre, scale, cell_count, start):
     """Edge points found across every model edge: (S, 2) targets in fit units, validity, weights."""
     H = Hc[owner]
-    eps = 0.02
-    T = np.stack([-N[:, 1], N[:, 0]], axis=1)  # along the edge
-    pts = np.concatenate([P, P + eps * T, P - eps * T, P + eps * N])
-    Hs = np.concatenate([H] * 4)
-    own4 = np.concatenate([owner] * 4)
-    xy = _apply(Hs, pts) * scale[own4, None] + centre[own4]
-    base, ahead, behind, light = lens.to_pixels(xy).reshape(4, -1, 2)
-    tangent = ahead - behind
-    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    uv = _apply(H, P)
+    xy = uv * scale[owner, None] + centre[owner]
+    base = lens.to_pixels(xy)
+    # directions: the homography's Jacobian (exact), then the lens's, taken once per marker at its
+    # centre (it hardly turns over a marker's extent)
+    w = H[:, 2, 0] * P[:, 0] + H[:, 2, 1] * P[:, 1] + 1.0
+    dX = (H[:, :2, 0] - uv * H[:, 2, 0][:, None]) / w[:, None]
+    dY = (H[:, :2, 1] - uv * H[:, 2, 1][:, None]) / w[:, None]
+    L = lens.jacobians(centre)[owner] * scale[owner, None, None]  # (S, 2, 2): fit units -> pixels
+    along = np.einsum("sij,sj->si", L, dX * -N[:, 1:2] + dY * N[:, 0:1])
+    across = np.einsum("sij,sj->si", L, dX * N[:, 0:1] + dY * N[:, 1:2])  # one unit towards the light
+    tangent = along / np.linalg.norm(along, axis=1, keepdims=True)
     normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
-    normal *= np.sign(((light - base) * normal).sum(axis=1))[:, None]  # towards the lighter side
-    local = np.linalg.norm(light - base, axis=1) / (eps * cell_count)  # one cell across the edge, px
+    normal *= np.sign((across * normal).sum(axis=1))[:, None]  # towards the lighter side
+    local = (across * normal).sum(axis=1) / cell_count  # one cell across the edge, px
     reach = np.clip(0.42 * local, 1.0, 6.0)  # +- reach stays within the cell on both sides
     u = np.linspace(-1.0, 1.0, TAPS)
     offs = reach[:, None] * u  # (S, TAPS)
