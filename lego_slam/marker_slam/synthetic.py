@@ -103,3 +103,57 @@ def look_at(position: np.ndarray, target: np.ndarray, up: np.ndarray | None = No
     T[:3, :3] = np.column_stack([x, y, z])
     T[:3, 3] = position
     return T
+
+
+def spin_path(
+    n: int, centre: tuple[float, float], *, height: float, offset: float = 0.07, turn_deg: float = 380.0
+) -> np.ndarray:
+    """(n, 4, 4) camera poses of a robot turning on the spot: the report's best capture.
+
+    The camera sits ``offset`` metres in front of the turning axis at ``centre`` (x, y in the
+    map, metres), ``height`` metres above the floor, looking straight ahead, and sweeps
+    ``turn_deg`` degrees counter-clockwise.
+
+    Examples
+    --------
+    >>> P = spin_path(5, (2.0, 1.0), height=0.16, turn_deg=360)
+    >>> P.shape, np.allclose(P[0, :3, 3], [2.07, 1.0, 0.16]), np.allclose(P[0, :3, 2], [1, 0, 0])
+    ((5, 4, 4), True, True)
+    """
+    out = []
+    for t in np.radians(np.linspace(0.0, turn_deg, n)):
+        d = np.array([np.cos(t), np.sin(t), 0.0])
+        pos = np.array([*centre, height]) + offset * d
+        out.append(look_at(pos, pos + d))
+    return np.array(out)
+
+
+def wall_path(
+    n: int, box: tuple[float, float, float, float], *, height: float, look: str = "forward"
+) -> np.ndarray:
+    """(n, 4, 4) camera poses along the rectangle ``box`` = (x0, y0, x1, y1), metres, counter-clockwise.
+
+    ``look="forward"`` points the camera along the drive (a camera fixed to the robot's
+    front); ``look="wall"`` turns it to the right-hand side, towards the outer walls.
+
+    Examples
+    --------
+    >>> P = wall_path(8, (1.0, 1.0, 3.0, 2.0), height=0.16, look="wall")
+    >>> np.allclose(P[0, :3, 3], [1, 1, 0.16]), np.allclose(P[0, :3, 2], [0, -1, 0])
+    (True, True)
+    """
+    if look not in ("forward", "wall"):
+        raise ValueError(f"look must be 'forward' or 'wall', got {look!r}")
+    x0, y0, x1, y1 = box
+    corners = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]], float)
+    seg = np.linalg.norm(np.diff(corners, axis=0), axis=1)
+    ends = np.concatenate([[0.0], np.cumsum(seg)])
+    out = []
+    for s in np.linspace(0.0, seg.sum() * 0.999, n):
+        k = int(np.searchsorted(ends[1:], s, side="right"))
+        u = (corners[k + 1] - corners[k]) / seg[k]
+        p = corners[k] + u * (s - ends[k])
+        d = u if look == "forward" else np.array([u[1], -u[0]])
+        pos = np.array([*p, height])
+        out.append(look_at(pos, pos + np.array([*d, 0.0])))
+    return np.array(out)
