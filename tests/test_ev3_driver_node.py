@@ -30,9 +30,13 @@ require_ros()  # skip without rclpy; under CI=true a failure
 
 @pytest.fixture
 def ros(monkeypatch):
-    """An rclpy context on a reserved, loopback-only domain, with an executor spinning in a thread."""
+    """An rclpy context on a reserved, loopback-only domain, with an executor spinning in a thread.
+
+    Single-threaded: rclpy's ``MultiThreadedExecutor`` keeps its thread busy and holding the GIL,
+    which starved the simulated brick (a thread of this process) past its 0.5 s link timeout.
+    """
     import rclpy
-    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
 
     from lego_slam.ros2.runtime import DomainReservation
 
@@ -42,7 +46,7 @@ def ros(monkeypatch):
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain.domain_id))
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
-    ex = MultiThreadedExecutor(num_threads=2, context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
     stop = threading.Event()
 
     def spin():
@@ -67,7 +71,6 @@ def ros(monkeypatch):
             ex.remove_node(n)
             n.destroy_node()
         ex.shutdown()
-        ex._executor.shutdown(wait=True, cancel_futures=True)  # the executor's worker threads
         ctx.try_shutdown()
         ctx.destroy()
         domain.release()

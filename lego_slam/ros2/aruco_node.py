@@ -6,8 +6,8 @@ with ``image_type: raw``; sensor-data QoS) and their ``camera_info``.  Every
 image's markers are detected and posed as offline
 (:class:`~lego_slam.ros2.live_markers.ObservationLog`); every
 ``map_period`` seconds, when new frames came, the marker map is rebuilt with
-:func:`lego_slam.marker_slam.build_map` over all observations so far (in its
-own callback group, so images keep being detected meanwhile) and published as
+:func:`lego_slam.marker_slam.build_map` over all observations so far (in a
+thread of its own, so images keep being detected meanwhile) and published as
 a ``visualization_msgs/MarkerArray`` on ``/aruco/markers``.  Each image is
 then localised against the current map: ``geometry_msgs/PoseStamped`` of the
 optical frame on ``/aruco/camera_pose`` and of ``base_link`` (through the
@@ -64,7 +64,6 @@ class ArucoSlamNode(Node):
     def __init__(self, name: str = "aruco_slam", **kwargs) -> None:
         require_rclpy("the aruco_slam node")
         from geometry_msgs.msg import PoseStamped
-        from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
         from sensor_msgs.msg import CameraInfo, CompressedImage, Image
         from visualization_msgs.msg import MarkerArray
 
@@ -100,10 +99,21 @@ class ArucoSlamNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, p["pose_topic"], qos_profile("reliable", 50))
         self.pub_cam = self.create_publisher(PoseStamped, p["camera_pose_topic"], qos_profile("reliable", 50))
         self._last_warn = time.monotonic()
-        self.create_timer(p["map_period"], self._map, callback_group=MutuallyExclusiveCallbackGroup())
+        self._mapper: threading.Thread | None = None  # the marker-map build in progress
+        self.create_timer(p["map_period"], self._on_map_timer)
         self.create_timer(0.1, self._on_timer)
 
     # ------------------------------------------------------------ callbacks
+    def _on_map_timer(self) -> None:
+        if self._mapper is None or not self._mapper.is_alive():
+            self._mapper = threading.Thread(target=self._map, name=f"{self.get_name()}_map", daemon=True)
+            self._mapper.start()
+
+    def destroy_node(self) -> None:
+        if self._mapper is not None:
+            self._mapper.join(timeout=30.0)  # a bundle adjustment in progress finishes first
+        super().destroy_node()
+
     def _on_info(self, msg) -> None:
         if self.info is None:
             self.info = camera_info_from_ros(msg, self.p["camera_info_topic"])

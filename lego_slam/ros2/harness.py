@@ -4,8 +4,11 @@
 ``ROS_DOMAIN_ID`` (default: one reserved for this session, see
 :class:`~lego_slam.ros2.runtime.DomainReservation`, so concurrent test runs on
 the machine never share a domain) *before* initialising its own rclpy
-context, spins every node it creates with a ``MultiThreadedExecutor`` in a
-background thread, and on exit shuts the executor and its worker threads
+context, spins every node it creates with a ``SingleThreadedExecutor`` in a
+background thread (rclpy's ``MultiThreadedExecutor`` keeps its thread busy
+re-checking work already handed to its pool: that thread then holds the GIL
+most of the time and starves every other thread of the process; the nodes do
+their heavy work in threads of their own instead), and on exit shuts the executor and its worker threads
 down, destroys the nodes and the context, releases the domain and restores
 the environment — also when the block raised.
 
@@ -38,10 +41,10 @@ class LiveSession:
     domain_id : int, optional
         ``ROS_DOMAIN_ID`` (default: a reserved one, released on exit).
     num_threads : int
-        Executor threads.
+        1 (default): a ``SingleThreadedExecutor``; more: a ``MultiThreadedExecutor`` with that many threads.
     """
 
-    def __init__(self, domain_id: int | None = None, num_threads: int = 4) -> None:
+    def __init__(self, domain_id: int | None = None, num_threads: int = 1) -> None:
         require_rclpy("a live ROS session")
         self._reservation = DomainReservation() if domain_id is None else None
         self.domain_id = self._reservation.domain_id if domain_id is None else int(domain_id)
@@ -56,7 +59,7 @@ class LiveSession:
     def __enter__(self) -> LiveSession:
         import rclpy
         from rclpy.context import Context
-        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 
         keys = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID", "ROS_LOCALHOST_ONLY")
         self._saved_env = {k: os.environ.get(k) for k in keys}
@@ -65,7 +68,10 @@ class LiveSession:
         os.environ.update({k: env[k] for k in keys[:2]})  # read by rclpy.init below
         self.context = Context()
         rclpy.init(context=self.context)
-        self.executor = MultiThreadedExecutor(num_threads=self.num_threads, context=self.context)
+        if self.num_threads > 1:
+            self.executor = MultiThreadedExecutor(num_threads=self.num_threads, context=self.context)
+        else:
+            self.executor = SingleThreadedExecutor(context=self.context)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
         return self
