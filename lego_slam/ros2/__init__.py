@@ -4,8 +4,10 @@ Nothing in ``lego_slam`` imports this package, and its modules import
 cleanly without ``rclpy`` (ROS imports are guarded; using a node without
 ``rclpy`` raises :class:`~lego_slam.ros2.runtime.ROSUnavailableError`).
 
-* :mod:`.live_icp`, :mod:`.live_grid` — the offline algorithms one message at a time (no ROS);
-* :mod:`.runtime` — rclpy availability, loopback-only environment, node spinning helpers;
+* :mod:`.live_icp`, :mod:`.live_grid` — wheel odometry as it arrives, the grid one scan at a time (no ROS;
+  the lidar odometry itself is :class:`lego_slam.icp.odometry.LidarOdometry`, shared with ``lego-slam icp``);
+* :mod:`.runtime` — rclpy availability, loopback-only environment, reserved ROS domain ids;
+* :mod:`.harness` — :class:`~lego_slam.ros2.harness.LiveSession`: nodes in this process on a private domain;
 * :mod:`.qos` — QoS profiles of real drivers (sensor data, latched map);
 * :mod:`.convert` — numpy ↔ ROS messages;
 * :mod:`.tf` — TF through ``tf2_ros`` when present, else ``geometry_msgs/TransformStamped`` topics;
