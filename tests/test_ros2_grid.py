@@ -57,6 +57,7 @@ def test_map_equals_offline_and_scores_the_same(offline):
         last = offline["last"]
         assert s.wait_for(lambda: maps and stamp_to_sec(maps[-1].header.stamp) == last, timeout=30)
         assert node.mapper.n_integrated == offline["n"], node.mapper.skipped
+        assert (node.n_scans_received, node.n_dropped, node.n_lost) == (offline["n"], 0, 0)
     msg = maps[-1]
     occ, res, origin = occupancy_from_msg(msg)
     assert msg.header.frame_id == "map" and occ.shape == (400, 400) and res == pytest.approx(0.05)
@@ -66,6 +67,26 @@ def test_map_equals_offline_and_scores_the_same(offline):
     live, ref = score_map(occ, offline["truth"]), score_map(offline["occ"], offline["truth"])
     assert live.as_dict() == ref.as_dict()
     assert live.occupied_precision > 0.9 and live.free_iou > 0.5  # a real map of the room, not an empty grid
+
+
+@own_process()
+def test_nothing_lost_on_the_bundled_replay():
+    """30 s of room_loop at 3x with the node's default queues: every scan arrives and is integrated.
+
+    The callbacks only queue, so the subscriber's DDS queue of ``qos_depth`` = 10 never overflows
+    (``n_lost``: no gap in the publisher's sequence numbers) and the node's queue of ``queue_size``
+    = 100 scans keeps up (``n_dropped``), while the map is integrated in the node's thread.
+    """
+    with LiveSession() as s:
+        node = s.node(GridMapperNode, pose_topic="/ground_truth", pose_type="pose", scan_qos="reliable",
+                      pose_wait=5.0)  # fmt: skip
+        counts = s.node(BagPlayer, spin=False, bag=str(BAG), rate=3.0, duration=30.0, reliable=True,
+                        wait_for_subscribers=1, topics=["/scan", "/ground_truth", "/tf_static"]).play()  # fmt: skip
+        n = counts["/scan"]
+        assert n >= 290 and s.wait_for(lambda: node.mapper.n_integrated == n, timeout=20), node.mapper.skipped
+        assert (node.n_scans_received, node.n_dropped, node.n_lost) == (n, 0, 0)
+        assert node.queue.first_seq is not None  # sequence numbers were seen, so gaps would have counted
+        assert node.mapper.skipped == {} and len(node.step_seconds) == n
 
 
 @own_process()
@@ -83,3 +104,19 @@ def test_pose_source_that_never_appears():
         assert node.mapper.n_integrated == 0 and node.mapper.skipped == {"no pose": 20}
     occ, _, _ = occupancy_from_msg(maps[-1])
     assert (occ == -1).all()
+
+
+@own_process()
+def test_a_full_queue_drops_the_oldest_scans_and_counts_them():
+    """Scans held (waiting for a mount that never comes) beyond ``queue_size``: the oldest go, counted."""
+    with LiveSession() as s:
+        node = s.node(GridMapperNode, pose_topic="/ground_truth", pose_type="pose", scan_qos="reliable",
+                      qos_depth=200, queue_size=5, mount_wait=3.0, warn_period=0.2)  # fmt: skip
+        counts = s.node(BagPlayer, spin=False, bag=str(BAG), rate=10.0, duration=2.0, reliable=True,
+                        wait_for_subscribers=1, topics=["/scan", "/ground_truth"]).play()  # fmt: skip
+        m = counts["/scan"]  # played in 0.2 s, well within mount_wait
+        assert m >= 15 and s.wait_for(lambda: node.n_scans_received == m, timeout=5)
+        assert s.wait_for(lambda: node.mapper.n_integrated == 5, timeout=10)
+        assert (node.n_dropped, node.n_lost, node.mapper.skipped) == (m - 5, 0, {})
+    # the five newest scans were integrated: the last one is the map's stamp
+    assert node.mapper.last_stamp == open_recording(BAG).scan().stamps[m - 1]

@@ -16,12 +16,21 @@ pose is interpolated like the offline mapper); when no pose came for
 ``warn_period`` seconds; the node keeps running (with ``frame_id`` set it
 publishes the all-unknown grid meanwhile; otherwise the first pose names the
 grid's frame).
+
+Keeping up, as ``icp_odometry``: the subscription callbacks only queue the
+scans and poses; the integration runs in the node's own processing thread
+(:class:`~lego_slam.ros2.scan_queue.ScanQueue`), which holds ``queue_size``
+scans and drops the oldest when full.  Losses are counted and logged (at
+most every ``warn_period`` seconds): ``n_dropped`` (the node's queue
+overflowed), ``n_lost`` (gaps in the single ``/scan`` publisher's sequence
+numbers).  The map is published from the executor thread; a lock keeps it
+from reading the grid half-way through an integration.
 """
 
 from __future__ import annotations
 
+import threading
 import time
-from collections import deque
 
 import numpy as np
 
@@ -29,6 +38,7 @@ from .convert import occupancy_grid_msg, scan_from_msg, stamp_to_sec
 from .params import declared
 from .qos import qos_profile
 from .runtime import Node, require_rclpy
+from .scan_queue import ScanQueue
 
 __all__ = ["GridMapperNode", "GRID_DEFAULTS"]
 
@@ -49,6 +59,7 @@ GRID_DEFAULTS = {
     "publish_rate": 1.0,
     "scan_qos": "sensor_data",
     "qos_depth": 10,
+    "queue_size": 100,  # scans waiting in the node (10 s at 10 Hz); when full the oldest is dropped
     "pose_wait": 0.5,
     "mount_wait": 2.0,
     "laser_mount": [0.0],
@@ -78,9 +89,12 @@ class GridMapperNode(Node):
         model = SensorModel.sick_lms() if p["model"] == "sick" else SensorModel()
         over = {k: float(p[k]) for k in ("max_range", "clear_range") if p[k] >= 0}
         self.model = replace(model, **over) if over else model
-        self.poses = PoseHistory()
+        self.poses = PoseHistory()  # guarded by queue.cv
         self.mapper = None  # created with the first pose (its frame names the grid's)
-        self.pending: deque = deque(maxlen=2000)  # scans waiting for poses (the oldest go first)
+        # scans waiting for poses / the mount / the processing thread; its cv also guards the poses
+        self.queue = ScanQueue(p["queue_size"])
+        self._map_lock = threading.Lock()  # an integration vs. reading the grid to publish it
+        self.step_seconds: list[float] = []  # integration time of every scan
         self.static_tf = StaticTransforms(self)
         self.mount = None
         depth = int(p["qos_depth"])
@@ -94,11 +108,21 @@ class GridMapperNode(Node):
         self._published_stamp = None
         self._last_pose_wall: float | None = None
         self._last_warn = time.monotonic()
+        if p["frame_id"]:
+            self._make_mapper(p["frame_id"])
+        self.queue.start(f"{self.get_name()}_grid", self._next, self._integrate)
         period = 1.0 / p["publish_rate"] if p["publish_rate"] > 0 else 1.0
         self.create_timer(period, self._publish)
         self.create_timer(0.05, self._on_timer)
-        if p["frame_id"]:
-            self._make_mapper(p["frame_id"])
+
+    # the loss counters (see :class:`~lego_slam.ros2.scan_queue.ScanQueue`)
+    n_scans_received = property(lambda self: self.queue.n_received)
+    n_dropped = property(lambda self: self.queue.n_dropped)  # the node's queue was full
+    n_lost = property(lambda self: self.queue.n_lost)  # the publisher sent them, they never arrived
+
+    def destroy_node(self) -> None:
+        self.queue.stop()
+        super().destroy_node()
 
     def _make_mapper(self, frame: str):
         from ..grid import GridSpec
@@ -111,31 +135,45 @@ class GridMapperNode(Node):
         self.poses.frame_id = spec.frame_id
         self.mapper = LiveGridMapper(spec, self.model)
 
-    # ------------------------------------------------------------ callbacks
+    # ------------------------------------------------------------ callbacks (executor thread): queue only
     def _on_pose(self, msg) -> None:
-        self._last_pose_wall = time.monotonic()
         pose = msg.pose.pose if self.p["pose_type"] == "odometry" else msg.pose
-        if self.mapper is None:
-            self._make_mapper(msg.header.frame_id.lstrip("/") or "map")
         q, t = pose.orientation, pose.position
-        self.poses.add_pos_quat(stamp_to_sec(msg.header.stamp), [t.x, t.y, t.z], [q.x, q.y, q.z, q.w])
-        self._process()
+        with self.queue.cv:
+            self._last_pose_wall = time.monotonic()
+            if self.mapper is None:
+                self._make_mapper(msg.header.frame_id.lstrip("/") or "map")
+            self.poses.add_pos_quat(stamp_to_sec(msg.header.stamp), [t.x, t.y, t.z], [q.x, q.y, q.z, q.w])
+            self.queue.cv.notify()
 
-    def _on_scan(self, msg) -> None:
-        self.pending.append((scan_from_msg(msg), time.monotonic()))
-        self._process()
+    def _on_scan(self, msg, info) -> None:
+        seq = None if info is None else info.get("publication_sequence_number")
+        self.queue.put(
+            (scan_from_msg(msg), time.monotonic()), seq, lambda: self.count_publishers(self.p["scan_topic"])
+        )
 
     def _on_timer(self) -> None:
-        self._process()
+        with self.queue.cv:
+            self.queue.cv.notify()  # time-outs (pose_wait, mount_wait) are decided in the processing thread
+            no_pose, waiting = len(self.poses) == 0, bool(self.queue.items)
         now = time.monotonic()
-        if now - self._last_warn > self.p["warn_period"]:
+        if now - self._last_warn <= self.p["warn_period"]:
+            return
+        lost = self.queue.new_losses()
+        if lost is not None:
             self._last_warn = now
-            if len(self.poses) == 0:
-                self.get_logger().warning(f"no pose received on {self.p['pose_topic']} yet; waiting")
-            elif not self.pending and (self.mapper is None or self.mapper.n_integrated == 0):
-                self.get_logger().warning(f"no scan received on {self.p['scan_topic']} yet; waiting")
+            p95 = 1e3 * float(np.percentile(self.step_seconds[-500:], 95)) if self.step_seconds else 0.0
+            self.get_logger().warning(
+                f"{self.queue.loss_text(self.p['scan_topic'], lost)}; integration p95 {p95:.1f} ms per scan"
+            )
+            return
+        self._last_warn = now
+        if no_pose:
+            self.get_logger().warning(f"no pose received on {self.p['pose_topic']} yet; waiting")
+        elif not waiting and (self.mapper is None or self.mapper.n_integrated == 0):
+            self.get_logger().warning(f"no scan received on {self.p['scan_topic']} yet; waiting")
 
-    # ------------------------------------------------------------ the work
+    # ------------------------------------------------------------ the work (processing thread)
     def _laser_mount(self, frame: str, waited: float):
         lm = list(self.p["laser_mount"])
         if len(lm) == 3:
@@ -150,30 +188,41 @@ class GridMapperNode(Node):
         )
         return np.eye(4)
 
-    def _process(self) -> None:
-        while self.pending and self.mapper is not None:
-            scan, received = self.pending[0]
+    def _next(self):
+        """The oldest scan with its laser poses when it is ready, else None; called under ``queue.cv``."""
+        if not self.queue.items or self.mapper is None:
+            return None
+        scan, received = self.queue.items[0]
+        if self.mount is None:
+            self.mount = self._laser_mount(scan.frame_id, time.monotonic() - received)
             if self.mount is None:
-                self.mount = self._laser_mount(scan.frame_id, time.monotonic() - received)
-                if self.mount is None:
-                    return
-            sweep = scan.time_increment * max(len(scan.ranges) - 1, 0) if self.p["deskew"] else 0.0
-            quiet = time.monotonic() - max(received, self._last_pose_wall or received)
-            if not self.poses.covers(scan.stamp + sweep) and quiet < self.p["pose_wait"]:
-                return
-            self.pending.popleft()
-            start, end = self.poses.laser_poses(scan.stamp, sweep, self.mount)
+                return None
+        sweep = scan.time_increment * max(len(scan.ranges) - 1, 0) if self.p["deskew"] else 0.0
+        quiet = time.monotonic() - max(received, self._last_pose_wall or received)
+        if not self.poses.covers(scan.stamp + sweep) and quiet < self.p["pose_wait"]:
+            return None
+        self.queue.items.popleft()
+        start, end = self.poses.laser_poses(scan.stamp, sweep, self.mount)
+        return scan, start, end
+
+    def _integrate(self, job) -> None:
+        scan, start, end = job
+        t0 = time.perf_counter()
+        with self._map_lock:
             self.mapper.integrate(
                 scan.stamp, scan.ranges, scan.angles, scan.range_min, scan.range_max, start, end
             )
+        self.step_seconds.append(time.perf_counter() - t0)
 
     def _publish(self) -> None:
         if self.mapper is None:
             return
-        stamp = self.mapper.last_stamp
-        if stamp is not None and stamp == self._published_stamp:
-            return  # nothing new (the latched last map stays available)
+        with self._map_lock:
+            stamp = self.mapper.last_stamp
+            if stamp is not None and stamp == self._published_stamp:
+                return  # nothing new (the latched last map stays available)
+            occ = self.mapper.occupancy()
         self._published_stamp = stamp
         t = stamp if stamp is not None else self.get_clock().now().nanoseconds * 1e-9
-        self.pub.publish(occupancy_grid_msg(t, self.mapper.occupancy(), self.mapper.grid.spec))
+        self.pub.publish(occupancy_grid_msg(t, occ, self.mapper.grid.spec))
         self.n_published += 1

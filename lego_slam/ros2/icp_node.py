@@ -33,9 +33,7 @@ Waiting instead of crashing:
 
 from __future__ import annotations
 
-import threading
 import time
-from collections import deque
 
 import numpy as np
 
@@ -46,6 +44,7 @@ from .live_icp import OdomBuffer
 from .params import declared, odometry_config, odometry_defaults
 from .qos import qos_profile
 from .runtime import Node, require_rclpy
+from .scan_queue import ScanQueue
 
 __all__ = ["IcpOdometryNode", "NODE_DEFAULTS"]
 
@@ -95,79 +94,60 @@ class IcpOdometryNode(Node):
         self.static_tf = StaticTransforms(self)
         self.tf_out = TransformSink(self) if p["publish_tf"] else None
         self.odom = OdomBuffer()
-        # scans waiting for odometry / the mount / the processing thread (guarded by _cv)
-        self.pending: deque = deque()
-        self.queue_size = max(1, int(p["queue_size"]))
+        # scans waiting for odometry / the mount / the processing thread; its cv also guards self.odom
+        self.queue = ScanQueue(p["queue_size"])
+        self.queue_size = self.queue.maxlen
         self.odometry: LidarOdometry | None = None
         self.path = Path()
         self.path.header.frame_id = p["frame_id"]
         self.step_seconds: list[float] = []  # processing time of every scan (benchmark)
         self.latency_seconds: list[float] = []  # scan received → its pose published (incl. waiting for /odom)
-        self.n_scans_received = 0
         self.n_published = 0
-        self.n_dropped = 0  # scans dropped because the node's queue was full
-        self.n_lost = 0  # scans the publisher sent that did not arrive (sequence-number gaps)
-        self._reported = (0, 0)  # (n_dropped, n_lost) at the last warning
-        self.first_seq: int | None = None  # publication sequence number of the first scan received
-        self._last_seq: int | None = None
         self._prev: tuple[float, np.ndarray] | None = None
         self._started = time.monotonic()
         self._last_odom_wall: float | None = None  # wall time of the newest odometry message
         self._last_warn = self._started
-        self._cv = threading.Condition()
-        self._stop = False
-        self._worker = threading.Thread(target=self._run, name=f"{self.get_name()}_icp", daemon=True)
-        self._worker.start()
+        self.queue.start(f"{self.get_name()}_icp", self._next, self._process)
         self.create_timer(0.05, self._on_timer)
+
+    # the loss counters (see :class:`~lego_slam.ros2.scan_queue.ScanQueue`)
+    n_scans_received = property(lambda self: self.queue.n_received)
+    n_dropped = property(lambda self: self.queue.n_dropped)  # the node's queue was full
+    n_lost = property(lambda self: self.queue.n_lost)  # the publisher sent them, they never arrived
+    first_seq = property(lambda self: self.queue.first_seq)  # sequence number of the first scan received
 
     # ------------------------------------------------------------ callbacks (executor threads): queue only
     def _on_scan(self, msg, info) -> None:
-        scan = scan_from_msg(msg)
-        with self._cv:
-            self.n_scans_received += 1
-            self._count_gap(info)
-            if len(self.pending) >= self.queue_size:
-                self.pending.popleft()
-                self.n_dropped += 1
-            self.pending.append((scan, msg.header.stamp, time.monotonic()))
-            self._cv.notify()
-
-    def _count_gap(self, info) -> None:
-        """Scans lost before the node: gaps in the publisher's sequence numbers (one publisher only)."""
         seq = None if info is None else info.get("publication_sequence_number")
-        if not seq:
-            return
-        if self.first_seq is None:
-            self.first_seq = seq
-        if self._last_seq is not None and seq > self._last_seq + 1:
-            if self.count_publishers(self.p["scan_topic"]) == 1:
-                self.n_lost += seq - self._last_seq - 1
-        self._last_seq = seq
+        self.queue.put(
+            (scan_from_msg(msg), msg.header.stamp, time.monotonic()),
+            seq,
+            lambda: self.count_publishers(self.p["scan_topic"]),
+        )
 
     def _on_odom(self, msg) -> None:
         stamp, pose = odom_pose_from_msg(msg)
-        with self._cv:
+        with self.queue.cv:
             self._last_odom_wall = time.monotonic()
             ok = self.odom.add(stamp, pose)
-            self._cv.notify()
+            self.queue.cv.notify()
         if not ok:
             self.get_logger().warning(
                 f"{self.p['odom_topic']}: odometry at {stamp:.3f} s is not newer, ignored"
             )
 
     def _on_timer(self) -> None:
-        with self._cv:
-            self._cv.notify()  # time-outs (odom_wait, mount_wait) are decided in the processing thread
-            waiting = bool(self.pending)
-            lost = (self.n_dropped, self.n_lost)
+        with self.queue.cv:
+            self.queue.cv.notify()  # time-outs (odom_wait, mount_wait) are decided in the processing thread
+            waiting = bool(self.queue.items)
         now = time.monotonic()
         if now - self._last_warn <= self.p["warn_period"]:
             return
-        if lost != self._reported:
-            self._last_warn, self._reported = now, lost
+        lost = self.queue.new_losses()
+        if lost is not None:
+            self._last_warn = now
             self.get_logger().warning(
-                f"{self.p['scan_topic']}: {lost[0]} scan(s) dropped by the node (queue of {self.queue_size} "
-                f"full) and {lost[1]} lost on the way, of {self.n_scans_received + lost[1]}; "
+                f"{self.queue.loss_text(self.p['scan_topic'], lost)}; "
                 f"processing p95 {1e3 * self.step_p95():.1f} ms per scan"
             )
         elif self.n_published == 0 and not waiting:
@@ -180,35 +160,24 @@ class IcpOdometryNode(Node):
         return float(np.percentile(steps, 95)) if steps else 0.0
 
     def destroy_node(self) -> None:
-        with self._cv:
-            self._stop = True
-            self._cv.notify()
-        self._worker.join(timeout=5.0)
+        self.queue.stop()
         super().destroy_node()
 
     # ------------------------------------------------------------ the work (processing thread)
-    def _run(self) -> None:
-        while True:
-            with self._cv:
-                if self._stop:
-                    return
-                job = self._next()
-                if job is None:
-                    self._cv.wait(timeout=0.1)
-                    continue
-            scan, header_stamp, received, odom_pose = job
-            res = self.odometry.add(scan.ranges, scan.angles, scan.range_min, scan.range_max, odom_pose)
-            self.step_seconds.append(res.seconds)
-            if res.fallback:
-                self.get_logger().debug(f"scan at {scan.stamp:.3f} s: fallback to the prior ({res.reason})")
-            self._publish(header_stamp, res.pose)
-            self.latency_seconds.append(time.monotonic() - received)
+    def _process(self, job) -> None:
+        scan, header_stamp, received, odom_pose = job
+        res = self.odometry.add(scan.ranges, scan.angles, scan.range_min, scan.range_max, odom_pose)
+        self.step_seconds.append(res.seconds)
+        if res.fallback:
+            self.get_logger().debug(f"scan at {scan.stamp:.3f} s: fallback to the prior ({res.reason})")
+        self._publish(header_stamp, res.pose)
+        self.latency_seconds.append(time.monotonic() - received)
 
     def _next(self):
-        """The oldest scan when it is ready (with its odometry pose), else None; called under ``_cv``."""
-        if not self.pending:
+        """The oldest scan when it is ready (with its odometry pose), else None; called under ``queue.cv``."""
+        if not self.queue.items:
             return None
-        scan, header_stamp, received = self.pending[0]
+        scan, header_stamp, received = self.queue.items[0]
         if self.odometry is None:
             mount = self._mount(scan.frame_id, time.monotonic() - received)
             if mount is None:
@@ -217,7 +186,7 @@ class IcpOdometryNode(Node):
         ready, odom_pose = self._odom_for(scan.stamp, received)
         if not ready:
             return None
-        self.pending.popleft()
+        self.queue.items.popleft()
         return scan, header_stamp, received, odom_pose
 
     def _mount(self, frame: str, waited: float):
