@@ -50,6 +50,16 @@ def test_known_path_recovered_without_odometry(mode, flatness, tol_m, tol_rad):
     assert np.abs(geo.wrap_angle(est[:, 2] - truth[:, 2])).max() < tol_rad
 
 
+@pytest.mark.parametrize("mode", ["scan2scan", "scan2map"])
+def test_an_empty_first_scan_does_not_become_the_map(mode):
+    """A robot standing still whose first scan is all NaN (a lidar still spinning up)."""
+    scans = _synthetic_stream(np.zeros((12, 3)))
+    scans.ranges[0] = np.nan
+    res = lidar_odometry(scans, config=OdometryConfig(mode=mode, max_range=np.inf, voxel=0.0))
+    assert res.fallback.tolist() == [False, True] + [False] * 10  # only the scan with nothing to match
+    assert np.abs(res.poses).max() < 2e-3  # standing still (the default normals bias corners ~0.5 mm)
+
+
 def test_wheel_prior_is_used_and_bad_registrations_fall_back():
     k = np.arange(10)
     truth = np.column_stack([0.05 * k, np.zeros(10), np.zeros(10)])

@@ -368,13 +368,14 @@ class LidarOdometry:
             self.pose = odom.copy() if odom is not None else np.zeros(3)
             self._prev_odom = odom
             self._prev_pts = pts
+            usable = len(pts) >= cfg.icp.min_points  # an empty first scan must not become the map
             if cfg.mode == "scan2scan":
-                self._prev_target = ICPTarget(pts, ordered=True)
-            else:
+                self._prev_target = ICPTarget(pts, ordered=True) if usable else None
+            elif usable:
                 self._local.add(geo.transform_points(self.pose, pts), self.pose)
             self._key_pose = self.pose.copy()
-            self.n_keyframes = 1
-            return OdometryStep(self.pose.copy(), np.nan, 0, False, "", True, time.perf_counter() - t0)
+            self.n_keyframes = int(usable)
+            return OdometryStep(self.pose.copy(), np.nan, 0, False, "", usable, time.perf_counter() - t0)
 
         prev, velocity, info = self.pose, self._velocity, self._info
         with_odom = odom is not None and self._prev_odom is not None
@@ -397,6 +398,8 @@ class LidarOdometry:
                 self._prev_target is None or len(self._prev_target) < cfg.icp.min_points
             ):
                 raise RegistrationError(f"previous scan has {len(self._prev_pts)} usable points")
+            if cfg.mode == "scan2map" and self._local.target is None:
+                raise RegistrationError("no map yet (every scan so far had too few usable points)")
             best = None
             for d0 in starts:
                 if cfg.mode == "scan2scan":
@@ -431,8 +434,9 @@ class LidarOdometry:
             self._prev_target = ICPTarget(pts, ordered=True) if len(pts) >= 3 else None
         else:
             moved = geo.relative(self._key_pose, self.pose)
-            if np.hypot(moved[0], moved[1]) >= cfg.keyframe_distance or abs(moved[2]) >= cfg.keyframe_angle:
-                if len(pts) >= 3:
+            far = np.hypot(moved[0], moved[1]) >= cfg.keyframe_distance or abs(moved[2]) >= cfg.keyframe_angle
+            if far or self._local.target is None:  # no map yet: the first usable scan starts it
+                if len(pts) >= max(3, cfg.icp.min_points if self._local.target is None else 3):
                     self._local.add(geo.transform_points(self.pose, pts), self.pose)
                     self._key_pose = self.pose.copy()
                     self.n_keyframes += 1
