@@ -13,7 +13,7 @@ from lego_slam import data
 from lego_slam.errors import LegoSlamError
 from lego_slam.icp.odometry import LidarOdometry, OdometryConfig, lidar_odometry, odom_at
 from lego_slam.io import open_recording
-from lego_slam.io.types import ScanStream
+from lego_slam.io.types import OdometryStream, ScanStream
 from lego_slam.ros2.entry import node_defaults, parse_param
 from lego_slam.ros2.live_icp import OdomBuffer
 from lego_slam.ros2.params import odometry_config, odometry_defaults
@@ -92,6 +92,29 @@ def test_odom_buffer_interpolates_like_odom_at(room_loop):
     got = np.array([buf.at(x) for x in t])
     np.testing.assert_array_equal(got, odom_at(odom, t))
     assert not buf.add(odom.stamps[0], odom.poses[0])  # an older sample is refused
+
+
+def test_odom_buffer_unwraps_exactly_like_numpy_on_wild_yaw():
+    """Steps of any size, including exactly ±π, and a buffer that halves itself when full."""
+    rng = np.random.default_rng(5)
+    n = 3000
+    t = np.cumsum(rng.uniform(0.01, 0.03, n))
+    yaw = np.angle(np.exp(1j * rng.normal(0.0, 1.5, n).cumsum()))
+    yaw[100:103] = [0.0, np.pi, 0.0]  # ±π steps: numpy keeps the step's sign
+    poses = np.column_stack([rng.normal(size=n).cumsum(), rng.normal(size=n).cumsum(), yaw])
+    buf = OdomBuffer()
+    for ts, p in zip(t, poses):
+        buf.add(ts, p)
+    q = rng.uniform(t[0] - 1, t[-1] + 1, 500)
+    got = np.array([buf.at(x) for x in q])
+    np.testing.assert_array_equal(got, odom_at(OdometryStream(t, poses, np.zeros((n, 3))), q))
+    small = OdomBuffer(max_samples=1000)
+    for ts, p in zip(t, poses):
+        small.add(ts, p)
+    assert len(small) <= 1000 and small.last_stamp == t[-1]
+    late = q[q > t[-len(small)]]
+    d = np.array([small.at(x) for x in late]) - np.array([buf.at(x) for x in late])
+    assert np.abs(np.angle(np.exp(1j * d[:, 2]))).max() < 1e-9 and np.abs(d[:, :2]).max() == 0
 
 
 def test_parameters_round_trip_and_validate():
