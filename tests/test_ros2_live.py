@@ -172,3 +172,22 @@ def test_rosbags_messages_become_rclpy_messages():
     pa = P["PoseArray"](hdr, [P["Pose"](P["Point"](1.0, 2.0, 3.0), P["Quaternion"](0.0, 0.0, 0.6, 0.8))] * 2)
     back = from_rosbags(pa, PoseArray)
     assert len(back.poses) == 2 and back.poses[1].position.y == 2.0 and back.poses[0].orientation.w == 0.8
+
+
+def test_domain_reservations_are_exclusive_and_skip_unopenable_lock_files(monkeypatch):
+    import os
+
+    from lego_slam.ros2 import runtime
+
+    with runtime.DomainReservation(seed=7) as a, runtime.DomainReservation(seed=7) as b:
+        assert a.domain_id != b.domain_id  # the second one finds the first id locked
+    real_open = os.open
+
+    def refuse(path, flags, *mode):  # another user's 0644 lock file, or protected_regular
+        if str(path).endswith(f"-{a.domain_id}.lock"):
+            raise PermissionError(13, "Permission denied", str(path))
+        return real_open(path, flags, *mode)
+
+    monkeypatch.setattr(runtime.os, "open", refuse)
+    with runtime.DomainReservation(seed=7) as c:
+        assert c.domain_id not in (a.domain_id, None)

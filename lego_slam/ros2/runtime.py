@@ -113,7 +113,9 @@ class DomainReservation:
         self._fd: int | None = None
         for k in range(101):
             domain = 1 + (start + k) % 101
-            fd = os.open(folder / f"lego-slam-ros-domain-{domain}.lock", os.O_RDWR | os.O_CREAT, 0o666)
+            fd = _open_lock(folder / f"lego-slam-ros-domain-{domain}.lock")
+            if fd is None:  # another user's lock file we may not open: try the next id
+                continue
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:
@@ -134,3 +136,17 @@ class DomainReservation:
 
     def __exit__(self, *exc) -> None:
         self.release()
+
+
+def _open_lock(path: Path) -> int | None:
+    """A read-only descriptor of the lock file (created if missing; ``flock`` needs no write access).
+
+    None when it cannot be opened (another user's file that this one may not read, or
+    ``fs.protected_regular`` refusing ``O_CREAT`` on another user's file in /tmp).
+    """
+    for flags in (os.O_RDONLY | os.O_CREAT, os.O_RDONLY):
+        try:
+            return os.open(path, flags, 0o666)
+        except OSError:
+            continue
+    return None
