@@ -191,6 +191,10 @@ class ArucoSlamNode(Node):
             self.get_logger().info(f"no marker map yet from {n} frames: {exc}")
             self.mapped_frames = n
             return
+        except Exception as exc:  # noqa: BLE001 — a failed build must not end the node; the next period retries
+            self.get_logger().error(f"marker map from {n} frames failed: {type(exc).__name__}: {exc}")
+            self.mapped_frames = n
+            return
         self.map_seconds.append(time.perf_counter() - t0)
         self.pub_markers.publish(marker_array_msg(float(obs.stamps[-1]), res.map, self.p["map_frame"]))
         with self._lock:  # after publishing: mapped_frames == n means "the map of n frames is out"

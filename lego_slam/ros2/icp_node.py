@@ -216,7 +216,9 @@ class IcpOdometryNode(Node):
         if self.odom.covers(stamp):
             return True, self.odom.at(stamp)
         alive = len(self.odom) > 0 or self.count_publishers(self.p["odom_topic"]) > 0
-        quiet = time.monotonic() - max(received, self._last_odom_wall or received)
+        # silence counts from the newest odometry message (from the scan's arrival before any came):
+        # once the odometry driver has died, scans are no longer held for odom_wait each
+        quiet = time.monotonic() - (received if self._last_odom_wall is None else self._last_odom_wall)
         if alive and quiet < self.p["odom_wait"]:
             return False, None
         if len(self.odom) == 0:

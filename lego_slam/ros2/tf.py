@@ -21,6 +21,8 @@ Examples
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from ..errors import RecordingError
@@ -55,6 +57,9 @@ def static_qos():
 class StaticTransforms:
     """Static transforms received so far (``/tf_static`` or the fallback topic), looked up by frame.
 
+    Thread-safe: the executor thread adds transforms while a node's worker thread looks
+    them up (one lock around the buffer).
+
     Parameters
     ----------
     node : rclpy.node.Node
@@ -65,6 +70,7 @@ class StaticTransforms:
     def __init__(self, node, use_tf2: bool | None = None) -> None:
         self.node = node
         self.buffer = TFBuffer("live /tf_static")
+        self._lock = threading.Lock()
         self.use_tf2 = tf2_available() if use_tf2 is None else use_tf2
         if self.use_tf2:
             from tf2_msgs.msg import TFMessage
@@ -84,7 +90,8 @@ class StaticTransforms:
     def _on_transform(self, msg) -> None:
         _, parent, child, T = transform_from_msg(msg)
         try:
-            self.buffer.add_static(parent, child, T)
+            with self._lock:
+                self.buffer.add_static(parent, child, T)
         except RecordingError as exc:
             self.node.get_logger().warning(f"static transform {parent} -> {child} ignored: {exc}")
 
@@ -93,7 +100,8 @@ class StaticTransforms:
         if target == source:
             return np.eye(4)
         try:
-            return self.buffer.lookup(target, source)
+            with self._lock:
+                return self.buffer.lookup(target, source)
         except RecordingError:
             return None
 
