@@ -278,3 +278,15 @@ def test_fit_walls_takes_a_badly_turned_marker_by_its_position(truth):
     assert np.allclose(wall[0], [-1, 0, 0], atol=1e-6) and abs(wall[1] + 5.0) < 1e-6
     assert set(wall[2]) == {int(m.id) for m in load_world(data.path("worlds/room.yaml")).markers
                             if abs(m.T_map_marker[0, 3] - 5.0) < 1e-6}  # fmt: skip
+
+
+def test_start_poses_missing_where_the_first_marker_is_seen(circle, truth):
+    """Odometry that starts a frame late (NaN camera pose) where only the first marker was seen."""
+    P, obs = circle
+    M = P.copy()
+    M[0] = np.nan  # the first marker (the map's frame by default) is seen in frame 0 only at the start
+    res = build_map(obs, init=M, motion=M)
+    assert res.map.root in set(obs.ids[np.isfinite(M[obs.frame, 0, 0])].tolist())  # a root with a known start
+    assert map_error(res.map, truth).position_rmse < 0.02
+    with pytest.raises(MarkerError, match="known initial camera pose"):
+        build_map(obs, init=np.full_like(P, np.nan))

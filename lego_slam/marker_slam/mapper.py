@@ -193,6 +193,14 @@ def build_map(
     if not isinstance(init, str):
         Tc0 = np.asarray(init, dtype=float).reshape(obs.n_frames, 4, 4)
         start = map_from_cameras(work, Tc0)
+        if root not in start:  # the first marker is seen only where the camera poses are unknown
+            known = [int(i) for i in work.ids if int(i) in start and int(i) in main]
+            if not known:
+                raise MarkerError(
+                    f"{obs.source}: no marker of the map is seen in a frame with a known initial camera "
+                    "pose (the odometry/init does not cover the frames with markers)"
+                )
+            root = known[0]
         T0 = invert_transform(start[root])  # express everything in the root marker's frame
         start = {i: T0 @ T for i, T in start.items()}
         cam0 = {int(f): T0 @ Tc0[f] for f in np.unique(work.frame) if np.isfinite(Tc0[f, 0, 0])}
