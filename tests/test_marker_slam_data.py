@@ -160,7 +160,15 @@ def test_cli_wrong_dictionary_exits_2(tmp_path, capsys):
     assert main(["markers", bag, "--out", str(tmp_path / "y"), "--dictionary", "DICT_NOPE"]) == 2
     assert "unknown ArUco dictionary" in capsys.readouterr().err
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
-    for bad in (["--step", "0"], ["--keyframe-step", "0"], ["--size", "-0.1"]):
+    for bad in (
+        ["--step", "0"],
+        ["--keyframe-step", "0"],
+        ["--size", "-0.1"],
+        ["--baseline", "--motion", "gyro"],
+    ):
         assert main(["markers", bag, "--out", str(tmp_path / "z"), *bad]) == 2
         assert bad[0] in capsys.readouterr().err
     assert not (tmp_path / "z").exists()
+    (tmp_path / "file").write_text("keep me")
+    assert main(["markers", bag, "--out", str(tmp_path / "file")]) == 2
+    assert "is a file" in capsys.readouterr().err and (tmp_path / "file").read_text() == "keep me"

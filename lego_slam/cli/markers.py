@@ -56,6 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from ..atomic import check_target
+    from ..errors import ConfigError
     from ..io import open_recording
     from ..marker_slam import (
         BundleOptions,
@@ -70,6 +72,9 @@ def run(args: argparse.Namespace) -> int:
     from ..trajectory import write_tum
     from ._checks import at_least, positive
 
+    if args.baseline and args.motion:
+        raise ConfigError("--motion needs the bundle-adjusted mapper; drop --baseline")
+    check_target(args.out, directory=True)  # before the long detection: a file there is refused
     positive("--size", args.size, allow_inf=False)
     at_least("--step", args.step, 1)
     at_least("--keyframe-step", args.keyframe_step, 1)
