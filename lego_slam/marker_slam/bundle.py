@@ -76,9 +76,10 @@ class BundleOptions:
     distances : tuple of (frame_a, frame_b, metres, sigma) — prior on the distance between
         two camera centres (e.g. from wheel odometry: scale along a drive that never
         closes its loop of co-visible markers); frames are indices of the observations
-    relative_poses : tuple of (frame_a, frame_b, T_ab (4, 4), sigma (6,)) — measured motion of
-        the camera from frame a to frame b (optical frame b in optical frame a) with standard
-        deviations (rotation vector, radians; translation, metres; in frame a), see :mod:`.relpose`
+    relative_poses : tuple of (frame_a, frame_b, T_ab (4, 4), sigma (6,) or W (6, 6)) — measured
+        motion of the camera from frame a to frame b (optical frame b in optical frame a) with
+        standard deviations (rotation vector, radians; translation, metres) or a square-root
+        information matrix ``W`` (not a covariance), see :mod:`.relpose` for the frames
     """
 
     loss: str = "soft_l1"

@@ -4,8 +4,10 @@ A mixin of :class:`.bundle._Problem` (like :mod:`.priors`).  Each term is a
 measured motion ``T_ab`` of the camera from keyframe ``a`` to keyframe ``b``
 (optical frame ``b`` in optical frame ``a``, e.g. lidar or wheel odometry of
 ``base_link`` carried through the static mount, see :mod:`.motion`) with a
-square-root information matrix ``W`` (6 × 6: rotation in radians, then
-translation in metres, in frame ``a``; a 6-vector ``σ`` means ``diag(1/σ)``).
+square-root information matrix ``W`` (6 × 6: the rotation error in radians,
+expressed in frame ``b``, then the translation error in metres, in frame ``a``;
+a 6-vector ``σ`` means ``diag(1/σ)``; between consecutive keyframes the two
+frames differ by a few degrees, so noise given in one camera frame serves both).
 With the unknowns ``T_cam_map = (R, t)`` of the two cameras::
 
     R_ab = R_a R_bᵀ,   t_ab = t_a − R_a R_bᵀ t_b          (pose of b in a)
