@@ -58,9 +58,11 @@ def fit_walls(
             break
         for _ in range(2):  # fit, then take the markers in the fitted plane that face its side
             # (a marker whose orientation is still far off, e.g. 50° after a poor start, joins
-            # by its position and the wall prior turns it)
+            # by its position and the wall prior turns it; one on the perpendicular wall near a
+            # corner, 90° off, does not)
             normal, offset = _fit_plane(c[best], n[best], up)
-            best = best | (free & (n @ normal > 0) & (np.abs(c @ normal - offset) < max_offset))
+            facing = n @ normal > np.cos(np.radians(65.0))
+            best = best | (free & facing & (np.abs(c @ normal - offset) < max_offset))
         normal, offset = _fit_plane(c[best], n[best], up)
         planes.append((tuple(normal.tolist()), float(offset), tuple(int(i) for i in mm.ids[best])))
         free &= ~best
