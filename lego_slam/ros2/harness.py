@@ -23,6 +23,7 @@ Example (as in ``tests/test_ros2_icp.py``)::
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 import time
@@ -66,14 +67,19 @@ class LiveSession:
         env = loopback_env(self.domain_id)
         os.environ.pop("ROS_LOCALHOST_ONLY", None)
         os.environ.update({k: env[k] for k in keys[:2]})  # read by rclpy.init below
-        self.context = Context()
-        rclpy.init(context=self.context)
-        if self.num_threads > 1:
-            self.executor = MultiThreadedExecutor(num_threads=self.num_threads, context=self.context)
-        else:
-            self.executor = SingleThreadedExecutor(context=self.context)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
+        try:
+            self.context = Context()
+            rclpy.init(context=self.context)
+            if self.num_threads > 1:
+                self.executor = MultiThreadedExecutor(num_threads=self.num_threads, context=self.context)
+            else:
+                self.executor = SingleThreadedExecutor(context=self.context)
+            self._thread = threading.Thread(target=self._spin, daemon=True)
+            self._thread.start()
+        except BaseException:  # no __exit__ follows a failed __enter__: give back what was taken
+            with contextlib.suppress(Exception):  # ... without hiding why it failed
+                self.__exit__(None, None, None)
+            raise
         return self
 
     def _spin(self) -> None:
@@ -144,8 +150,9 @@ class LiveSession:
             pool = getattr(self.executor, "_executor", None)  # MultiThreadedExecutor's thread pool
             if pool is not None:
                 pool.shutdown(wait=True, cancel_futures=True)
-            rclpy.try_shutdown(context=self.context)
-            self.context.destroy()
+            if self.context is not None:
+                rclpy.try_shutdown(context=self.context)
+                self.context.destroy()
             if self._reservation is not None:
                 self._reservation.release()
             for k, v in self._saved_env.items():  # the process environment as it was
