@@ -36,3 +36,14 @@ def laser_scan(types, header, ranges, *, angle_min: float, angle_max: float, ran
         ranges=ranges,
         intensities=np.zeros(0, np.float32),
     )
+
+
+#: a valid WELCOME geometry of the EV3 protocol (what a hand-made brick announces)
+EV3_WELCOME = dict(
+    wheel_radius=0.028,
+    track_width=0.125,
+    ticks_per_rev=360,
+    state_rate_hz=50,
+    watchdog_s=0.5,
+    max_wheel_speed=900,
+)

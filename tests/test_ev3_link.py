@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 import pytest
+from helpers import EV3_WELCOME
 
 from lego_slam.ev3 import protocol as P
 from lego_slam.ev3.client import EV3Client, Limits
@@ -175,14 +176,7 @@ def test_a_laptop_of_another_protocol_version_is_refused_with_the_reason(brick, 
 
 
 #: the robot geometry the hand-made bricks below announce in their WELCOME
-GEOM = dict(
-    wheel_radius=0.028,
-    track_width=0.125,
-    ticks_per_rev=360,
-    state_rate_hz=50,
-    watchdog_s=0.5,
-    max_wheel_speed=900,
-)
+GEOM = EV3_WELCOME
 
 
 @contextlib.contextmanager

@@ -8,6 +8,7 @@ import re
 from pathlib import Path
 
 import pytest
+from helpers import EV3_WELCOME
 
 from lego_slam.ev3 import brick, brick_server
 from lego_slam.ev3 import protocol as P
@@ -81,14 +82,7 @@ def test_malformed_payloads_are_protocol_errors():
         P.decode_cmd(b"\0" * 4)
     with pytest.raises(P.ProtocolError, match="set-points must be finite"):
         P.decode_cmd(P.CMD.pack(1, float("nan"), 0.0))
-    bad = dict(
-        wheel_radius=0.0,
-        track_width=0.1,
-        ticks_per_rev=360,
-        state_rate_hz=50,
-        watchdog_s=0.5,
-        max_wheel_speed=900,
-    )
+    bad = {**EV3_WELCOME, "wheel_radius": 0.0}
     with pytest.raises(P.ProtocolError, match="wheel_radius must be positive"):
         P.decode_welcome(P.FrameDecoder().feed(P.encode_welcome(bad))[0].payload)
     with pytest.raises(P.ProtocolError, match="exceeds MAX_PAYLOAD"):
