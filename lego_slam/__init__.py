@@ -11,7 +11,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from .errors import (
+from .core.errors import (
     CalibrationError,
     LegoSlamError,
     MapError,

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from lego_slam import data
+from lego_slam.core import data
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -16,8 +16,8 @@ from lego_slam.aruco import (
     poses_in_frame,
 )
 from lego_slam.camera import CameraModel
-from lego_slam.errors import MarkerError
-from lego_slam.geometry import invert_transform, make_transform, rotation_angle
+from lego_slam.core.errors import MarkerError
+from lego_slam.core.geometry import invert_transform, make_transform, rotation_angle
 
 # OpenCV's own test (test_aruco_tutorial.cpp), see ../shared/data/README.md; TL, TR, BR, BL.
 GOLD = {
@@ -222,8 +222,8 @@ def test_bad_configuration():
 
 def test_simulated_frames_pose_error_by_distance_and_angle():
     """The simulator's D435 (distortion, blur, noise, gamma) looking at a 12 cm marker of the room."""
-    from lego_slam import data
     from lego_slam.aruco.accuracy import accuracy_sweep
+    from lego_slam.core import data
     from lego_slam.sim.camera import CameraParams
     from lego_slam.sim.world import load_world
 
@@ -244,9 +244,9 @@ def test_simulated_frames_pose_error_by_distance_and_angle():
 
 def test_room_spin_markers_in_base_link():
     """Bundled bag: the static camera mount from /tf_static, marker poses in base_link vs ground truth."""
-    from lego_slam import data
     from lego_slam.aruco import camera_mount
-    from lego_slam.geometry import rpy_to_matrix
+    from lego_slam.core import data
+    from lego_slam.core.geometry import rpy_to_matrix
     from lego_slam.io import open_recording
     from lego_slam.sim.world import load_world
 
@@ -366,8 +366,8 @@ def test_simulated_area_sampled_frames_with_edges_refinement():
     """
     import dataclasses
 
-    from lego_slam import data
     from lego_slam.aruco.accuracy import accuracy_sweep
+    from lego_slam.core import data
     from lego_slam.sim.camera import CameraParams
     from lego_slam.sim.world import load_world
 

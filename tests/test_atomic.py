@@ -1,11 +1,11 @@
-"""``lego_slam.atomic``: outputs replace their target whole or not at all; wrong kinds of target are refused."""
+"""``lego_slam.core.atomic``: outputs replace their target whole or not at all; wrong kinds of target are refused."""
 
 from __future__ import annotations
 
 import pytest
 
-from lego_slam.atomic import OutputPathError, atomic_path, check_target, write_text
-from lego_slam.errors import LegoSlamError
+from lego_slam.core.atomic import OutputPathError, atomic_path, check_target, write_text
+from lego_slam.core.errors import LegoSlamError
 
 
 def test_write_replaces_the_file_and_leaves_no_temporary(tmp_path):

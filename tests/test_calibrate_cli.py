@@ -5,8 +5,8 @@ The calibration itself is tested in ``tests/test_calibration.py``.
 
 from __future__ import annotations
 
-from lego_slam import data
 from lego_slam.cli import main
+from lego_slam.core import data
 
 
 def test_bad_values_and_a_folder_out_are_one_line(tmp_path, capsys):

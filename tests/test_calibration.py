@@ -19,8 +19,8 @@ from lego_slam.calibration import (
 )
 from lego_slam.camera import CameraModel
 from lego_slam.cli import main
-from lego_slam.errors import CalibrationError
-from lego_slam.geometry import make_transform
+from lego_slam.core.errors import CalibrationError
+from lego_slam.core.geometry import make_transform
 
 TRUTH = CameraModel(
     np.array([[520.0, 0, 322.0], [0, 518.0, 238.0], [0, 0, 1]]), [-0.28, 0.09, 0.001, -0.0005, 0.0], 640, 480
@@ -312,7 +312,7 @@ def test_cli_errors(tmp_path, capsys, shared_data):
 )
 def test_bundled_simulated_boards_recover_truth(folder, spec):
     """data/calibration: the simulator's D435 (its truth.yaml is itself a ROS calibration file)."""
-    from lego_slam import data
+    from lego_slam.core import data
 
     truth = CameraModel.load(data.path("calibration/truth.yaml"))
     r = calibrate(data.path(f"calibration/{folder}"), spec)
@@ -326,7 +326,7 @@ def test_bundled_simulated_boards_recover_truth(folder, spec):
 
 
 def test_charuco_views_with_too_few_corners_are_named():
-    from lego_slam import data
+    from lego_slam.core import data
 
     files = image_files(data.path("calibration/charuco"))[:4]
     imgs = [(f.name, cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)) for f in files]

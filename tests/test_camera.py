@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 from lego_slam.camera import CameraModel
-from lego_slam.errors import CalibrationError
+from lego_slam.core.errors import CalibrationError
 from lego_slam.io.types import CameraInfo
 
 # The example file of ROS's camera_calibration_parsers documentation (values as written by the calibrator).

@@ -1,4 +1,4 @@
-"""Every method on room_loop against its ground truth (lego_slam.comparison): the issue's judged figures.
+"""Every method on room_loop against its ground truth (lego_slam.report.comparison): the issue's judged figures.
 
 One run of :func:`compare_methods` (about 20 s) serves every test of this file.
 ACES and Intel: ``tests/benchmarks/bench_slam.py``.
@@ -9,11 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lego_slam import data
-from lego_slam.comparison import METHODS, compare_methods
-from lego_slam.errors import RecordingError
+from lego_slam.core import data
+from lego_slam.core.errors import RecordingError
 from lego_slam.evaluation import ate, drift, rpe
 from lego_slam.io import open_recording
+from lego_slam.report.comparison import METHODS, compare_methods
 from lego_slam.sim.world import load_world
 
 

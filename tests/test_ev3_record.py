@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lego_slam import data
-from lego_slam.errors import LegoSlamError
+from lego_slam.core import data
+from lego_slam.core.errors import LegoSlamError
 from lego_slam.ev3.record import Segment, parse_script, record_brick, record_sim
 from lego_slam.ev3.sim_brick import SimBrick
 from lego_slam.io import open_recording

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from lego_slam import geometry as geo
-from lego_slam.errors import TrajectoryError
+from lego_slam.core import geometry as geo
+from lego_slam.core.errors import TrajectoryError
 from lego_slam.evaluation import (
     Trajectory,
     associate,

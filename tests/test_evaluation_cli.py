@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from lego_slam.cli import main
-from lego_slam.errors import TrajectoryError
+from lego_slam.core.errors import TrajectoryError
 from lego_slam.evaluation import Trajectory, ate, read_tum, rpe, write_tum
 
 

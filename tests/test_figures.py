@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from lego_slam.figures import FIGURES, make_figures
+from lego_slam.report.figures import FIGURES, make_figures
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "figures"
 SOME = ["fig02_icp_convergence", "fig05_aruco_detection", "fig06_marker_positions"]

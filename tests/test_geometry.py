@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lego_slam import geometry as geo
+from lego_slam.core import geometry as geo
 
 
 def test_wrap_angle_range_and_values():

@@ -7,7 +7,7 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from lego_slam.errors import MapError
+from lego_slam.core.errors import MapError
 from lego_slam.grid import (
     FREE,
     OCCUPIED,
@@ -367,9 +367,9 @@ def test_beam_poses_interpolate_at_constant_velocity():
 
 
 def test_deskewing_a_turning_scan_sharpens_the_walls():
+    from lego_slam.core.trajectory import Trajectory
     from lego_slam.grid import score_map
     from lego_slam.grid.groundtruth import rasterize_segments
-    from lego_slam.trajectory import Trajectory
 
     angles = np.linspace(-2.0, 2.0, 681)
     dt = 1e-4  # 68 ms sweep, like the URG-04LX

@@ -7,8 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from lego_slam import data
 from lego_slam.cli import main
+from lego_slam.core import data
+from lego_slam.core.trajectory import Trajectory, write_tum
 from lego_slam.grid import (
     GridSpec,
     SensorModel,
@@ -23,7 +24,6 @@ from lego_slam.grid import (
     world_map,
 )
 from lego_slam.io import open_recording
-from lego_slam.trajectory import Trajectory, write_tum
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lego_slam.errors import MapError
+from lego_slam.core.errors import MapError
 from lego_slam.grid import GridSpec, load_map, read_pgm, save_map, write_map_bag
 
 SMALL = np.array([[-1, 0, 100], [0, 0, 50]], dtype=np.int8)  # row 0 = origin (bottom)

@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from lego_slam import data
-from lego_slam.errors import MapError
+from lego_slam.core import data
+from lego_slam.core.errors import MapError
 from lego_slam.grid import (
     FREE,
     OCCUPIED,

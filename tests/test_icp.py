@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lego_slam import geometry as geo
-from lego_slam.errors import RegistrationError
+from lego_slam.core import geometry as geo
+from lego_slam.core.errors import RegistrationError
 from lego_slam.icp import (
     ICPConfig,
     ICPTarget,

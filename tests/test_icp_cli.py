@@ -9,11 +9,11 @@ import sys
 import numpy as np
 import pytest
 
-from lego_slam import data
 from lego_slam.cli import main
-from lego_slam.errors import ConfigError
+from lego_slam.core import data
+from lego_slam.core.errors import ConfigError
+from lego_slam.core.trajectory import read_tum
 from lego_slam.icp import ICPConfig
-from lego_slam.trajectory import read_tum
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:

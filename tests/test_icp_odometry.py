@@ -7,9 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from lego_slam import data
-from lego_slam import geometry as geo
-from lego_slam.errors import RecordingError
+from lego_slam.core import data
+from lego_slam.core import geometry as geo
+from lego_slam.core.errors import RecordingError
 from lego_slam.icp.odometry import OdometryConfig, lidar_odometry, odom_at, odometry_from_recording
 from lego_slam.icp.synthetic import CORRIDOR_SEGMENTS, cast_rays, room_scan
 from lego_slam.io.types import OdometryStream, ScanStream
@@ -128,8 +128,8 @@ def room_loop():
 
 
 def test_room_loop_ate_a_third_of_wheel_odometry(room_loop):
+    from lego_slam.core.trajectory import Trajectory
     from lego_slam.evaluation import ate
-    from lego_slam.trajectory import Trajectory
 
     gt = room_loop.ground_truth
     assert gt is not None
@@ -163,9 +163,9 @@ def test_demo_bag_without_odometry(shared_data):
 
 def test_aces_relations_scan_matching_only(shared_data):
     """ACES (real, CARMEN): scan matching with the FLASER odometry as prior, scored by the relations metric."""
+    from lego_slam.core.trajectory import Trajectory
     from lego_slam.evaluation import read_relations, relations_error
     from lego_slam.io import open_recording
-    from lego_slam.trajectory import Trajectory
 
     rec = open_recording(shared_data("carmen/aces.clf.bz2"))
     rel = read_relations(shared_data("carmen/aces.relations"))

@@ -9,7 +9,7 @@ matplotlib.use("Agg")
 import numpy as np
 import pytest
 
-from lego_slam import geometry as geo
+from lego_slam.core import geometry as geo
 from lego_slam.icp import ICPConfig, icp
 from lego_slam.icp.synthetic import room_scan
 from lego_slam.viz.icp import animate_icp, animation_html, icp_explorer, plot_registration, save_gif

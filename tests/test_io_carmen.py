@@ -8,7 +8,7 @@ import gzip
 import numpy as np
 import pytest
 
-from lego_slam.errors import RecordingError
+from lego_slam.core.errors import RecordingError
 from lego_slam.io import open_recording
 
 

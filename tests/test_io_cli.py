@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from lego_slam import geometry as geo
 from lego_slam.cli import main
+from lego_slam.core import geometry as geo
 from lego_slam.io import CameraInfo
 from lego_slam.io.writer import BagWriter
 

@@ -8,7 +8,7 @@ import shutil
 import numpy as np
 import pytest
 
-from lego_slam.errors import RecordingError
+from lego_slam.core.errors import RecordingError
 from lego_slam.io import open_recording
 from lego_slam.io.writer import BagWriter
 

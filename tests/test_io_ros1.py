@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from helpers import laser_scan
 
-from lego_slam import geometry as geo
-from lego_slam.errors import RecordingError
+from lego_slam.core import geometry as geo
+from lego_slam.core.errors import RecordingError
 from lego_slam.io import open_recording
 from lego_slam.io.recording import Recording
 from lego_slam.io.ros1 import Ros1ScanSource

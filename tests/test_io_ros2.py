@@ -7,11 +7,11 @@ import pytest
 import yaml
 from helpers import laser_scan
 
-from lego_slam import geometry as geo
-from lego_slam.errors import RecordingError
+from lego_slam.core import geometry as geo
+from lego_slam.core.errors import RecordingError
+from lego_slam.core.trajectory import Trajectory
 from lego_slam.io import CameraInfo, open_recording
 from lego_slam.io.writer import BagWriter
-from lego_slam.trajectory import Trajectory
 
 N_SCANS, N_BEAMS = 20, 181
 ANGLE_MIN, ANGLE_INC = -2.0, 4.0 / 180

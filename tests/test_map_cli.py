@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from lego_slam import data
 from lego_slam.cli import main
+from lego_slam.core import data
 
 
 @pytest.mark.parametrize(

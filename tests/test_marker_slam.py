@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from lego_slam import data
 from lego_slam.camera import CameraModel
-from lego_slam.errors import MarkerError
-from lego_slam.geometry import invert_transform, make_transform
+from lego_slam.core import data
+from lego_slam.core.errors import MarkerError
+from lego_slam.core.geometry import invert_transform, make_transform
+from lego_slam.core.trajectory import Trajectory
 from lego_slam.marker_slam import (
     BundleOptions,
     MarkerMap,
@@ -23,7 +24,7 @@ from lego_slam.marker_slam import (
     update_map,
 )
 from lego_slam.marker_slam.bundle import _Problem
-from lego_slam.marker_slam.io import (
+from lego_slam.marker_slam.export import (
     read_markers_csv,
     read_markers_yaml,
     write_map_bag,
@@ -35,7 +36,6 @@ from lego_slam.marker_slam.smoother import _Smoother, smooth_localization
 from lego_slam.marker_slam.synthetic import look_at, synthetic_observations
 from lego_slam.marker_slam.walls import fit_walls
 from lego_slam.sim.world import load_world
-from lego_slam.trajectory import Trajectory
 
 CAM = CameraModel(
     np.array([[611.6, 0, 322.7], [0, 610.9, 237.4], [0, 0, 1]]),

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lego_slam import data
 from lego_slam.cli import main
+from lego_slam.core import data
+from lego_slam.core.trajectory import Trajectory, read_tum
 from lego_slam.evaluation import ate
 from lego_slam.io import open_recording
 from lego_slam.marker_slam import (
@@ -20,11 +21,10 @@ from lego_slam.marker_slam import (
     smooth_localization,
     true_map,
 )
-from lego_slam.marker_slam.io import read_markers_csv
+from lego_slam.marker_slam.export import read_markers_csv
 from lego_slam.marker_slam.motion import WHEELS_GYRO, camera_motion
 from lego_slam.sim.world import load_world
-from lego_slam.slam_pipeline import wheel_gyro_odometry
-from lego_slam.trajectory import Trajectory, read_tum
+from lego_slam.slam.pipeline import wheel_gyro_odometry
 
 ROOM = BundleOptions(common_height=True, vertical=True)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lego_slam.errors import CalibrationError
+from lego_slam.core.errors import CalibrationError
 from lego_slam.odometry import (
     DiffDriveParams,
     WheelNoise,

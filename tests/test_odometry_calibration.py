@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lego_slam.errors import CalibrationError
+from lego_slam.core.errors import CalibrationError
+from lego_slam.core.trajectory import Trajectory
 from lego_slam.odometry import DiffDriveParams, odometry_from_wheels
 from lego_slam.odometry.calibration import calibrate
 from lego_slam.odometry.umbmark import run_umbmark, simulate_square, umbmark
-from lego_slam.trajectory import Trajectory
 
 NOMINAL = DiffDriveParams()
 TRUE = NOMINAL.with_errors(left=-0.012, right=-0.010, track=0.025)

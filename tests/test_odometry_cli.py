@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-from lego_slam import data
 from lego_slam.cli import main
-from lego_slam.errors import LegoSlamError
+from lego_slam.core import data
+from lego_slam.core.errors import LegoSlamError
 from lego_slam.evaluation import ate, read_tum
 from lego_slam.odometry import DiffDriveParams
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lego_slam.errors import RecordingError
+from lego_slam.core.errors import RecordingError
 from lego_slam.odometry import DiffDriveParams
 from lego_slam.odometry.gyro import fuse_heading, gyro_angle_track, gyro_only_odometry
 
@@ -67,8 +67,8 @@ def test_gyro_errors():
 
 def test_room_spin_gyro_beats_wheels_and_calibration_refuses():
     """Bundled ``room_spin``: turning in place, the wheels' heading suffers the full track-width error."""
-    from lego_slam import data
-    from lego_slam.errors import CalibrationError, LegoSlamError
+    from lego_slam.core import data
+    from lego_slam.core.errors import CalibrationError, LegoSlamError
     from lego_slam.evaluation import drift
     from lego_slam.io import open_recording
     from lego_slam.odometry import odometry_from_joints, wheel_positions

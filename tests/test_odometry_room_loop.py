@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lego_slam import data
-from lego_slam.errors import LegoSlamError
+from lego_slam.core import data
+from lego_slam.core.errors import LegoSlamError
 from lego_slam.evaluation import ate, drift
 from lego_slam.odometry import DiffDriveParams, odometry_from_joints, wheel_positions
 from lego_slam.odometry.calibration import calibrate

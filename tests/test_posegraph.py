@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lego_slam.geometry import compose, relative, wrap_angle
+from lego_slam.core.geometry import compose, relative, wrap_angle
 from lego_slam.posegraph import (
     OptimizerParams,
     PoseGraph,

@@ -7,8 +7,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from lego_slam.errors import RegistrationError
-from lego_slam.geometry import compose, relative, se2_to_matrix
+from lego_slam.core.errors import RegistrationError
+from lego_slam.core.geometry import compose, relative, se2_to_matrix
 from lego_slam.posegraph import PoseGraph, PoseGraphError, optimize
 from lego_slam.posegraph.loop_closure import (
     add_loop_closures,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lego_slam.geometry import compose, relative
+from lego_slam.core.geometry import compose, relative
 from lego_slam.icp.synthetic import room_scan
 from lego_slam.posegraph import PoseGraphError
 from lego_slam.posegraph.slam import SlamConfig, posegraph_slam

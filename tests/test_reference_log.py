@@ -1,4 +1,4 @@
-"""Relations from a corrected log (lego_slam.reference_log): Intel raw log vs its GMapping-corrected version."""
+"""Relations from a corrected log (lego_slam.evaluation.reference_log): Intel raw log vs its GMapping-corrected version."""
 
 from __future__ import annotations
 
@@ -7,12 +7,12 @@ from types import SimpleNamespace as NS
 import numpy as np
 import pytest
 
-from lego_slam.errors import RecordingError
+from lego_slam.core.errors import RecordingError
+from lego_slam.core.trajectory import Trajectory
 from lego_slam.evaluation import relations_error
+from lego_slam.evaluation.reference_log import match_scans, reference_relations
 from lego_slam.io import open_recording
-from lego_slam.reference_log import match_scans, reference_relations
-from lego_slam.slam_pipeline import usable_scans
-from lego_slam.trajectory import Trajectory
+from lego_slam.slam.pipeline import usable_scans
 
 
 @pytest.fixture(scope="module")

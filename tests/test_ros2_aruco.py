@@ -11,8 +11,8 @@ require_ros()
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from lego_slam import data  # noqa: E402
-from lego_slam.geometry import transform_from_pos_quat  # noqa: E402
+from lego_slam.core import data  # noqa: E402
+from lego_slam.core.geometry import transform_from_pos_quat  # noqa: E402
 from lego_slam.io import open_recording  # noqa: E402
 from lego_slam.marker_slam import BundleOptions, build_map, map_error, observe_recording, true_map  # noqa: E402
 from lego_slam.ros2.aruco_node import ArucoSlamNode  # noqa: E402

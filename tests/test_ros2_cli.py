@@ -16,7 +16,7 @@ require_ros()
 
 from nav_msgs.msg import Odometry  # noqa: E402
 
-from lego_slam import data  # noqa: E402
+from lego_slam.core import data  # noqa: E402
 from lego_slam.icp.odometry import odometry_from_recording  # noqa: E402
 from lego_slam.io import open_recording  # noqa: E402
 from lego_slam.ros2.convert import odom_pose_from_msg  # noqa: E402

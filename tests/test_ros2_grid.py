@@ -13,7 +13,7 @@ require_ros()
 
 from nav_msgs.msg import OccupancyGrid  # noqa: E402
 
-from lego_slam import data  # noqa: E402
+from lego_slam.core import data  # noqa: E402
 from lego_slam.grid import GridSpec, SensorModel, build_map, scan_poses, score_map, visible_truth, world_map  # noqa: E402
 from lego_slam.io import open_recording  # noqa: E402
 from lego_slam.io.types import ScanStream  # noqa: E402

@@ -15,7 +15,7 @@ require_ros()
 from geometry_msgs.msg import TransformStamped  # noqa: E402
 from nav_msgs.msg import Odometry, Path  # noqa: E402
 
-from lego_slam import data  # noqa: E402
+from lego_slam.core import data  # noqa: E402
 from lego_slam.icp.odometry import odometry_from_recording  # noqa: E402
 from lego_slam.io import open_recording  # noqa: E402
 from lego_slam.ros2.bag_player import BagPlayer  # noqa: E402

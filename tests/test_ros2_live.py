@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from ros2_support import require_ros
 
-from lego_slam import data
-from lego_slam.errors import LegoSlamError
+from lego_slam.core import data
+from lego_slam.core.errors import LegoSlamError
 from lego_slam.icp.odometry import LidarOdometry, OdometryConfig, lidar_odometry, odom_at
 from lego_slam.io import open_recording
 from lego_slam.io.types import OdometryStream, ScanStream

@@ -1,14 +1,13 @@
-"""lego_slam.scan: beam filtering, mount offsets, downsampling and normals, against known answers."""
+"""lego_slam.icp.scan: beam filtering, mount offsets, downsampling and normals, against known answers."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from lego_slam import geometry as geo
-from lego_slam.errors import RegistrationError
-from lego_slam.io.types import ScanStream
-from lego_slam.scan import (
+from lego_slam.core import geometry as geo
+from lego_slam.core.errors import RegistrationError
+from lego_slam.icp.scan import (
     mount_pose,
     normals_from_beams,
     normals_pca,
@@ -19,6 +18,7 @@ from lego_slam.scan import (
     valid_beams,
     voxel_downsample,
 )
+from lego_slam.io.types import ScanStream
 
 
 def _stream() -> ScanStream:

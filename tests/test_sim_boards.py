@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import yaml
 
-from lego_slam import data
 from lego_slam.camera import CameraModel
-from lego_slam.geometry import make_transform, rpy_to_matrix
+from lego_slam.core import data
+from lego_slam.core.geometry import make_transform, rpy_to_matrix
 from lego_slam.sim.boards import Charuco, Chessboard, render_board, sample_pose, write_calibration_set
 from lego_slam.sim.camera import CameraParams
 

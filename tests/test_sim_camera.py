@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from lego_slam.errors import MarkerError, WorldError
-from lego_slam.geometry import make_transform, rpy_to_matrix
+from lego_slam.core.errors import MarkerError, WorldError
+from lego_slam.core.geometry import make_transform, rpy_to_matrix
 from lego_slam.sim import raster
 from lego_slam.sim.camera import (
     Blur,

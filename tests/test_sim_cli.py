@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lego_slam import data
 from lego_slam.cli import main
-from lego_slam.errors import ConfigError
+from lego_slam.core import data
+from lego_slam.core.errors import ConfigError
 from lego_slam.sim.scenarios import make_scenario
 from lego_slam.sim.world import load_world
 

@@ -7,8 +7,8 @@ import pytest
 import yaml
 from helpers import ROBOT_BAG_TYPES
 
-from lego_slam import data
-from lego_slam import geometry as geo
+from lego_slam.core import data
+from lego_slam.core import geometry as geo
 from lego_slam.sim.world import load_world
 
 BAGS = ("room_loop", "room_spin")

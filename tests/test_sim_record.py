@@ -9,9 +9,9 @@ import pytest
 import yaml
 from helpers import ROBOT_BAG_TYPES
 
-from lego_slam import data
-from lego_slam import geometry as geo
 from lego_slam.cli import main
+from lego_slam.core import data
+from lego_slam.core import geometry as geo
 from lego_slam.sim.record import TOPICS, record, simulate, write_bag
 from lego_slam.sim.world import load_world
 
@@ -117,7 +117,7 @@ def test_same_seed_same_messages_different_seed_different_noise(world, tmp_path)
 
 
 def test_simulate_and_groundtruth_cli(tmp_path, capsys):
-    from lego_slam.trajectory import read_tum
+    from lego_slam.core.trajectory import read_tum
 
     out = tmp_path / "bag"
     assert (

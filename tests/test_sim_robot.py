@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lego_slam import data
-from lego_slam import geometry as geo
+from lego_slam.core import data
+from lego_slam.core import geometry as geo
 from lego_slam.sim.geometry2d import point_segment_distance
 from lego_slam.sim.params import GyroParams, RobotParams
 from lego_slam.sim.robot import (

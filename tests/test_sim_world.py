@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lego_slam import data
-from lego_slam.errors import WorldError
+from lego_slam.core import data
+from lego_slam.core.errors import WorldError
 from lego_slam.sim.world import load_world
 
 ROOM = data.path("worlds/room.yaml")

@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 import yaml
 
-from lego_slam import data
-from lego_slam.geometry import compose, se2_from_transform
+from lego_slam.core import data
+from lego_slam.core.geometry import compose, se2_from_transform
+from lego_slam.core.trajectory import read_tum
 from lego_slam.grid import load_map
 from lego_slam.io import open_recording
-from lego_slam.slam_pipeline import default_config
-from lego_slam.trajectory import read_tum
+from lego_slam.slam.pipeline import default_config
 
 N_SCANS = 150
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from lego_slam import TrajectoryError
-from lego_slam.trajectory import Trajectory, read_tum, write_tum
+from lego_slam.core.trajectory import Trajectory, read_tum, write_tum
 
 
 def _circle(n=100):

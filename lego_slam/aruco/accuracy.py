@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..camera import CameraModel
-from ..geometry import invert_transform, make_transform, rotation_angle
+from ..core.geometry import invert_transform, make_transform, rotation_angle
 from .detect import MarkerDetector
 from .pose import estimate_pose, marker_object_points
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..errors import MarkerError
+from ..core.errors import MarkerError
 from .edges import refine_corners_edges
 from .refine import refine_corners_lines
 

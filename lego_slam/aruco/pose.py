@@ -13,8 +13,8 @@ import cv2
 import numpy as np
 
 from ..camera import CameraModel
-from ..errors import MarkerError, RecordingError
-from ..geometry import invert_transform, make_transform, rotation_angle
+from ..core.errors import MarkerError, RecordingError
+from ..core.geometry import invert_transform, make_transform, rotation_angle
 from .detect import MarkerDetection
 
 

@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 
 from ..aruco import get_dictionary
-from ..errors import CalibrationError, MarkerError
+from ..core.errors import CalibrationError, MarkerError
 
 #: Sub-pixel refinement of chessboard corners: 11x11 half-window, as OpenCV's calibration sample.
 SUBPIX_WINDOW = (11, 11)

@@ -19,8 +19,8 @@ import cv2
 import numpy as np
 
 from ..camera import CameraModel
-from ..errors import CalibrationError
-from ..geometry import make_transform
+from ..core.errors import CalibrationError
+from ..core.geometry import make_transform
 from .boards import BoardDetector, BoardSpec, BoardView
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm"}

@@ -12,7 +12,7 @@ automatically: a module ``lego_slam/cli/<name>.py`` that defines
 ``run(args) -> int``
     does the work and returns the exit code.
 
-Errors of the kit (:class:`lego_slam.errors.LegoSlamError`) and missing
+Errors of the kit (:class:`lego_slam.core.errors.LegoSlamError`) and missing
 files become one line on stderr and exit code 2; nothing else is caught.
 """
 
@@ -25,7 +25,7 @@ import sys
 from collections.abc import Sequence
 from types import ModuleType
 
-from ..errors import LegoSlamError
+from ..core.errors import LegoSlamError
 
 
 def _command_modules() -> list[ModuleType]:

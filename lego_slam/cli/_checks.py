@@ -1,4 +1,4 @@
-"""Range checks of command-line values: one clear :class:`~lego_slam.errors.ConfigError` naming the option.
+"""Range checks of command-line values: one clear :class:`~lego_slam.core.errors.ConfigError` naming the option.
 
 The sub-commands call these before they read or write anything, so a bad
 value ends in one line on stderr and exit code 2 (see :mod:`lego_slam.cli`)
@@ -11,18 +11,18 @@ Examples
 >>> positive("--max-distance", -1.0)
 Traceback (most recent call last):
 ...
-lego_slam.errors.ConfigError: --max-distance must be positive, got -1
+lego_slam.core.errors.ConfigError: --max-distance must be positive, got -1
 >>> at_least("--max-iterations", 0, 1)
 Traceback (most recent call last):
 ...
-lego_slam.errors.ConfigError: --max-iterations must be at least 1, got 0
+lego_slam.core.errors.ConfigError: --max-iterations must be at least 1, got 0
 """
 
 from __future__ import annotations
 
 import math
 
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 
 __all__ = ["positive", "non_negative", "at_least"]
 

@@ -36,8 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..atomic import check_target
     from ..calibration import calibrate
+    from ..core.atomic import check_target
     from ._checks import at_least, non_negative
 
     for path in (args.out, args.coverage):
@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         matplotlib.use("Agg")
         from pathlib import Path
 
-        from ..atomic import atomic_path
+        from ..core.atomic import atomic_path
         from ..viz.camera import plot_coverage
 
         fig = plot_coverage(result.views, result.camera.size, outliers=result.outlier_views)

@@ -70,7 +70,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _check_port(args: argparse.Namespace) -> None:
-    from ..errors import ConfigError
+    from ..core.errors import ConfigError
 
     if not 0 <= args.port <= 65535:
         raise ConfigError(f"--port must be a TCP port 0..65535, got {args.port}")
@@ -94,7 +94,7 @@ def _sim_brick(args: argparse.Namespace) -> int:
     import socket
     import threading
 
-    from ..errors import LegoSlamError
+    from ..core.errors import LegoSlamError
     from ..ev3.sim_brick import SimBrick
     from ._checks import at_least, non_negative, positive
 
@@ -152,7 +152,7 @@ def _record(args: argparse.Namespace) -> int:
         try:
             text = path.read_text()
         except OSError as exc:
-            from ..errors import LegoSlamError
+            from ..core.errors import LegoSlamError
 
             raise LegoSlamError(f"{path}: cannot read the script ({exc.strerror or exc})") from None
         segments = parse_script(text, str(path))

@@ -42,8 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _reference(path: str):
     from pathlib import Path
 
-    from ..errors import TrajectoryError
-    from ..trajectory import read_tum
+    from ..core.errors import TrajectoryError
+    from ..core.trajectory import read_tum
 
     p = Path(path)
     if p.is_file() and p.suffix in (".tum", ".txt", ".csv"):
@@ -74,10 +74,10 @@ def _rpe_skipped(est, ref, args: argparse.Namespace, assoc: dict) -> str | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..atomic import check_target
-    from ..errors import TrajectoryError
+    from ..core.atomic import check_target
+    from ..core.errors import TrajectoryError
+    from ..core.trajectory import read_tum
     from ..evaluation import ate, compare, drift, read_relations, relations_error, rpe
-    from ..trajectory import read_tum
     from ._checks import positive
 
     if not args.gt and not args.relations:
@@ -124,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
         from ..viz.trajectories import plot_trajectories
 
         fig = plot_trajectories(ests, ref, align=args.align, title=f"aligned ({args.align})")
-        from ..atomic import atomic_path
+        from ..core.atomic import atomic_path
 
         with atomic_path(args.plot) as tmp:
             fig.savefig(tmp, dpi=120)

@@ -1,6 +1,6 @@
 """``lego-slam figures --out DIR``: every figure of the report and the comparison plots, from the bundled data.
 
-Writes PNG/GIF files with stable names (see :mod:`lego_slam.figures`) and an
+Writes PNG/GIF files with stable names (see :mod:`lego_slam.report.figures`) and an
 index ``figures.md`` into ``DIR``, each file atomically.  ``--only`` rebuilds a few.
 """
 
@@ -26,8 +26,8 @@ def run(args: argparse.Namespace) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from ..errors import LegoSlamError
-    from ..figures import FIGURES, make_figures
+    from ..core.errors import LegoSlamError
+    from ..report.figures import FIGURES, make_figures
 
     if args.list:
         for f in FIGURES:

@@ -16,10 +16,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..atomic import check_target
-    from ..errors import RecordingError
+    from ..core.atomic import check_target
+    from ..core.errors import RecordingError
+    from ..core.trajectory import write_tum
     from ..io import open_recording
-    from ..trajectory import write_tum
 
     check_target(args.out)
     rec = open_recording(args.source)

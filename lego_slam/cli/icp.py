@@ -55,11 +55,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from ..atomic import check_target, write_text
-    from ..errors import ConfigError
+    from ..core.atomic import check_target, write_text
+    from ..core.errors import ConfigError
+    from ..core.trajectory import write_tum
     from ..icp.odometry import OdometryConfig, odometry_from_recording
     from ..io import open_recording
-    from ..trajectory import write_tum
     from ._checks import at_least, non_negative, positive
 
     check_target(args.out)

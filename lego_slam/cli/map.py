@@ -70,9 +70,9 @@ def _poses(args, rec, scans):
     """Laser poses (start, end-or-None), the grid frame, and a description."""
     import numpy as np
 
-    from ..errors import MapError, RecordingError
+    from ..core.errors import MapError, RecordingError
+    from ..core.trajectory import Trajectory, read_tum
     from ..grid import scan_poses
-    from ..trajectory import Trajectory, read_tum
 
     mount = None
     try:
@@ -113,8 +113,8 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
     import yaml
 
-    from ..atomic import check_target, write_text
-    from ..errors import MapError
+    from ..core.atomic import check_target, write_text
+    from ..core.errors import MapError
     from ..grid import GridSpec, SensorModel, build_map, save_map, score_map, visible_truth, world_map
     from ..io import open_recording
     from ._checks import non_negative, positive

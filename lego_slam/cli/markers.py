@@ -56,8 +56,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from ..atomic import check_target
-    from ..errors import ConfigError
+    from ..core.atomic import check_target
+    from ..core.errors import ConfigError
+    from ..core.trajectory import write_tum
     from ..io import open_recording
     from ..marker_slam import (
         BundleOptions,
@@ -68,8 +69,7 @@ def run(args: argparse.Namespace) -> int:
         observe_recording,
         smooth_localization,
     )
-    from ..marker_slam.io import write_map_bag, write_markers_csv, write_markers_yaml
-    from ..trajectory import write_tum
+    from ..marker_slam.export import write_map_bag, write_markers_csv, write_markers_yaml
     from ._checks import at_least, positive
 
     if args.baseline and args.motion:
@@ -125,7 +125,7 @@ def _motion(rec, obs, source: str):
     from ..marker_slam.motion import LIDAR, WHEELS, WHEELS_GYRO, camera_motion
 
     if source == "gyro":
-        from ..slam_pipeline import wheel_gyro_odometry
+        from ..slam.pipeline import wheel_gyro_odometry
 
         return camera_motion(obs, wheel_gyro_odometry(rec)), WHEELS_GYRO
     if source == "wheels":

@@ -46,11 +46,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from ..atomic import check_target
-    from ..errors import RecordingError
+    from ..core.atomic import check_target
+    from ..core.errors import RecordingError
+    from ..core.trajectory import write_tum
     from ..io import open_recording
     from ..odometry import DiffDriveParams, odometry_from_joints, wheel_positions
-    from ..trajectory import write_tum
 
     for path in (args.out, args.save_robot):
         if path:

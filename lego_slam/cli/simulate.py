@@ -47,7 +47,7 @@ def _command_line(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import data
+    from ..core import data
     from ..sim.world import load_world
     from ._checks import at_least, positive
 

@@ -13,7 +13,7 @@ Writes into ``DIR``:
 
 Every file is written atomically.  Works on the kit's bags, ROS 1 bags and
 CARMEN logs (ACES, Intel): the settings come from
-:func:`lego_slam.slam_pipeline.default_config`; the front end (wheels + gyro when
+:func:`lego_slam.slam.pipeline.default_config`; the front end (wheels + gyro when
 the recording has joint states and an IMU, lidar odometry otherwise) can be forced
 with ``--front-end``.
 """
@@ -46,13 +46,13 @@ def run(args: argparse.Namespace) -> int:
 
     import yaml
 
-    from ..atomic import write_text
-    from ..errors import MapError
+    from ..core.atomic import write_text
+    from ..core.errors import MapError
+    from ..core.trajectory import write_tum
     from ..grid import save_map
     from ..io import open_recording
-    from ..slam_output import write_slam_bag
-    from ..slam_pipeline import run_slam, slam_map
-    from ..trajectory import write_tum
+    from ..slam.output import write_slam_bag
+    from ..slam.pipeline import run_slam, slam_map
 
     if not args.resolution > 0:
         raise MapError(f"--resolution must be positive, got {args.resolution}")
@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     progress = not args.quiet
     from dataclasses import replace
 
-    from ..slam_pipeline import default_config
+    from ..slam.pipeline import default_config
 
     config = replace(default_config(rec), front_end=args.front_end)
     slam = run_slam(rec, topic=args.topic, config=config, progress=progress, n_scans=args.scans)

@@ -32,7 +32,7 @@ import functools
 import logging
 import time
 
-from .. import geometry as geo
+from ..core import geometry as geo
 from ..ros2.runtime import INSTALL_HINT, ROSUnavailableError
 from . import convert as cov  # the covariances of the simulated bags (as `lego-slam ev3 record` writes)
 from .client import EV3Client, Limits

@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import geometry as geo
-from ..errors import LegoSlamError, RecordingError
+from ..core import geometry as geo
+from ..core.errors import LegoSlamError, RecordingError
 from .client import BrickState, EV3Client, Limits
 from .convert import (
     IMU_ANGULAR_VELOCITY_COV,
@@ -188,8 +188,8 @@ def record_sim(
     """Drive a simulated brick with ``segments`` and write the bag folder ``out`` (+ ``truth.yaml``)."""
     import yaml
 
-    from .. import data
-    from ..atomic import write_text
+    from ..core import data
+    from ..core.atomic import write_text
     from ..sim.params import to_mapping
     from ..sim.record import check_replaceable
     from ..sim.world import load_world

@@ -9,13 +9,13 @@ The yardstick every other part of the kit is measured with:
 * the relations metric of Kümmerle et al. 2009 (:mod:`.relations`),
 * side-by-side comparison tables (:mod:`.compare`).
 
-TUM files and :class:`~lego_slam.trajectory.Trajectory` come from
-:mod:`lego_slam.trajectory` and are re-exported here for convenience.
+TUM files and :class:`~lego_slam.core.trajectory.Trajectory` come from
+:mod:`lego_slam.core.trajectory` and are re-exported here for convenience.
 """
 
 from __future__ import annotations
 
-from ..trajectory import Trajectory, read_tum, write_tum
+from ..core.trajectory import Trajectory, read_tum, write_tum
 from .alignment import KINDS as ALIGNMENTS
 from .alignment import Alignment, fit_alignment, umeyama
 from .association import Association, associate, nearest_indices

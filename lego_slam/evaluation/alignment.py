@@ -20,9 +20,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import geometry as geo
-from ..errors import TrajectoryError
-from ..trajectory import Trajectory
+from ..core import geometry as geo
+from ..core.errors import TrajectoryError
+from ..core.trajectory import Trajectory
 
 KINDS = ("se3", "sim3", "se2", "first", "none")
 

@@ -20,8 +20,8 @@ from typing import TypedDict
 
 import numpy as np
 
-from ..errors import TrajectoryError
-from ..trajectory import Trajectory
+from ..core.errors import TrajectoryError
+from ..core.trajectory import Trajectory
 
 METHODS = ("nearest", "interpolate")
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from ..errors import TrajectoryError
-from ..trajectory import Trajectory
+from ..core.errors import TrajectoryError
+from ..core.trajectory import Trajectory
 from .metrics import ate, drift, rpe
 from .relations import Relations, relations_error
 

@@ -1,6 +1,6 @@
 """Trajectory error metrics: ATE and final drift (RPE lives in :mod:`.rpe`, re-exported here).
 
-All metrics take an estimate and a reference :class:`~lego_slam.trajectory.Trajectory`,
+All metrics take an estimate and a reference :class:`~lego_slam.core.trajectory.Trajectory`,
 associate them in time (:func:`~lego_slam.evaluation.association.associate`),
 and return a result dataclass holding the numbers *and* the settings that
 produced them (``to_dict()`` for JSON).
@@ -30,9 +30,9 @@ from typing import Unpack
 
 import numpy as np
 
-from .. import geometry as geo
-from ..errors import TrajectoryError
-from ..trajectory import Trajectory
+from ..core import geometry as geo
+from ..core.errors import TrajectoryError
+from ..core.trajectory import Trajectory
 from .alignment import Alignment, fit_alignment
 from .association import AssocOptions, associate
 from .rpe import DELTA_UNITS, RPEResult, pair_indices, relative_errors, rpe

@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import geometry as geo
-from ..errors import TrajectoryError
-from ..trajectory import Trajectory
+from ..core import geometry as geo
+from ..core.errors import TrajectoryError
+from ..core.trajectory import Trajectory
 from .association import nearest_indices
 
 

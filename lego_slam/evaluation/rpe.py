@@ -19,9 +19,9 @@ from typing import Unpack
 
 import numpy as np
 
-from .. import geometry as geo
-from ..errors import TrajectoryError
-from ..trajectory import Trajectory
+from ..core import geometry as geo
+from ..core.errors import TrajectoryError
+from ..core.trajectory import Trajectory
 from .association import AssocOptions, associate
 from .stats import ErrorStats, rotation_angle_deg
 

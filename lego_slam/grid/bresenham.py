@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import MapError
+from ..core.errors import MapError
 
 #: above (cells in one call) x (longest line), ``bresenham_many`` switches to integer arithmetic
 _FLOAT_EXACT_LIMIT = 1e10

@@ -26,7 +26,7 @@ still change its mind.
 
 When the laser leaves the grid
 ------------------------------
-By default the update is refused with :class:`~lego_slam.errors.MapError`
+By default the update is refused with :class:`~lego_slam.core.errors.MapError`
 (and the grid is left unchanged); beams that leave the grid are traced up to
 its edge.  With ``auto_grow=True`` the grid grows instead, in whole blocks of
 ``grow_step`` metres, keeping every existing cell where it was.
@@ -39,7 +39,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..errors import MapError
+from ..core.errors import MapError
 from .bresenham import _trace
 from .model import SensorModel, logit
 from .spec import GridSpec

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import MapError
+from ..core.errors import MapError
 from .grid import FREE, OCCUPIED, UNKNOWN, GridSpec
 
 

@@ -46,8 +46,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..atomic import atomic_path
-from ..errors import MapError
+from ..core.atomic import atomic_path
+from ..core.errors import MapError
 from .grid import GridSpec
 
 GREY_OCCUPIED, GREY_FREE, GREY_UNKNOWN = 0, 254, 205

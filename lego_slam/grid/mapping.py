@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import MapError
-from ..geometry import compose, inverse, se2_from_transform, wrap_angle
+from ..core.errors import MapError
+from ..core.geometry import compose, inverse, se2_from_transform, wrap_angle
 from ..io.types import ScanStream
 from .grid import FREE, OCCUPIED, UNKNOWN, GridSpec, LogOddsGrid, SensorModel
 
@@ -62,7 +62,7 @@ def laser_poses(
 
     Parameters
     ----------
-    trajectory : lego_slam.trajectory.Trajectory
+    trajectory : lego_slam.core.trajectory.Trajectory
         Poses of ``base_link`` in the map (or odom) frame.
     stamps : (N,) float
         Scan times, seconds.
@@ -98,14 +98,14 @@ def anchor_start(trajectory, reference, name: str | None = None):
 
     Parameters
     ----------
-    trajectory, reference : lego_slam.trajectory.Trajectory
+    trajectory, reference : lego_slam.core.trajectory.Trajectory
 
     Returns
     -------
     Trajectory
         Same stamps, poses in ``reference.frame_id``.
     """
-    from ..trajectory import Trajectory
+    from ..core.trajectory import Trajectory
 
     t0 = max(float(trajectory.stamps[0]), float(reference.stamps[0]))
     if t0 > min(float(trajectory.stamps[-1]), float(reference.stamps[-1])):

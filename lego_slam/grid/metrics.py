@@ -9,7 +9,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..errors import MapError
+from ..core.errors import MapError
 from .grid import GridSpec
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..errors import MapError
+from ..core.errors import MapError
 
 
 def logit(p: float) -> float:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import MapError
+from ..core.errors import MapError
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, replace
 
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 
 __all__ = ["ICPConfig", "METHODS", "CORRESPONDENCES", "ROBUST_KERNELS"]
 
@@ -44,7 +44,7 @@ class ICPConfig:
         Also converged when the RMSE changes by less than this between
         iterations (metres; 0 disables).
     min_points : int
-        Fewer source/target points raise :class:`~lego_slam.errors.RegistrationError`;
+        Fewer source/target points raise :class:`~lego_slam.core.errors.RegistrationError`;
         fewer correspondences mark the result degenerate.
     degeneracy_threshold : float
         A result whose constraint-Hessian eigenvalue ratio is below this is

@@ -29,7 +29,7 @@ featureless corridor).
 Examples
 --------
 >>> import numpy as np
->>> from lego_slam import geometry as geo
+>>> from lego_slam.core import geometry as geo
 >>> t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
 >>> src = np.column_stack([3 * np.cos(t), 1.5 * np.sin(3 * t) + np.sin(t)])
 >>> dst = geo.transform_points([0.1, -0.05, 0.1], src)
@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
-from ..errors import RegistrationError
+from ..core.errors import RegistrationError
 from .config import ICPConfig
 from .result import ICPResult, IterationState
 from .target import ICPTarget, as_transform

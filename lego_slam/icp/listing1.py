@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
-from ..errors import RegistrationError
+from ..core.errors import RegistrationError
 
 __all__ = ["nearest_neighbours_brute", "nearest_neighbours_kdtree", "best_fit_transform", "icp_listing1"]
 

@@ -29,13 +29,13 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .. import geometry as geo
-from ..errors import RecordingError, RegistrationError
+from ..core import geometry as geo
+from ..core.errors import RecordingError, RegistrationError
+from ..core.trajectory import Trajectory
 from ..io.types import OdometryStream, ScanStream
-from ..scan import mount_pose, ranges_to_points, to_base, voxel_downsample
-from ..trajectory import Trajectory
 from .config import ICPConfig
 from .core import ICPTarget, icp
+from .scan import mount_pose, ranges_to_points, to_base, voxel_downsample
 
 __all__ = [
     "OdometryConfig",

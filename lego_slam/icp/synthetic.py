@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .. import geometry as geo
+from ..core import geometry as geo
 
 __all__ = ["ROOM_SEGMENTS", "CORRIDOR_SEGMENTS", "cast_rays", "room_scan", "corridor_scan"]
 

@@ -6,8 +6,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
-from .. import geometry as geo
-from ..scan import normals_from_beams, normals_pca
+from ..core import geometry as geo
+from .scan import normals_from_beams, normals_pca
 
 __all__ = ["ICPTarget", "as_transform"]
 

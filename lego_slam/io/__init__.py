@@ -3,7 +3,7 @@
 Usage::
 
     from lego_slam.io import open_recording
-    rec = open_recording(lego_slam.data.path("bags/room_loop"))
+    rec = open_recording(lego_slam.core.data.path("bags/room_loop"))
     scans = rec.scan()          # ScanStream: stamps (N,), ranges (N, B) float32, angles (B,)
     T = rec.tf.lookup("odom", "laser", scans.stamps[0])
 

@@ -45,8 +45,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import RecordingError
-from ..geometry import transform_from_se2
+from ..core.errors import RecordingError
+from ..core.geometry import transform_from_se2
 from .recording import Recording
 from .types import OdometryStream, ScanStream, TopicInfo
 

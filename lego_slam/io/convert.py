@@ -11,8 +11,8 @@ from collections import Counter
 
 import numpy as np
 
-from .. import geometry as geo
-from ..trajectory import Trajectory
+from ..core import geometry as geo
+from ..core.trajectory import Trajectory
 from .types import CameraInfo, ImuStream, JointStateStream, OdometryStream, ScanStream
 
 
@@ -208,7 +208,7 @@ class ImuAccumulator:
 
 
 class PoseAccumulator:
-    """``geometry_msgs/PoseStamped`` → :class:`~lego_slam.trajectory.Trajectory`."""
+    """``geometry_msgs/PoseStamped`` → :class:`~lego_slam.core.trajectory.Trajectory`."""
 
     def __init__(self, topic: str) -> None:
         self.topic = topic
@@ -247,7 +247,7 @@ class TFAccumulator:
                 self.dynamic.setdefault(key, []).append(row)
 
     def fill(self, tf, warnings: list[str]) -> None:
-        from ..errors import RecordingError
+        from ..core.errors import RecordingError
 
         for (parent, child), v in self.static.items():
             try:

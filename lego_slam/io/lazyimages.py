@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import RecordingError
+from ..core.errors import RecordingError
 from .decode import decode_image
 from .source import SharedSource, wrap_error
 

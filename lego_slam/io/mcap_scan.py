@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import RecordingError
+from ..core.errors import RecordingError
 from .record_index import IndexedMessages
 
 MAGIC = b"\x89MCAP0\r\n"

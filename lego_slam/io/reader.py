@@ -16,7 +16,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from ..errors import RecordingError
+from ..core.errors import RecordingError
 from .recording import Recording
 
 _MCAP_MAGIC = b"\x89MCAP"

@@ -3,7 +3,7 @@
 A recording is a bag of typed streams keyed by topic (or CARMEN record
 name), plus a TF buffer and, where the recording has one, a ground-truth
 trajectory.  Accessors such as :meth:`Recording.scan` return the only (or
-primary) stream of a kind, or raise :class:`~lego_slam.errors.RecordingError`
+primary) stream of a kind, or raise :class:`~lego_slam.core.errors.RecordingError`
 naming the file and listing what the recording does hold.
 """
 
@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import RecordingError
-from ..trajectory import Trajectory
+from ..core.errors import RecordingError
+from ..core.trajectory import Trajectory
 from .tf import TFBuffer
 from .types import (
     CameraInfo,

@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import RecordingError
+from ..core.errors import RecordingError
 from .record_index import IndexedMessages
 from .recording import Recording
 from .rosbag import AnyReaderSource, read_bag

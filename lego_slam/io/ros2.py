@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import RecordingError
+from ..core.errors import RecordingError
 from .recording import Recording
 from .rosbag import AnyReaderSource, read_bag
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import RecordingError
+from ..core.errors import RecordingError
 from . import convert as cv
 from . import decode
 from .lazyimages import image_decoder, image_loader

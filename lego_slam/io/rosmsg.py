@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import geometry as geo
-from ..errors import RecordingError
+from ..core import geometry as geo
+from ..core.errors import RecordingError
 from .types import CameraInfo
 
 INF_TIME = (2147483647, 4294967295)  # how ROS 2 writes an infinite QoS duration

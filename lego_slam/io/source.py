@@ -6,7 +6,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Protocol
 
-from ..errors import RecordingError
+from ..core.errors import RecordingError
 
 
 class BagSource(Protocol):

@@ -9,7 +9,7 @@ slerp in rotation).  Leading slashes of ROS 1 frame names are dropped.
 Examples
 --------
 >>> import numpy as np
->>> from lego_slam.geometry import transform_from_se2
+>>> from lego_slam.core.geometry import transform_from_se2
 >>> tf = TFBuffer()
 >>> tf.add_static("base_link", "laser", transform_from_se2([0.1, 0.0, 0.0]))
 >>> tf.add_dynamic("odom", "base_link", [0.0, 1.0],
@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import geometry as geo
-from ..errors import RecordingError
+from ..core import geometry as geo
+from ..core.errors import RecordingError
 
 
 def _norm(frame: str) -> str:

@@ -28,8 +28,8 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from ..atomic import atomic_path
-from ..errors import RecordingError
+from ..core.atomic import atomic_path
+from ..core.errors import RecordingError
 from .rosmsg import MessageFactory, qos_profile, stamp_to_ns
 from .types import CameraInfo
 
@@ -252,7 +252,7 @@ class BagWriter:
         self._write(topic, stamp, msg)
 
     def path(self, topic: str, stamp: float, traj, *, frame_id: str = "map") -> None:
-        """``nav_msgs/Path`` of a :class:`~lego_slam.trajectory.Trajectory` (one PoseStamped per pose)."""
+        """``nav_msgs/Path`` of a :class:`~lego_slam.core.trajectory.Trajectory` (one PoseStamped per pose)."""
         self._write(topic, stamp, self.msg.path(stamp, traj, frame_id=frame_id))
 
     def marker_array(self, topic: str, stamp: float, markers) -> None:

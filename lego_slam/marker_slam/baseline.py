@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import invert_transform
+from ..core.geometry import invert_transform
 from .markermap import MarkerMap
 from .observe import Observations
 

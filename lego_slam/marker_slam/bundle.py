@@ -43,8 +43,8 @@ from scipy.sparse import coo_matrix
 from scipy.spatial.transform import Rotation
 
 from ..aruco import marker_object_points
-from ..errors import MarkerError
-from ..geometry import invert_transform
+from ..core.errors import MarkerError
+from ..core.geometry import invert_transform
 from .lie import left_jacobian
 from .lie import skew as _skew
 from .observe import Observations

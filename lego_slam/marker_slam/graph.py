@@ -26,7 +26,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 from scipy.spatial.transform import Rotation
 
-from ..geometry import invert_transform, make_transform, rotation_angle
+from ..core.geometry import invert_transform, make_transform, rotation_angle
 from .observe import Observations
 
 

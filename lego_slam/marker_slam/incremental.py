@@ -19,7 +19,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..aruco import marker_object_points
-from ..geometry import invert_transform, make_transform
+from ..core.geometry import invert_transform, make_transform
 from .graph import sighting_sigma
 from .localize import locate_frame
 from .observe import Observations

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..geometry import invert_transform
-from ..trajectory import Trajectory
+from ..core.geometry import invert_transform
+from ..core.trajectory import Trajectory
 from .markermap import MarkerMap
 from .observe import Observations
 

@@ -26,8 +26,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..errors import MarkerError
-from ..geometry import invert_transform
+from ..core.errors import MarkerError
+from ..core.geometry import invert_transform
 from .bundle import BundleOptions, BundleResult, bundle_adjust
 from .graph import covisibility_graph, spanning_tree_map
 from .incremental import map_from_cameras, tracking_map

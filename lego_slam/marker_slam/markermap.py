@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import MarkerError, TrajectoryError
+from ..core.errors import MarkerError, TrajectoryError
+from ..core.geometry import make_transform, rotation_angle
 from ..evaluation import umeyama
-from ..geometry import make_transform, rotation_angle
 
 
 @dataclass

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import MarkerError
-from ..geometry import invert_transform, rotation_angle
-from ..trajectory import Trajectory
+from ..core.errors import MarkerError
+from ..core.geometry import invert_transform, rotation_angle
+from ..core.trajectory import Trajectory
 from .observe import Observations
 
 

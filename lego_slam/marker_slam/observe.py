@@ -17,7 +17,7 @@ import numpy as np
 
 from ..aruco import MarkerDetector, estimate_pose
 from ..camera import CameraModel
-from ..errors import MarkerError
+from ..core.errors import MarkerError
 
 
 @dataclass
@@ -196,7 +196,7 @@ def observe_recording(
     ``T_base_cam`` from its static TF (identity when it has none).
     """
     from ..aruco import camera_mount
-    from ..errors import RecordingError
+    from ..core.errors import RecordingError
 
     stream = recording.image(topic)
     camera = CameraModel.from_camera_info(recording.camera())

@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import MarkerError
-from ..geometry import invert_transform, make_transform, se2_from_transform, transform_from_se2
+from ..core.errors import MarkerError
+from ..core.geometry import invert_transform, make_transform, se2_from_transform, transform_from_se2
 from .localize import Localization, _project
 from .markermap import MarkerMap
 from .observe import Observations

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..aruco import estimate_pose, marker_object_points
 from ..camera import CameraModel
-from ..geometry import invert_transform
+from ..core.geometry import invert_transform
 from .markermap import MarkerMap
 from .observe import Observations
 

@@ -29,9 +29,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import geometry as geo
-from ..errors import CalibrationError
-from ..trajectory import Trajectory
+from ..core import geometry as geo
+from ..core.errors import CalibrationError
+from ..core.trajectory import Trajectory
 from .diffdrive import body_increments, integrate, wheel_increments
 from .params import DiffDriveParams
 

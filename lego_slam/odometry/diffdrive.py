@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import geometry as geo
-from ..errors import RecordingError
-from ..trajectory import Trajectory
+from ..core import geometry as geo
+from ..core.errors import RecordingError
+from ..core.trajectory import Trajectory
 from .params import DiffDriveParams
 
 METHODS = ("exact", "midpoint", "euler")
@@ -122,7 +122,7 @@ def integrate(
     (K+1, 3) float
         Poses; row 0 is ``pose0``.  Headings are continuous (not wrapped) so
         that a spin of many turns keeps its count; wrap with
-        :func:`lego_slam.geometry.wrap_angle` when needed.
+        :func:`lego_slam.core.geometry.wrap_angle` when needed.
     """
     inc = local_increments(ds, dth, method)
     p0 = np.zeros(3) if pose0 is None else np.asarray(pose0, dtype=float).reshape(3)

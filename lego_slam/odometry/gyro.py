@@ -31,9 +31,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .. import geometry as geo
-from ..errors import RecordingError
-from ..trajectory import Trajectory
+from ..core import geometry as geo
+from ..core.errors import RecordingError
+from ..core.trajectory import Trajectory
 from .diffdrive import body_increments, wheel_increments
 from .params import DiffDriveParams
 

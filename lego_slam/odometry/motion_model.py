@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import geometry as geo
+from ..core import geometry as geo
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import CalibrationError
+from ..core.errors import CalibrationError
 
 _FIELDS = ("wheel_radius_left", "wheel_radius_right", "track_width", "ticks_per_rev")
 
@@ -86,7 +86,7 @@ class DiffDriveParams:
         """Write the flat YAML form, atomically."""
         import yaml
 
-        from ..atomic import write_text
+        from ..core.atomic import write_text
 
         d = {k: float(v) for k, v in asdict(self).items()}
         return write_text(path, yaml.safe_dump(d, sort_keys=False))

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import CalibrationError
+from ..core.errors import CalibrationError
 from .diffdrive import body_increments, integrate
 from .params import DiffDriveParams
 

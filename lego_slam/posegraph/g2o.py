@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lego_slam.atomic import write_text
+from lego_slam.core.atomic import write_text
 
 from .graph import PoseGraph, PoseGraphError
 

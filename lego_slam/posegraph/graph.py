@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lego_slam.errors import PoseGraphError
-from lego_slam.geometry import compose, relative, wrap_angle
+from lego_slam.core.errors import PoseGraphError
+from lego_slam.core.geometry import compose, relative, wrap_angle
 
 __all__ = [
     "EDGE_KINDS",
@@ -356,7 +356,7 @@ class PoseGraph:
         return float(np.einsum("ea,eab,eb->", e, ea.information, e))
 
     def trajectory(self, poses: ArrayLike | None = None, *, name: str = "posegraph"):
-        """The keyframe poses as a :class:`lego_slam.trajectory.Trajectory` (frame ``map``).
+        """The keyframe poses as a :class:`lego_slam.core.trajectory.Trajectory` (frame ``map``).
 
         Parameters
         ----------
@@ -368,7 +368,7 @@ class PoseGraph:
         PoseGraphError
             A node has no stamp.
         """
-        from lego_slam.trajectory import Trajectory
+        from lego_slam.core.trajectory import Trajectory
 
         t = self.stamps
         if len(t) == 0 or not np.all(np.isfinite(t)):

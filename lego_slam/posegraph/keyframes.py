@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lego_slam.geometry import relative
+from lego_slam.core.geometry import relative
 
 from .graph import PoseGraph, PoseGraphError
 

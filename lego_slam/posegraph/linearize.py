@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from lego_slam.geometry import wrap_angle
+from lego_slam.core.geometry import wrap_angle
 
 from .graph import edge_errors
 

@@ -25,8 +25,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from lego_slam.errors import LegoSlamError
-from lego_slam.geometry import matrix_to_se2, relative, wrap_angle
+from lego_slam.core.errors import LegoSlamError
+from lego_slam.core.geometry import matrix_to_se2, relative, wrap_angle
 
 from .graph import PoseGraph, PoseGraphError, information_from_covariance
 
@@ -178,7 +178,7 @@ def verify_candidates(
         Pairs ``(i, j)``, e.g. from :func:`proximity_candidates`.
     match : Matcher
         ``match(i, j, initial_guess) -> (relative_pose, information, fitness_ok)``.
-        A :class:`lego_slam.errors.LegoSlamError` it raises (e.g. too few
+        A :class:`lego_slam.core.errors.LegoSlamError` it raises (e.g. too few
         points) rejects the candidate; any other exception propagates.
     max_correction : (metres, radians), optional
         Reject matches that moved farther than this from the initial guess.

@@ -18,7 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from lego_slam.geometry import wrap_angle
+from lego_slam.core.geometry import wrap_angle
 
 from .graph import PoseGraph, PoseGraphError
 from .kernels import DEFAULT_WIDTH, KERNELS, kernel_cost, kernel_weight

@@ -27,8 +27,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lego_slam.errors import LegoSlamError
-from lego_slam.geometry import compose, matrix_to_se2, relative
+from lego_slam.core.errors import LegoSlamError
+from lego_slam.core.geometry import compose, matrix_to_se2, relative
 
 from .graph import PoseGraph, PoseGraphError
 from .keyframes import select_keyframes

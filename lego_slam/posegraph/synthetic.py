@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from lego_slam.geometry import compose, relative
+from lego_slam.core.geometry import compose, relative
 
 from .graph import PoseGraph, information_from_covariance
 

@@ -27,7 +27,7 @@ from collections import deque
 
 import numpy as np
 
-from ..errors import MarkerError
+from ..core.errors import MarkerError
 from .convert import camera_info_from_ros, image_from_msg, marker_array_msg, pose_stamped_msg, stamp_to_sec
 from .params import declared
 from .qos import qos_profile

@@ -23,7 +23,7 @@ import importlib
 import time
 from pathlib import Path
 
-from ..errors import RecordingError
+from ..core.errors import RecordingError
 from .params import declared
 from .qos import qos_profile
 from .runtime import Node, require_rclpy

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import geometry as geo
+from ..core import geometry as geo
 
 __all__ = [
     "LaserScanData",
@@ -197,7 +197,7 @@ def transform_stamped_msg(stamp, parent: str, child: str, T: np.ndarray):
 def transform_from_msg(msg) -> tuple[float, str, str, np.ndarray]:
     """``geometry_msgs/TransformStamped`` (rclpy or rosbags) → ``(stamp, parent, child, T (4, 4))``.
 
-    Uses :func:`lego_slam.geometry.transform_from_pos_quat` like the bag reader's TF buffer.
+    Uses :func:`lego_slam.core.geometry.transform_from_pos_quat` like the bag reader's TF buffer.
     """
     t, r = msg.transform.translation, msg.transform.rotation
     T = geo.transform_from_pos_quat(np.array([t.x, t.y, t.z]), np.array([r.x, r.y, r.z, r.w]))

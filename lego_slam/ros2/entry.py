@@ -18,7 +18,7 @@ import importlib
 import os
 import signal
 
-from ..errors import LegoSlamError
+from ..core.errors import LegoSlamError
 from .runtime import loopback_env, require_rclpy
 
 __all__ = ["NODES", "node_class", "node_defaults", "parse_param", "run_node"]

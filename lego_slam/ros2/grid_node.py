@@ -177,7 +177,7 @@ class GridMapperNode(Node):
     def _laser_mount(self, frame: str, waited: float):
         lm = list(self.p["laser_mount"])
         if len(lm) == 3:
-            from ..geometry import transform_from_se2
+            from ..core.geometry import transform_from_se2
 
             return transform_from_se2(np.asarray(lm, dtype=float))
         T = self.static_tf.lookup(self.p["base_frame"], frame)

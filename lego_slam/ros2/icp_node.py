@@ -37,7 +37,7 @@ import time
 
 import numpy as np
 
-from .. import geometry as geo
+from ..core import geometry as geo
 from ..icp.odometry import LidarOdometry, OdometryConfig
 from .convert import odom_pose_from_msg, odometry_msg, pose_stamped_msg, scan_from_msg, stamp_to_sec
 from .live_icp import OdomBuffer

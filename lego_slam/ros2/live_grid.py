@@ -29,9 +29,9 @@ from collections import deque
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..errors import MapError
+from ..core.errors import MapError
+from ..core.trajectory import Trajectory
 from ..grid import GridSpec, LogOddsGrid, SensorModel, beam_poses, laser_poses
-from ..trajectory import Trajectory
 
 __all__ = ["PoseHistory", "LiveGridMapper"]
 
@@ -40,7 +40,7 @@ class PoseHistory:
     """The last ``maxlen`` poses of ``base_link`` (position + xyzw quaternion) with their stamps (time order).
 
     Poses are kept as the messages carry them (position, quaternion), like
-    the reader's :class:`~lego_slam.trajectory.Trajectory`, so nothing is
+    the reader's :class:`~lego_slam.core.trajectory.Trajectory`, so nothing is
     rounded on the way.
     """
 

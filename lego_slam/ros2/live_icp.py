@@ -29,8 +29,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .. import geometry as geo
-from ..errors import RecordingError
+from ..core import geometry as geo
+from ..core.errors import RecordingError
 
 __all__ = ["OdomBuffer"]
 

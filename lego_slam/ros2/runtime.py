@@ -1,7 +1,7 @@
 """rclpy availability, a loopback-only ROS environment, and spinning nodes in a background thread.
 
 ``rclpy`` is optional: :func:`require_rclpy` raises :class:`ROSUnavailableError`
-(a :class:`~lego_slam.errors.LegoSlamError`, so the CLI prints one line) with
+(a :class:`~lego_slam.core.errors.LegoSlamError`, so the CLI prints one line) with
 the ways to get it.
 
 Examples
@@ -22,7 +22,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from ..errors import LegoSlamError
+from ..core.errors import LegoSlamError
 
 try:  # the base class of the kit's nodes; without rclpy the modules still import (require_rclpy raises)
     from rclpy.node import Node

@@ -25,7 +25,7 @@ import threading
 
 import numpy as np
 
-from ..errors import RecordingError
+from ..core.errors import RecordingError
 from ..io.tf import TFBuffer
 from .convert import transform_from_msg, transform_stamped_msg
 

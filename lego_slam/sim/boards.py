@@ -32,9 +32,9 @@ import cv2
 import numpy as np
 import yaml
 
-from lego_slam.atomic import atomic_path
-from lego_slam.errors import CalibrationError
-from lego_slam.geometry import make_transform, rpy_to_matrix
+from lego_slam.core.atomic import atomic_path
+from lego_slam.core.errors import CalibrationError
+from lego_slam.core.geometry import make_transform, rpy_to_matrix
 from lego_slam.sim import raster
 from lego_slam.sim.calibration_truth import check_calibration_set, readme_text, truth_dict
 from lego_slam.sim.camera import Blur, CameraParams, finish, optics

@@ -40,8 +40,8 @@ from dataclasses import asdict, dataclass, fields
 import cv2
 import numpy as np
 
-from lego_slam.errors import WorldError
-from lego_slam.geometry import invert_transform, make_transform, rpy_to_matrix
+from lego_slam.core.errors import WorldError
+from lego_slam.core.geometry import invert_transform, make_transform, rpy_to_matrix
 from lego_slam.io.types import CameraInfo
 from lego_slam.sim import raster, wallscene
 

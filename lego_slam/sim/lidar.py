@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import compose
+from ..core.geometry import compose
 from .geometry2d import ray_segment_intersections
 from .params import LidarParams
 from .robot import DriveLog

@@ -29,7 +29,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from ..errors import WorldError
+from ..core.errors import WorldError
 
 T = TypeVar("T")
 
@@ -321,7 +321,7 @@ def load_robot_file(path: str | os.PathLike[str]) -> tuple[RobotParams, LidarPar
 
     Examples
     --------
-    >>> from lego_slam import data
+    >>> from lego_slam.core import data
     >>> robot, lidar, camera = load_robot_file(data.path("worlds/robots/ev3.yaml"))
     >>> robot.ticks_per_rev, lidar.n_beams, camera["mount_xyz"]
     (360, 681, [0.07, 0.0, 0.16])

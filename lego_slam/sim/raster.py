@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from lego_slam.errors import MarkerError
+from lego_slam.core.errors import MarkerError
 
 INK, PAPER = 0.04, 0.88  # albedo of printed black and of white paper
 BG_FACTOR = 3  # walls, floor and ceiling are ray-cast every 3 output pixels (they vary slowly)

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import geometry as geo
+from ..core import geometry as geo
 from .lidar import URG_TIME_INCREMENT
 from .simulation import BAG_START, Simulation, gyro_error, odometry_error, simulate
 from .world import World
@@ -150,7 +150,7 @@ def check_replaceable(out: str | os.PathLike[str], signature: tuple[str, ...]) -
     Outputs are folders written atomically, i.e. an existing ``out`` is
     replaced as a whole; this guards against ``--out .`` or ``--out ~``.
     """
-    from ..errors import LegoSlamError
+    from ..core.errors import LegoSlamError
 
     p = Path(out)
     if p.exists() and not p.is_dir():
@@ -238,7 +238,7 @@ def record(
     """
     import yaml
 
-    from ..atomic import write_text
+    from ..core.atomic import write_text
 
     check_replaceable(out, ("metadata.yaml",))
     sim = simulate(world, scenario, seed, camera=camera, camera_fps=camera_fps, progress=progress)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import LegoSlamError
+from ..core.errors import LegoSlamError
 from .params import GyroParams, RobotParams
 
 #: controller(t, true_pose (3,)) -> (v_cmd m/s, w_cmd rad/s, finished)

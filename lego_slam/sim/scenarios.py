@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError, WorldError
+from ..core.errors import ConfigError, WorldError
 from .teleop import TeleopParams, loop_plan, spin_plan
 from .world import World
 

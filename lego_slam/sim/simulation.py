@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import geometry as geo
+from ..core import geometry as geo
 from .lidar import laser_height, simulate_scans
 from .robot import DriveLog, driver_odometry, encoder_ticks, sensor_stamps, simulate_drive, simulate_gyro
 from .scenarios import Scenario, make_scenario

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import WorldError
-from ..geometry import wrap_angle
+from ..core.errors import WorldError
+from ..core.geometry import wrap_angle
 from .params import RobotParams
 
 

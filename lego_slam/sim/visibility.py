@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import invert_transform
+from ..core.geometry import invert_transform
 from .geometry2d import ray_segment_intersections
 
 

@@ -227,7 +227,7 @@ def load_world(path: str | os.PathLike[str]) -> World:
 
     Examples
     --------
-    >>> from lego_slam import data
+    >>> from lego_slam.core import data
     >>> w = load_world(data.path("worlds/room.yaml"))
     >>> w.segments().shape[1], len(w.markers) > 40
     (4, True)

@@ -1,7 +1,7 @@
 """Parsing and validation of world YAML files (the schema is in :mod:`lego_slam.sim.world`).
 
 Every check names the file and the field of the problem and raises
-:class:`~lego_slam.errors.WorldError`.
+:class:`~lego_slam.core.errors.WorldError`.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import WorldError
+from ..core.errors import WorldError
 from .params import lidar_from_mapping, load_robot_file, read_yaml_mapping, robot_from_mapping
 from .world import DICTIONARY_SIZES, MarkerSpec, World
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_path
+from ..core.atomic import atomic_path
 from ..icp.result import ICPResult
 
 __all__ = ["plot_registration", "animate_icp", "save_gif", "animation_html", "icp_explorer"]

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..trajectory import Trajectory
+from ..core.trajectory import Trajectory
 
 
 def _axes(ax=None, figsize=(6.0, 5.0)):
@@ -131,7 +131,7 @@ def plot_uncertainty(
 
 def plot_heading_errors(estimates: Sequence[Trajectory], reference: Trajectory, *, ax=None):
     """Heading error (degrees, estimate − reference, wrapped) over time after aligning the first poses."""
-    from .. import geometry as geo
+    from ..core import geometry as geo
     from ..evaluation.alignment import fit_alignment
     from ..evaluation.association import associate
 

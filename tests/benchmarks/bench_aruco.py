@@ -28,10 +28,10 @@ import time
 import cv2
 import numpy as np
 
-from lego_slam import data
 from lego_slam.aruco import MarkerDetector, estimate_poses, marker_object_points
 from lego_slam.camera import CameraModel
-from lego_slam.geometry import make_transform
+from lego_slam.core import data
+from lego_slam.core.geometry import make_transform
 from lego_slam.sim.camera import CameraParams, render_frame
 from lego_slam.sim.world import load_world
 

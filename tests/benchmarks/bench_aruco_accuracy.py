@@ -25,11 +25,11 @@ import dataclasses
 import cv2
 import numpy as np
 
-from lego_slam import data
 from lego_slam.aruco import MarkerDetector, estimate_pose, marker_object_points
 from lego_slam.aruco.accuracy import accuracy_sweep, pose_error, tilt_floor, viewpoint
 from lego_slam.camera import CameraModel
-from lego_slam.geometry import invert_transform, make_transform
+from lego_slam.core import data
+from lego_slam.core.geometry import invert_transform, make_transform
 from lego_slam.sim.camera import CameraParams, render_frame
 from lego_slam.sim.world import load_world
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from timing import best_of
 
-from lego_slam import geometry as geo
+from lego_slam.core import geometry as geo
 from lego_slam.evaluation import Trajectory, ate, read_tum, rpe, write_tum
 
 

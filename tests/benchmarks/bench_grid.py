@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from lego_slam import data
+from lego_slam.core import data
 from lego_slam.grid import GridSpec, LogOddsGrid, SensorModel, bresenham, logit
 from lego_slam.io import open_recording
 

@@ -32,9 +32,9 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from lego_slam import geometry as geo
+from lego_slam.core import geometry as geo
 from lego_slam.icp import ICPConfig, ICPTarget, icp, icp_listing1
-from lego_slam.scan import ranges_to_points
+from lego_slam.icp.scan import ranges_to_points
 
 MAX_DISTANCE = 0.3
 MAX_ITERATIONS = 30
@@ -183,7 +183,7 @@ def test_kit_icp_vs_listing1_brute_force(demo_scans):
 
 
 def test_lidar_odometry_faster_than_real_time():
-    from lego_slam import data
+    from lego_slam.core import data
     from lego_slam.icp.odometry import odometry_from_recording
     from lego_slam.io import open_recording
 

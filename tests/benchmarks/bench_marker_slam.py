@@ -9,8 +9,9 @@ import time
 
 import numpy as np
 
-from lego_slam import data
 from lego_slam.camera import CameraModel
+from lego_slam.core import data
+from lego_slam.core.trajectory import Trajectory
 from lego_slam.evaluation import ate
 from lego_slam.io import open_recording
 from lego_slam.marker_slam import (
@@ -24,7 +25,6 @@ from lego_slam.marker_slam import (
 )
 from lego_slam.marker_slam.synthetic import look_at, synthetic_observations
 from lego_slam.sim.world import load_world
-from lego_slam.trajectory import Trajectory
 
 
 def _pipeline(max_keyframes):

@@ -146,7 +146,7 @@ def test_bench_aces_slam(shared_data):
     from lego_slam.icp.odometry import odometry_from_recording
     from lego_slam.io import open_recording
     from lego_slam.posegraph.slam import posegraph_slam
-    from lego_slam.slam_pipeline import CARMEN_ODOMETRY, CARMEN_SLAM, keyframe_points
+    from lego_slam.slam.pipeline import CARMEN_ODOMETRY, CARMEN_SLAM, keyframe_points
 
     rec = open_recording(shared_data("carmen/aces.clf.bz2"))
     rel = read_relations(shared_data("carmen/aces.relations"))

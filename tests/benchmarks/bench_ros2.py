@@ -40,7 +40,7 @@ PERIOD = 0.1
 def test_live_icp_keeps_up_with_10hz():
     from nav_msgs.msg import Odometry
 
-    from lego_slam import data
+    from lego_slam.core import data
     from lego_slam.icp.odometry import lidar_odometry, odom_at
     from lego_slam.io import open_recording
     from lego_slam.io.types import ScanStream

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from lego_slam import data
+from lego_slam.core import data
 from lego_slam.sim.lidar import cast_scan
 from lego_slam.sim.record import simulate, write_bag
 from lego_slam.sim.world import load_world

@@ -15,8 +15,8 @@ import time
 
 import numpy as np
 
-from lego_slam import data
-from lego_slam.geometry import transform_from_se2
+from lego_slam.core import data
+from lego_slam.core.geometry import transform_from_se2
 from lego_slam.sim import raster, wallscene
 from lego_slam.sim.camera import encode_jpeg, finish, optics, render_frame, scene_edges
 from lego_slam.sim.world import load_world

@@ -1,4 +1,4 @@
-"""The whole SLAM pipeline (``lego_slam.slam_pipeline.run_slam``, what ``lego-slam slam`` runs) on real logs.
+"""The whole SLAM pipeline (``lego_slam.slam.pipeline.run_slam``, what ``lego-slam slam`` runs) on real logs.
 
 - ACES: relations metric against the published table (Kümmerle 2009, Hess 2016), mean ± std as
   published; wall time against the data's duration (Cartographer: 1,366 s in 41 s, 33x).
@@ -32,7 +32,7 @@ def _rel(r):
 def test_bench_aces_pipeline(shared_data):
     from lego_slam.evaluation import read_relations, relations_error
     from lego_slam.io import open_recording
-    from lego_slam.slam_pipeline import run_slam, slam_map
+    from lego_slam.slam.pipeline import run_slam, slam_map
 
     t0 = time.perf_counter()
     rec = open_recording(shared_data("carmen/aces.clf.bz2"))
@@ -63,12 +63,12 @@ def test_bench_aces_pipeline(shared_data):
 
 
 def test_bench_intel_against_gmapping(shared_data):
+    from lego_slam.core.trajectory import Trajectory
     from lego_slam.evaluation import ate, relations_error
+    from lego_slam.evaluation.reference_log import match_scans, reference_relations
     from lego_slam.grid import GridSpec, SensorModel, build_map, score_map
     from lego_slam.io import open_recording
-    from lego_slam.reference_log import match_scans, reference_relations
-    from lego_slam.slam_pipeline import run_slam
-    from lego_slam.trajectory import Trajectory
+    from lego_slam.slam.pipeline import run_slam
 
     rec = open_recording(shared_data("carmen/intel.clf.bz2"))
     ref_scans = open_recording(shared_data("carmen/intel-corrected.log.gz")).scan()

@@ -9,7 +9,7 @@ simulated bags):
   (:func:`lego_slam.odometry.gyro.fuse_heading`);
 * **ICP odometry** — scan-to-map lidar odometry (:mod:`lego_slam.icp.odometry`);
 * **pose-graph SLAM** — keyframes, odometry edges and lidar loop closures
-  (:func:`lego_slam.slam_pipeline.run_slam`; its front end is the gyro-fused
+  (:func:`lego_slam.slam.pipeline.run_slam`; its front end is the gyro-fused
   odometry on the kit's bags);
 * **ArUco localisation** — each camera frame located against the surveyed marker
   map of the world (:func:`lego_slam.marker_slam.localize`), all frames then
@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .trajectory import Trajectory
+from ..core.trajectory import Trajectory
 
 __all__ = ["MethodRun", "MethodComparison", "compare_methods", "map_score"]
 
@@ -133,8 +133,8 @@ class MethodComparison:
 
 def map_score(rec, traj: Trajectory, spec, truth, *, model=None):
     """Occupancy grid of ``rec``'s scans at ``traj`` (world frame) and its score against ``truth``."""
-    from .grid import build_map, scan_poses, score_map
-    from .slam_pipeline import laser_mount
+    from ..grid import build_map, scan_poses, score_map
+    from ..slam.pipeline import laser_mount
 
     scans = rec.scan()
     start, end = scan_poses(traj, scans, laser_mount(rec, scans))
@@ -166,11 +166,11 @@ def compare_methods(
     RecordingError
         No ground truth (or a missing stream).
     """
-    from .errors import RecordingError
-    from .evaluation import compare
-    from .grid import GridSpec, visible_truth, world_map
-    from .odometry import DiffDriveParams, odometry_from_joints
-    from .slam_pipeline import run_slam, wheel_gyro_odometry
+    from ..core.errors import RecordingError
+    from ..evaluation import compare
+    from ..grid import GridSpec, visible_truth, world_map
+    from ..odometry import DiffDriveParams, odometry_from_joints
+    from ..slam.pipeline import run_slam, wheel_gyro_odometry
 
     gt = rec.ground_truth
     if gt is None:
@@ -188,7 +188,7 @@ def compare_methods(
     if slam.lidar is not None:
         lidar, t = slam.lidar, slam.elapsed["odometry"]
     else:
-        from .icp.odometry import odometry_from_recording
+        from ..icp.odometry import odometry_from_recording
 
         lidar, t = _timed(
             lambda: odometry_from_recording(rec, config=slam.config.odometry, progress=progress)
@@ -196,7 +196,7 @@ def compare_methods(
     runs[METHODS[2]] = MethodRun(METHODS[2], lidar.trajectory.with_name(METHODS[2]), t, n_scans)
     runs[METHODS[3]] = MethodRun(METHODS[3], slam.trajectory.with_name(METHODS[3]), slam.wall_time, n_scans)
     if aruco:
-        from .marker_slam import localize, observe_recording, smooth_localization, true_map
+        from ..marker_slam import localize, observe_recording, smooth_localization, true_map
 
         surveyed = true_map(world)
 
@@ -214,8 +214,8 @@ def compare_methods(
     # maps: one grid over the world, the truth the lidar could see from the true poses
     spec = GridSpec.covering(np.array(world.bounds()).reshape(-1, 2), 0.05, margin=0.5)
     scans = rec.scan()
-    from .grid import scan_poses
-    from .slam_pipeline import laser_mount
+    from ..grid import scan_poses
+    from ..slam.pipeline import laser_mount
 
     gt_start, _ = scan_poses(gt, scans, laser_mount(rec, scans))
     ok = np.isfinite(gt_start).all(axis=1)

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .geometry import transform_from_se2
-from .io.writer import BagWriter
+from ..core.geometry import transform_from_se2
+from ..io.writer import BagWriter
 
 __all__ = ["LATCHED", "write_slam_bag"]
 
@@ -48,7 +48,7 @@ def write_slam_bag(
     ----------
     path : path — bag folder; its mcap file is ``<path>/<name>.mcap``
     rec : Recording — the scans are taken from it
-    run : lego_slam.slam_pipeline.SlamRun
+    run : lego_slam.slam.pipeline.SlamRun
     occupancy : (H, W) int8 — the map, −1 / 0..100
     spec : GridSpec — its geometry (frame ``map``)
     topic : str, optional — scan stream of ``rec``
@@ -56,7 +56,7 @@ def write_slam_bag(
     path_every : int — scans between ``/path`` messages
     progress : bool — tqdm bar over the scans
     """
-    from .slam_pipeline import laser_mount
+    from .pipeline import laser_mount
 
     scans = run.scans(rec, topic)
     traj = run.trajectory

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..atomic import write_text
-from ..errors import MarkerError
-from ..geometry import pos_quat_from_transform, transform_from_pos_quat
+from ..core.atomic import write_text
+from ..core.errors import MarkerError
+from ..core.geometry import pos_quat_from_transform, transform_from_pos_quat
 from .markermap import MarkerMap
 
 CSV_HEADER = "id,x,y,z,qx,qy,qz,qw"

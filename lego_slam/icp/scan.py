@@ -21,9 +21,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
-from . import geometry as geo
-from .errors import RegistrationError
-from .io.types import ScanStream
+from ..core import geometry as geo
+from ..core.errors import RegistrationError
+from ..io.types import ScanStream
 
 __all__ = [
     "valid_beams",

@@ -55,41 +55,41 @@ class _Context:
 
     @cached_property
     def world(self):
-        from . import data
-        from .sim.world import load_world
+        from ..core import data
+        from ..sim.world import load_world
 
         return load_world(data.path("worlds/room.yaml"))
 
     @cached_property
     def loop(self):
-        from . import data
-        from .io import open_recording
+        from ..core import data
+        from ..io import open_recording
 
         return open_recording(data.path("bags/room_loop"))
 
     @cached_property
     def spin(self):
-        from . import data
-        from .io import open_recording
+        from ..core import data
+        from ..io import open_recording
 
         return open_recording(data.path("bags/room_spin"))
 
     @cached_property
     def truth_markers(self):
-        from .marker_slam import true_map
+        from ..marker_slam import true_map
 
         return true_map(self.world)
 
     @cached_property
     def spin_obs(self):
-        from .marker_slam import observe_recording
+        from ..marker_slam import observe_recording
 
         t = self.truth_markers
         return observe_recording(self.spin, t.size, t.dictionary, progress=self.progress)
 
     @cached_property
     def loop_obs(self):
-        from .marker_slam import observe_recording
+        from ..marker_slam import observe_recording
 
         t = self.truth_markers
         return observe_recording(self.loop, t.size, t.dictionary, progress=self.progress)
@@ -102,10 +102,10 @@ class _Context:
 
 
 def _icp_gif(ctx):
-    from . import geometry as geo
-    from .icp import ICPConfig, icp
-    from .icp.synthetic import room_scan
-    from .viz.icp import animate_icp
+    from ..core import geometry as geo
+    from ..icp import ICPConfig, icp
+    from ..icp.synthetic import room_scan
+    from ..viz.icp import animate_icp
 
     truth = np.array([1.0, 2.0, np.deg2rad(30.0)])
     src = room_scan([0.0, 0.0, 0.0], n_beams=360)
@@ -118,11 +118,11 @@ def _icp_gif(ctx):
 
 
 def _first_map(ctx):
-    from .grid import GridSpec, threshold_map
-    from .icp import ICPConfig
-    from .icp.odometry import OdometryConfig, odometry_from_recording
-    from .slam_pipeline import laser_mount
-    from .viz.grid import plot_occupancy
+    from ..grid import GridSpec, threshold_map
+    from ..icp import ICPConfig
+    from ..icp.odometry import OdometryConfig, odometry_from_recording
+    from ..slam.pipeline import laser_mount
+    from ..viz.grid import plot_occupancy
 
     rec = ctx.loop
     cfg = OdometryConfig(
@@ -131,7 +131,7 @@ def _first_map(ctx):
     )  # fmt: skip
     lo = odometry_from_recording(rec, config=cfg, use_odometry=False, progress=ctx.progress)
     scans = rec.scan()
-    from .grid import anchor_start, scan_poses
+    from ..grid import anchor_start, scan_poses
 
     traj = anchor_start(lo.trajectory, rec.ground_truth)
     start, _ = scan_poses(traj, scans, laser_mount(rec, scans))
@@ -145,7 +145,7 @@ def _first_map(ctx):
 
 
 def _final_map(ctx):
-    from .viz.grid import plot_occupancy
+    from ..viz.grid import plot_occupancy
 
     c = ctx.comparison
     name = "pose-graph SLAM"
@@ -160,9 +160,9 @@ def _aruco(ctx):
     import cv2
     import matplotlib.pyplot as plt
 
-    from .aruco import MarkerDetector, estimate_poses
-    from .camera import CameraModel
-    from .viz.camera import draw_markers
+    from ..aruco import MarkerDetector, estimate_poses
+    from ..camera import CameraModel
+    from ..viz.camera import draw_markers
 
     rec = ctx.spin
     images = rec.image()
@@ -182,15 +182,15 @@ def _aruco(ctx):
 
 
 def _aligned(mm, truth):
-    from .marker_slam import map_error
+    from ..marker_slam import map_error
 
     e = map_error(mm, truth)
     return mm.transformed(e.T_true_est, "map"), e
 
 
 def _marker_positions(ctx):
-    from .marker_slam import baseline_map
-    from .viz.markers import plot_marker_maps
+    from ..marker_slam import baseline_map
+    from ..viz.markers import plot_marker_maps
 
     base, e = _aligned(baseline_map(ctx.spin_obs).map, ctx.truth_markers)
     fig = plot_marker_maps({"truth": ctx.truth_markers, "report's updateMap": base}, ctx.world)
@@ -199,8 +199,8 @@ def _marker_positions(ctx):
 
 
 def _first_marker_map(ctx):
-    from .marker_slam import baseline_map
-    from .viz.markers import plot_marker_maps
+    from ..marker_slam import baseline_map
+    from ..viz.markers import plot_marker_maps
 
     base, e = _aligned(baseline_map(ctx.loop_obs).map, ctx.truth_markers)
     fig = plot_marker_maps({"truth": ctx.truth_markers, "updateMap while driving": base}, ctx.world)
@@ -215,7 +215,7 @@ def _first_marker_map(ctx):
 def _localisation(ctx):
     import matplotlib.pyplot as plt
 
-    from .marker_slam import BundleOptions, build_map, localize, map_error
+    from ..marker_slam import BundleOptions, build_map, localize, map_error
 
     obs, rec = ctx.spin_obs, ctx.spin
     mm = build_map(obs, BundleOptions(common_height=True, vertical=True), walls=True).map
@@ -226,7 +226,7 @@ def _localisation(ctx):
     gt = rec.ground_truth.interpolate(obs.stamps[ok]).matrices
     d = np.linalg.norm(est[:, :2, 3] - gt[:, :2, 3], axis=1)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [1, 1.4]})
-    from .viz.markers import plot_marker_maps
+    from ..viz.markers import plot_marker_maps
 
     plot_marker_maps({"optimised marker map": mm.transformed(A, "map")}, ctx.world, ax=a1, normals=0.1)
     a1.plot(gt[:, 0, 3], gt[:, 1, 3], "k-", lw=2, label="truth")
@@ -244,7 +244,7 @@ def _localisation(ctx):
 
 
 def _cmp_trajectories(ctx):
-    from .viz.trajectories import plot_trajectories
+    from ..viz.trajectories import plot_trajectories
 
     c = ctx.comparison
     ref = c.reference.with_name("ground truth")
@@ -255,7 +255,7 @@ def _cmp_trajectories(ctx):
 
 
 def _cmp_errors(ctx):
-    from .viz.trajectories import plot_errors_over_time
+    from ..viz.trajectories import plot_errors_over_time
 
     c = ctx.comparison
     res = [c.table.results[n]["ate"] for n in c.runs]
@@ -266,7 +266,7 @@ def _cmp_errors(ctx):
 
 
 def _cmp_maps(ctx):
-    from .viz.grid import plot_maps
+    from ..viz.grid import plot_maps
 
     c = ctx.comparison
     names = ["wheel odometry", "ICP odometry", "pose-graph SLAM", "ground-truth poses"]
@@ -292,11 +292,11 @@ def _save(obj, path: Path, dpi: int) -> None:
     """Save a figure (PNG) or an animation (GIF) atomically, then close it."""
     import matplotlib.pyplot as plt
 
-    from .atomic import atomic_path
+    from ..core.atomic import atomic_path
 
     with atomic_path(path) as tmp:
         if path.suffix == ".gif":
-            from .viz.icp import save_gif
+            from ..viz.icp import save_gif
 
             save_gif(obj, tmp, fps=3, dpi=60)
             fig = obj._fig
@@ -317,7 +317,7 @@ def make_figures(
 
     Returns the paths written (the index last).  Raises ``ValueError`` for an unknown name.
     """
-    from .atomic import write_text
+    from ..core.atomic import write_text
 
     wanted = list(FIGURES)
     if only:

@@ -22,7 +22,7 @@ Which front end: ``front_end="auto"`` takes wheels + gyro when the recording has
 joint states and an IMU (the kit's EV3 bags), lidar odometry otherwise (CARMEN
 logs, the ROS 1 demo bag).  On ``room_loop`` the gyro-fused odometry is the
 better local estimate (RPE over 1 m: 1.3 cm against the lidar odometry's 4.0 cm,
-see :mod:`lego_slam.comparison`), and the pose graph closes its loops with the
+see :mod:`lego_slam.report.comparison`), and the pose graph closes its loops with the
 lidar: ATE 1.2 cm, against 2.7 cm with the lidar odometry as front end.
 
 The SLAM trajectory is ``base_link`` in frame ``map``; ``map`` coincides with
@@ -37,12 +37,12 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from .geometry import compose, inverse
-from .icp import ICPConfig
-from .icp.odometry import LidarOdometryResult, OdometryConfig, odometry_from_recording
-from .posegraph.slam import SlamConfig, SlamResult, posegraph_slam
-from .scan import mount_pose, ranges_to_points, to_base, voxel_downsample
-from .trajectory import Trajectory
+from ..core.geometry import compose, inverse
+from ..core.trajectory import Trajectory
+from ..icp import ICPConfig
+from ..icp.odometry import LidarOdometryResult, OdometryConfig, odometry_from_recording
+from ..icp.scan import mount_pose, ranges_to_points, to_base, voxel_downsample
+from ..posegraph.slam import SlamConfig, SlamResult, posegraph_slam
 
 FRONT_ENDS = ("auto", "lidar", "wheel+gyro")
 
@@ -246,7 +246,7 @@ def keyframe_points(scans, mount, *, voxel: float, max_range: float) -> list[np.
 
 def laser_mount(rec, scans) -> np.ndarray | None:
     """``T_base_laser`` (4, 4) from the recording's TF, or None when it has no ``base_link``."""
-    from .errors import RecordingError
+    from ..core.errors import RecordingError
 
     try:
         if scans.frame_id and "base_link" in rec.tf.frames() and scans.frame_id != "base_link":
@@ -283,7 +283,7 @@ def run_slam(
     RecordingError
         No scans; PoseGraphError / RegistrationError from the stages.
     """
-    from .errors import RecordingError
+    from ..core.errors import RecordingError
 
     cfg = config or default_config(rec)
     scans = rec.scan(topic)
@@ -337,8 +337,8 @@ def wheel_gyro_odometry(rec, stamps: np.ndarray | None = None, params=None) -> T
     RecordingError
         No joint states or no IMU.
     """
-    from .odometry import DiffDriveParams, wheel_positions
-    from .odometry.gyro import fuse_heading, imu_yaw
+    from ..odometry import DiffDriveParams, wheel_positions
+    from ..odometry.gyro import fuse_heading, imu_yaw
 
     joints = rec.joints()
     g_t, angle, rate = imu_yaw(rec.imu_stream())
@@ -381,7 +381,7 @@ def slam_map(
     The grid covers the trajectory plus the sensor's reach (at most 10 m); CARMEN
     logs use the SICK sensor model.  Returns the :class:`~lego_slam.grid.MapResult`.
     """
-    from .grid import GridSpec, SensorModel, build_map, scan_poses
+    from ..grid import GridSpec, SensorModel, build_map, scan_poses
 
     scans = run.scans(rec, topic)
     model = SensorModel.sick_lms() if rec.format == "carmen" else SensorModel()

@@ -24,9 +24,9 @@ import cv2
 import numpy as np
 import yaml
 
-from .atomic import write_text
-from .errors import CalibrationError
-from .io.types import CameraInfo
+from ..core.atomic import write_text
+from ..core.errors import CalibrationError
+from ..io.types import CameraInfo
 
 MODELS = {"plumb_bob": 5, "rational_polynomial": 8}
 

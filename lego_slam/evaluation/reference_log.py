@@ -31,9 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import RecordingError
-from .evaluation import Relations
-from .geometry import relative
+from ..core.errors import RecordingError
+from ..core.geometry import relative
+from . import Relations
 
 __all__ = ["match_scans", "reference_relations"]
 

@@ -34,7 +34,7 @@ def check_target(target: str | os.PathLike[str], *, directory: bool = False) -> 
     >>> check_target(d)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    lego_slam.errors.OutputPathError: ...: is a folder; give a file name
+    lego_slam.core.errors.OutputPathError: ...: is a folder; give a file name
     """
     target = Path(target)
     if not directory and target.is_dir():

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from .errors import LegoSlamError
 
-_PACKAGE_DIR = Path(__file__).resolve().parent
+_PACKAGE_DIR = Path(__file__).resolve().parents[1]  # lego_slam/
 
 
 def root() -> Path:
