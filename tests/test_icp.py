@@ -16,7 +16,7 @@ from lego_slam.icp import (
     nearest_neighbours_brute,
     nearest_neighbours_kdtree,
 )
-from lego_slam.icp.core import _p2p_step
+from lego_slam.icp.steps import p2p_step as _p2p_step
 from lego_slam.icp.synthetic import corridor_scan, room_scan
 
 # the report's day-2 test: dst is src moved by dx = 1, dy = 2 and turned 30° counter-clockwise

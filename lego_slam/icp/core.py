@@ -2,27 +2,27 @@
 
 :func:`icp` moves a ``source`` point set (the new scan Sₙ) onto a ``target``
 (the previous scan Sₙ₋₁ or a local map) and returns an
-:class:`~lego_slam.icp.result.ICPResult` whose ``T`` maps source points into
+:class:`~lego_slam.icp.config.ICPResult` whose ``T`` maps source points into
 the target frame.  The target's KD-tree (and its normals, for point-to-line)
 is built once, in :class:`ICPTarget`, and may be reused across calls.
 
-Each iteration
+Each iteration of :func:`_iterate`
 
 1. moves the source by the current estimate,
-2. finds each moved point's nearest target point (``cKDTree``, rejecting
-   pairs longer than ``max_distance``),
-3. optionally keeps pairs one-to-one (``unique`` or ``mutual``) and only the
-   best ``trim_fraction`` of them,
-4. weighs residuals with a robust kernel (Huber, Cauchy),
-5. solves for the update: closed-form weighted Procrustes for
-   point-to-point (:func:`p2p_step`, public so that notebooks can check it
-   against numpy's SVD), the linearised 3×3 normal equations of the point-to-line
-   distance ``nᵀ(R p + t − q)`` for PL-ICP (Censi 2008),
-6. stops when the update is smaller than ``eps_translation``/``eps_rotation``.
+2. finds each moved point's nearest target point (:func:`_match`: ``cKDTree``,
+   rejecting pairs longer than ``max_distance``), optionally keeps pairs
+   one-to-one (``unique`` or ``mutual``) and only the best ``trim_fraction``,
+3. weighs residuals with a robust kernel (:func:`_weights`: Huber, Cauchy),
+4. solves for the update (:mod:`lego_slam.icp.steps`): closed-form weighted
+   Procrustes for point-to-point, the linearised 3×3 normal equations of the
+   point-to-line distance ``nᵀ(R p + t − q)`` for PL-ICP (Censi 2008),
+5. stops when the update is smaller than ``eps_translation``/``eps_rotation``.
 
-A last pass at the final estimate gives the RMSE, inlier fraction,
-covariance (residual variance × inverse Gauss–Newton Hessian) and the
-degeneracy test: the eigenvalue ratio of the point-to-line constraint
+With ``coarse_stride > 1`` the loop runs twice: first on every
+``coarse_stride``-th source point to a looser tolerance, then on all points.
+A last pass at the final estimate (:func:`_result`) gives the RMSE, inlier
+fraction, covariance (residual variance × inverse Gauss–Newton Hessian) and
+the degeneracy test: the eigenvalue ratio of the point-to-line constraint
 Hessian, which collapses when the scene leaves a direction unconstrained (a
 featureless corridor).
 
@@ -41,27 +41,144 @@ Examples
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
+from ..core import geometry as geo
 from ..core.errors import RegistrationError
-from .config import ICPConfig
-from .result import ICPResult, IterationState
-from .target import ICPTarget, as_transform
+from .config import ICPConfig, ICPResult, IterationState
+from .scan import normals_from_beams, normals_pca
+from .steps import p2l_step, p2l_system, p2p_hessian, p2p_step
 
-__all__ = ["ICPTarget", "icp", "as_transform", "p2p_step"]
+__all__ = ["ICPTarget", "as_transform", "icp"]
+
+
+# --------------------------------------------------------------------------- the target
+class ICPTarget:
+    """A target point set prepared for repeated registration: its KD-tree and normals.
+
+    Parameters
+    ----------
+    points : (M, 2) float
+        Target points (metres, target frame).
+    normals : (M, 2) float, optional
+        Unit normals; computed on first use when not given.
+    normal_ok : (M,) bool, optional
+        Which normals are usable (default: all given ones).
+    ordered : bool
+        The points are in beam order (one scan): normals from neighbouring
+        beams instead of a PCA over KD-tree neighbours.
+    viewpoint : (2,) float or None
+        Sensor position the normals face (only their line matters for PL-ICP).
+    """
+
+    def __init__(
+        self,
+        points: ArrayLike,
+        *,
+        normals: ArrayLike | None = None,
+        normal_ok: ArrayLike | None = None,
+        ordered: bool = False,
+        viewpoint: ArrayLike | None = None,
+    ) -> None:
+        self.points = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 2))
+        self.tree = cKDTree(self.points, balanced_tree=False, compact_nodes=False)
+        self.ordered = ordered
+        self.viewpoint = viewpoint
+        self._normals: np.ndarray | None = None
+        self._normal_ok: np.ndarray | None = None
+        self._all_ok: bool | None = None
+        if normals is not None:
+            self._normals = np.asarray(normals, dtype=float).reshape(-1, 2)
+            if len(self._normals) != len(self.points):
+                raise ValueError(f"{len(self._normals)} normals for {len(self.points)} target points")
+            self._normal_ok = (
+                np.ones(len(self.points), bool) if normal_ok is None else np.asarray(normal_ok, bool)
+            )
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    @property
+    def all_normals_ok(self) -> bool:
+        """Every normal is usable (set once the normals exist)."""
+        if self._normal_ok is None:
+            return False
+        if self._all_ok is None:
+            self._all_ok = bool(self._normal_ok.all())
+        return self._all_ok
+
+    def normals_for(self, cfg: ICPConfig) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The normals point-to-line ICP with ``cfg`` needs (``(None, None)`` for point-to-point)."""
+        if cfg.method != "p2l":
+            return None, None
+        return self.normals(cfg.normal_k, cfg.normal_radius, cfg.normal_flatness)
+
+    def normals(
+        self, k: int = 7, radius: float = 0.5, flatness: float = 0.3
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(normals (M, 2), ok (M,))``, computed once (with the first arguments given) and cached."""
+        if self._normals is None:
+            if len(self.points) < 3:
+                self._normals, self._normal_ok = (
+                    np.zeros((len(self.points), 2)),
+                    np.zeros(len(self.points), bool),
+                )
+            elif self.ordered:
+                self._normals, self._normal_ok = normals_from_beams(
+                    self.points,
+                    window=max(1, (k - 1) // 2),
+                    max_gap=radius,
+                    viewpoint=self.viewpoint,
+                    max_flatness=flatness,
+                )
+            else:
+                self._normals, self._normal_ok = normals_pca(
+                    self.points,
+                    k,
+                    radius=radius,
+                    tree=self.tree,
+                    viewpoint=self.viewpoint,
+                    max_flatness=flatness,
+                )
+        return self._normals, self._normal_ok
+
+
+def as_transform(init: ArrayLike | None) -> np.ndarray:
+    """An initial guess as a 3×3 SE(2) matrix: ``None`` (identity), a pose ``[x, y, yaw]`` or a 3×3."""
+    if init is None:
+        return np.eye(3)
+    a = np.asarray(init, dtype=float)
+    if a.shape == (3,):
+        return geo.se2_to_matrix(a)
+    if a.shape == (3, 3):
+        return a.copy()
+    raise ValueError(f"init must be None, a pose (3,) or a 3x3 matrix, got shape {a.shape}")
 
 
 # --------------------------------------------------------------------------- one iteration's parts
-def _match(moved: np.ndarray, target: ICPTarget, cfg: ICPConfig, normals, normal_ok):
-    """Correspondences of moved source points.
+@dataclass
+class _Matches:
+    """Correspondences of the moved source points, after rejection.
 
-    Returns ``(src_idx, dst_idx, residual, n_candidates, p, n)``: ``p`` the
-    matched moved points, ``n`` their targets' normals (point-to-line) or
-    target points (point-to-point).
+    ``src[k]`` (a source row) is paired with ``dst[k]`` (a target row);
+    ``points`` are those moved source points and ``partners`` their target
+    normals (point-to-line) or target points (point-to-point).
     """
+
+    src: np.ndarray  # (K,) int
+    dst: np.ndarray  # (K,) int
+    residual: np.ndarray  # (K,) float, metres: point distances (p2p) or distances to the lines (p2l)
+    n_candidates: int  # pairs inside max_distance before one-to-one filtering and trimming
+    points: np.ndarray  # (K, 2) float
+    partners: np.ndarray  # (K, 2) float
+
+
+def _match(moved: np.ndarray, target: ICPTarget, cfg: ICPConfig, normals, normal_ok) -> _Matches:
+    """Correspondences of moved source points (``normals`` None for point-to-point)."""
     d, j = target.tree.query(moved, k=1, distance_upper_bound=cfg.max_distance)
     si = np.flatnonzero(d < np.inf)
     di = j[si]
@@ -92,10 +209,11 @@ def _match(moved: np.ndarray, target: ICPTarget, cfg: ICPConfig, normals, normal
         if k < len(si):
             keep = np.sort(np.argpartition(np.abs(r), k - 1)[:k])
             si, di, r, p, n = si[keep], di[keep], r[keep], p[keep], n[keep]
-    return si, di, r, n_candidates, p, n
+    return _Matches(si, di, r, n_candidates, p, n)
 
 
 def _weights(r: np.ndarray, cfg: ICPConfig) -> np.ndarray:
+    """Robust weights ``(K,)`` of residuals ``r`` (all 1 without a kernel)."""
     if cfg.robust == "none":
         return np.ones(len(r))
     a = np.abs(r) / cfg.robust_scale
@@ -104,169 +222,94 @@ def _weights(r: np.ndarray, cfg: ICPConfig) -> np.ndarray:
     return 1.0 / (1.0 + a * a)  # cauchy
 
 
-def p2p_step(
-    p: np.ndarray, q: np.ndarray, w: np.ndarray | None = None
-) -> tuple[float, np.ndarray, np.ndarray]:
-    """Weighted least-squares rigid motion ``q ≈ R p + t`` of paired 2D points (one point-to-point step).
-
-    In 2D the SVD of the cross-covariance has a closed form: the angle is
-    ``atan2(Σ w (a × b), Σ w (a · b))`` over centred points, the same proper
-    rotation that ``R = Vhᵀ Uᵀ`` with the reflection fix gives.
-
-    Parameters
-    ----------
-    p, q : (N, 2) float
-        Paired points: row ``i`` of ``p`` belongs to row ``i`` of ``q`` (metres).
-    w : (N,) float, optional
-        Non-negative weights, not all zero (default: all 1).
-
-    Returns
-    -------
-    theta : float
-        Rotation angle, radians.
-    R : (2, 2) float
-        The rotation.
-    t : (2,) float
-        The translation, metres.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> p = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]])
-    >>> q = p @ np.array([[0.0, -1.0], [1.0, 0.0]]).T + [1.0, 2.0]   # 90° turn, then (1, 2)
-    >>> theta, R, t = p2p_step(p, q)
-    >>> round(float(np.degrees(theta)), 9), t.round(9).tolist()
-    (90.0, [1.0, 2.0])
-    """
-    if w is None:
-        w = np.ones(len(p))
-    sw = w.sum()
-    mp = w @ p / sw
-    mq = w @ q / sw
-    a = p - mp
-    b = q - mq
-    dot = w @ (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])
-    cross = w @ (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
-    theta = float(np.arctan2(cross, dot))
-    c, s = np.cos(theta), np.sin(theta)
-    R = np.array([[c, -s], [s, c]])
-    return theta, R, mq - R @ mp
-
-
-_p2p_step = p2p_step  # the former private name (tests/test_icp.py imports it)
-
-
-def _p2l_system(p: np.ndarray, n: np.ndarray, r: np.ndarray, w: np.ndarray | None, centre: np.ndarray):
-    """Normal equations ``H δ = −g`` of the point-to-line residuals about ``centre`` (``w``: weights or None)."""
-    d = p - centre
-    J = np.empty((len(p), 3))
-    J[:, :2] = n
-    J[:, 2] = n[:, 1] * d[:, 0] - n[:, 0] * d[:, 1]
-    Jw = J if w is None else J * w[:, None]
-    return Jw.T @ J, Jw.T @ r
-
-
-def _solve(H: np.ndarray, g: np.ndarray) -> tuple[float, float, float]:
-    """``−H⁻¹ g`` for a symmetric 3×3 ``H`` (Cramer's rule; minimum-norm least squares when singular)."""
-    (a, b, c), (_, e, f), (_, _, i) = H.tolist()
-    g0, g1, g2 = g.tolist()
-    A = e * i - f * f
-    B = c * f - b * i
-    C = b * f - c * e
-    det = a * A + b * B + c * C
-    scale = max(abs(a), abs(e), abs(i), 1e-300)
-    if abs(det) <= 1e-9 * scale**3:
-        # (nearly) singular, e.g. a corridor: no step along the unconstrained direction
-        x = -np.linalg.lstsq(H, g, rcond=1e-6)[0]
-        return float(x[0]), float(x[1]), float(x[2])
-    E = a * i - c * c
-    F = b * c - a * f
-    I_ = a * e - b * b
-    return (
-        -(A * g0 + B * g1 + C * g2) / det,
-        -(B * g0 + E * g1 + F * g2) / det,
-        -(C * g0 + F * g1 + I_ * g2) / det,
-    )
-
-
-def _p2p_hessian(p: np.ndarray, w: np.ndarray, centre: np.ndarray) -> np.ndarray:
-    d = p - centre
-    H = np.zeros((3, 3))
-    sw = w.sum()
-    H[0, 0] = H[1, 1] = sw
-    H[0, 2] = H[2, 0] = -(w @ d[:, 1])
-    H[1, 2] = H[2, 1] = w @ d[:, 0]
-    H[2, 2] = w @ (d[:, 0] ** 2 + d[:, 1] ** 2)
-    return H
-
-
 # --------------------------------------------------------------------------- the loop
-def _iterate(src, tgt, R, t, cfg, normals, normal_ok, eps_t, eps_r, max_it, states, stride, prior=None):
-    """ICP iterations on ``src`` from ``(R, t)``; returns the estimate, counts and the last matches."""
-    converged = False
-    reason = ""
-    prev_rmse = np.inf
-    iterations = 0
-    last = None
-    yaw = math.atan2(R[1, 0], R[0, 0])
-    tx, ty = float(t[0]), float(t[1])
-    weighted = cfg.robust != "none"
-    step = (np.inf, np.inf)
-    for it in range(1, max_it + 1):
-        c, s = math.cos(yaw), math.sin(yaw)
-        moved = src @ np.array([[c, s], [-s, c]])
-        moved += (tx, ty)
-        si, di, r, n_cand, p, n = _match(moved, tgt, cfg, normals, normal_ok)
-        if len(si) < cfg.min_points:
-            reason = f"only {len(si)} correspondences within {cfg.max_distance} m (need {cfg.min_points})"
-            break
-        iterations = it
-        last = (si, di)
-        if states is not None or cfg.eps_error > 0:
-            rmse = float(np.sqrt(np.mean(r * r)))
-        if states is not None:
-            Tk = np.eye(3)
-            Tk[:2, :2], Tk[:2, 2] = [[c, -s], [s, c]], (tx, ty)
-            states.append(IterationState(Tk, si * stride, di.copy(), rmse, n_cand))
-        w = _weights(r, cfg) if weighted else None
-        if cfg.method == "p2p":
-            theta, Rs, ts = p2p_step(p, n, w)
-            cen = p.mean(0)
-            shift = math.hypot(*(Rs @ cen + ts - cen))
-        else:
-            centre = p.mean(0)
-            H, g = _p2l_system(p, n, r, w, centre)
-            if prior is not None:
-                H, g = _add_prior(H, g, prior, tx, ty, yaw, centre)
-            dx, dy, theta = _solve(H, g)
-            cs, sn = math.cos(theta), math.sin(theta)
-            Rs = np.array([[cs, -sn], [sn, cs]])
-            ts = centre + (dx, dy) - Rs @ centre
-            shift = math.hypot(dx, dy)  # the update's motion of the matched points' centroid
+@dataclass
+class _Estimate:
+    """The loop's state: the source pose ``(x, y, yaw)`` in the target frame and how the loop went."""
+
+    x: float
+    y: float
+    yaw: float
+    iterations: int = 0
+    converged: bool = False
+    reason: str = ""  # why the loop stopped early, if it did
+    matches: tuple[np.ndarray, np.ndarray] | None = None  # (src, dst) rows of the last iteration
+    step: tuple[float, float] = (math.inf, math.inf)  # the last update: centroid shift (m), rotation (rad)
+
+    @classmethod
+    def from_matrix(cls, T: np.ndarray) -> _Estimate:
+        return cls(float(T[0, 2]), float(T[1, 2]), math.atan2(T[1, 0], T[0, 0]))
+
+    def matrix(self) -> np.ndarray:
+        """The estimate as a 3×3 SE(2) matrix."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        T = np.eye(3)
+        T[:2, :2], T[:2, 2] = [[c, -s], [s, c]], (self.x, self.y)
+        return T
+
+    def move(self, points: np.ndarray) -> np.ndarray:
+        """Source points ``(N, 2)`` moved into the target frame by the estimate."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        moved = points @ np.array([[c, s], [-s, c]])
+        moved += (self.x, self.y)
+        return moved
+
+    def update(self, theta: float, t: np.ndarray) -> None:
+        """Apply an update ``(R(theta), t)`` on the left: the new estimate is ``update ∘ estimate``."""
         cs, sn = math.cos(theta), math.sin(theta)
-        tx, ty = cs * tx - sn * ty + float(ts[0]), sn * tx + cs * ty + float(ts[1])
-        yaw += theta
-        step = (shift, abs(theta))
-        if shift < eps_t and abs(theta) < eps_r:
-            converged = True
+        self.x, self.y = cs * self.x - sn * self.y + float(t[0]), sn * self.x + cs * self.y + float(t[1])
+        self.yaw += theta
+
+
+@dataclass(frozen=True)
+class _Stage:
+    """One run of the loop: which source points, how tight, how long."""
+
+    points: np.ndarray  # (N, 2) source points of this stage
+    stride: int  # their row step in the whole source (for the history's indices)
+    eps_translation: float  # metres
+    eps_rotation: float  # radians
+    max_iterations: int
+    prior: tuple[np.ndarray, np.ndarray] | None  # (pose (3,), information (3, 3)) or None
+
+
+def _iterate(stage: _Stage, target: ICPTarget, cfg: ICPConfig, est: _Estimate, history: list | None) -> None:
+    """Run ICP iterations of one stage, updating ``est`` in place."""
+    normals, normal_ok = target.normals_for(cfg)
+    prev_rmse = np.inf
+    for _ in range(stage.max_iterations):
+        m = _match(est.move(stage.points), target, cfg, normals, normal_ok)
+        if len(m.src) < cfg.min_points:
+            est.reason = (
+                f"only {len(m.src)} correspondences within {cfg.max_distance} m (need {cfg.min_points})"
+            )
+            break
+        est.iterations += 1
+        est.matches = (m.src, m.dst)
+        if history is not None or cfg.eps_error > 0:
+            rmse = float(np.sqrt(np.mean(m.residual * m.residual)))
+        if history is not None:
+            history.append(
+                IterationState(est.matrix(), m.src * stage.stride, m.dst.copy(), rmse, m.n_candidates)
+            )
+        w = _weights(m.residual, cfg) if cfg.robust != "none" else None
+        if cfg.method == "p2p":
+            theta, R, t = p2p_step(m.points, m.partners, w)
+            centroid = m.points.mean(0)
+            shift = math.hypot(*(R @ centroid + t - centroid))
+        else:
+            prior = None if stage.prior is None else (*stage.prior, (est.x, est.y, est.yaw))
+            theta, t, shift = p2l_step(m.points, m.partners, m.residual, w, prior)
+        est.update(theta, t)
+        est.step = (shift, abs(theta))
+        if shift < stage.eps_translation and abs(theta) < stage.eps_rotation:
+            est.converged = True
             break
         if cfg.eps_error > 0:
             if abs(prev_rmse - rmse) < cfg.eps_error:
-                converged = True
+                est.converged = True
                 break
             prev_rmse = rmse
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s], [s, c]]), np.array([tx, ty]), iterations, converged, reason, last, step
-
-
-def _add_prior(H, g, prior, tx, ty, yaw, centre):
-    """Add a Gaussian prior on the pose ``[x, y, yaw]`` to point-to-line normal equations about ``centre``."""
-    pose, info = prior
-    e = np.array([tx - pose[0], ty - pose[1], (yaw - pose[2] + math.pi) % (2 * math.pi) - math.pi])
-    # d pose / d (dx, dy, theta) of the update about the centre
-    A = np.array([[1.0, 0.0, -(ty - centre[1])], [0.0, 1.0, tx - centre[0]], [0.0, 0.0, 1.0]])
-    AtI = A.T @ info
-    return H + AtI @ A, g + AtI @ e
 
 
 def icp(
@@ -320,78 +363,64 @@ def icp(
             f"ICP needs at least {cfg.min_points} points in each set, got {len(src)} source "
             f"and {len(tgt)} target points"
         )
-    T = as_transform(init)
-    R, t = T[:2, :2].copy(), T[:2, 2].copy()
-    normals = normal_ok = None
-    if cfg.method == "p2l":
-        normals, normal_ok = tgt.normals(cfg.normal_k, cfg.normal_radius, cfg.normal_flatness)
-    states: list[IterationState] | None = [] if history else None
-    iterations = 0
     if prior is not None:
         prior = (
             np.asarray(prior[0], dtype=float).reshape(3),
             np.asarray(prior[1], dtype=float).reshape(3, 3),
         )
-    stride = cfg.coarse_stride
-    # the coarse stage sees 1/stride of the points: scale the prior with it
-    pr = None if prior is None else (prior[0], prior[1] / stride)
-    coarse = stride > 1 and len(src) >= 4 * stride * cfg.min_points
+    states: list[IterationState] | None = [] if history else None
+    est = _Estimate.from_matrix(as_transform(init))
+    iterations = 0
     remaining = cfg.max_iterations
+
+    # stage 1 (optional): every stride-th point, to the coarse tolerance
+    stride = cfg.coarse_stride
+    coarse = stride > 1 and len(src) >= 4 * stride * cfg.min_points
     if coarse:
-        eps = max(cfg.coarse_eps, cfg.eps_translation)
-        epsr = max(cfg.coarse_eps, cfg.eps_rotation)
-        R, t, iterations, _, _, _, _ = _iterate(
-            src[::stride],
+        eps_t, eps_r = max(cfg.coarse_eps, cfg.eps_translation), max(cfg.coarse_eps, cfg.eps_rotation)
+        # the coarse stage sees 1/stride of the points: scale the prior with it
+        coarse_prior = None if prior is None else (prior[0], prior[1] / stride)
+        _iterate(
+            _Stage(src[::stride], stride, eps_t, eps_r, cfg.max_iterations, coarse_prior),
             tgt,
-            R,
-            t,
             cfg,
-            normals,
-            normal_ok,
-            eps,
-            epsr,
-            cfg.max_iterations,
+            est,
             states,
-            stride,
-            pr,
         )
+        iterations = est.iterations
         remaining = max(cfg.max_iterations - iterations, 1)
         if cfg.fine_iterations > 0:
             remaining = min(remaining, cfg.fine_iterations)
-    R, t, n_fine, converged, reason, last, step = _iterate(
-        src,
-        tgt,
-        R,
-        t,
-        cfg,
-        normals,
-        normal_ok,
-        cfg.eps_translation,
-        cfg.eps_rotation,
-        remaining,
-        states,
-        1,
-        prior,
-    )
-    iterations += n_fine
-    if coarse and cfg.fine_iterations > 0 and not converged and not reason and n_fine == remaining:
+        est = _Estimate.from_matrix(est.matrix())
+
+    # stage 2: all points, to the full tolerance
+    _iterate(_Stage(src, 1, cfg.eps_translation, cfg.eps_rotation, remaining, prior), tgt, cfg, est, states)
+    iterations += est.iterations
+    if (
+        coarse
+        and cfg.fine_iterations > 0
+        and not est.converged
+        and not est.reason
+        and est.iterations == remaining
+    ):
         # the capped fine stage counts as converged once its updates are below the coarse tolerance
-        converged = step[0] < cfg.coarse_eps and step[1] < cfg.coarse_eps
-    T = np.eye(3)
-    T[:2, :2], T[:2, 2] = R, t
-    return _finish(src, tgt, T, cfg, iterations, converged, reason, states, last if converged else None)
+        est.converged = est.step[0] < cfg.coarse_eps and est.step[1] < cfg.coarse_eps
+    return _result(src, tgt, cfg, est, iterations, states)
 
 
-def _finish(src, tgt, T, cfg, iterations, converged, reason, states, last) -> ICPResult:
+# --------------------------------------------------------------------------- the final pass
+def _result(src, tgt: ICPTarget, cfg: ICPConfig, est: _Estimate, iterations: int, states) -> ICPResult:
     """Quality, covariance and degeneracy of the final estimate.
 
-    ``last``: the correspondences of the final iteration; after convergence
-    the update was below the tolerances, so they are re-evaluated at ``T``
-    instead of searching again.
+    After convergence the last update was below the tolerances, so the last
+    iteration's correspondences are re-evaluated at the final ``T`` instead
+    of searching again.
     """
+    T = est.matrix()
+    reason = est.reason
     normals, normal_ok = tgt.normals(cfg.normal_k, cfg.normal_radius, cfg.normal_flatness)
-    if last is not None:
-        si, di = last
+    if est.converged and est.matches is not None:
+        si, di = est.matches
         p = src[si] @ T[:2, :2].T + T[:2, 2]
         if cfg.method == "p2l":
             r = np.einsum("ij,ij->i", normals[di], p - tgt.points[di])
@@ -399,7 +428,8 @@ def _finish(src, tgt, T, cfg, iterations, converged, reason, states, last) -> IC
             r = np.linalg.norm(p - tgt.points[di], axis=1)
     else:
         moved = src @ T[:2, :2].T + T[:2, 2]
-        si, di, r, _, p, _ = _match(moved, tgt, cfg, normals if cfg.method == "p2l" else None, normal_ok)
+        m = _match(moved, tgt, cfg, normals if cfg.method == "p2l" else None, normal_ok)
+        si, di, r, p = m.src, m.dst, m.residual, m.points
     nan3 = np.full((3, 3), np.nan)
     if len(si) < max(cfg.min_points, 4):
         why = reason or f"only {len(si)} correspondences at the final estimate (need {cfg.min_points})"
@@ -412,10 +442,10 @@ def _finish(src, tgt, T, cfg, iterations, converged, reason, states, last) -> IC
     # constraint Hessian from the target's lines, whatever the metric
     wl = None if cfg.robust == "none" else w
     if cfg.method == "p2l":
-        Hl, _ = _p2l_system(p, normals[di], r, wl, centre)
+        Hl, _ = p2l_system(p, normals[di], r, wl, centre)
     else:
         ok = normal_ok[di]
-        Hl, _ = _p2l_system(p[ok], normals[di][ok], r[ok], w[ok], centre)
+        Hl, _ = p2l_system(p[ok], normals[di][ok], r[ok], w[ok], centre)
     spread = float(np.sqrt(np.mean(np.sum((p - centre) ** 2, axis=1)))) or 1.0
     S = np.diag([1.0, 1.0, 1.0 / spread])
     Hn = S @ Hl @ S / max(len(si), 1)
@@ -432,7 +462,7 @@ def _finish(src, tgt, T, cfg, iterations, converged, reason, states, last) -> IC
         H = Hl
         dof = max(len(r) - 3, 1)
     else:
-        H = _p2p_hessian(p, w, centre)
+        H = p2p_hessian(p, w, centre)
         dof = max(2 * len(r) - 3, 1)
     sigma2 = float(w @ (r * r)) / dof
     try:
@@ -446,7 +476,7 @@ def _finish(src, tgt, T, cfg, iterations, converged, reason, states, last) -> IC
     return ICPResult(
         T=T,
         iterations=iterations,
-        converged=converged,
+        converged=est.converged,
         rmse=rmse,
         inlier_fraction=len(si) / len(src),
         n_inliers=len(si),

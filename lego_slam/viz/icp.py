@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.atomic import atomic_path
-from ..icp.result import ICPResult
+from ..icp.config import ICPResult
 
 __all__ = ["plot_registration", "animate_icp", "save_gif", "animation_html", "icp_explorer"]
 

@@ -1,0 +1,206 @@
+"""One ICP update by least squares: the rigid motion that best explains the current matches.
+
+Two error metrics, one function each:
+
+* :func:`p2p_step` — point-to-point: minimise ``Σ w ‖R p + t − q‖²``.  In 2D the
+  SVD of the report's Listing 1 has a closed form (an ``atan2``), so no SVD is needed.
+* :func:`p2l_step` — point-to-line (Censi 2008): minimise ``Σ w (nᵀ(R p + t − q))²``,
+  the distance of each moved source point to the *line* through its target point.
+  Linearised about the matched points' centroid it is a 3×3 system ``H δ = −g``
+  in ``δ = [dx, dy, dθ]``, solved by :func:`solve3`.
+
+:func:`p2l_system` and :func:`p2p_hessian` are also the Hessians the final
+covariance of :func:`lego_slam.icp.icp` is built from.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["add_prior", "p2l_step", "p2l_system", "p2p_hessian", "p2p_step", "solve3"]
+
+
+def p2p_step(
+    p: np.ndarray, q: np.ndarray, w: np.ndarray | None = None
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """Weighted least-squares rigid motion ``q ≈ R p + t`` of paired 2D points (one point-to-point step).
+
+    In 2D the SVD of the cross-covariance has a closed form: the angle is
+    ``atan2(Σ w (a × b), Σ w (a · b))`` over centred points, the same proper
+    rotation that ``R = Vhᵀ Uᵀ`` with the reflection fix gives.
+
+    Parameters
+    ----------
+    p, q : (N, 2) float
+        Paired points: row ``i`` of ``p`` belongs to row ``i`` of ``q`` (metres).
+    w : (N,) float, optional
+        Non-negative weights, not all zero (default: all 1).
+
+    Returns
+    -------
+    theta : float
+        Rotation angle, radians.
+    R : (2, 2) float
+        The rotation.
+    t : (2,) float
+        The translation, metres.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> p = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]])
+    >>> q = p @ np.array([[0.0, -1.0], [1.0, 0.0]]).T + [1.0, 2.0]   # 90° turn, then (1, 2)
+    >>> theta, R, t = p2p_step(p, q)
+    >>> round(float(np.degrees(theta)), 9), t.round(9).tolist()
+    (90.0, [1.0, 2.0])
+    """
+    if w is None:
+        w = np.ones(len(p))
+    sw = w.sum()
+    mp = w @ p / sw
+    mq = w @ q / sw
+    a = p - mp
+    b = q - mq
+    dot = w @ (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])
+    cross = w @ (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+    theta = float(np.arctan2(cross, dot))
+    c, s = np.cos(theta), np.sin(theta)
+    R = np.array([[c, -s], [s, c]])
+    return theta, R, mq - R @ mp
+
+
+def p2l_system(
+    p: np.ndarray, n: np.ndarray, r: np.ndarray, w: np.ndarray | None, centre: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Normal equations ``H δ = −g`` of point-to-line residuals, linearised about ``centre``.
+
+    Parameters
+    ----------
+    p : (N, 2) float
+        Moved source points, metres, target frame.
+    n : (N, 2) float
+        Unit normals of their target lines.
+    r : (N,) float
+        Residuals ``nᵀ(p − q)``, metres.
+    w : (N,) float or None
+        Weights (None: all 1).
+    centre : (2,) float
+        Point the rotation of ``δ = [dx, dy, dθ]`` turns about, metres.
+
+    Returns
+    -------
+    H : (3, 3) float
+        ``Jᵀ W J``.
+    g : (3,) float
+        ``Jᵀ W r``.
+    """
+    d = p - centre
+    J = np.empty((len(p), 3))
+    J[:, :2] = n
+    J[:, 2] = n[:, 1] * d[:, 0] - n[:, 0] * d[:, 1]
+    Jw = J if w is None else J * w[:, None]
+    return Jw.T @ J, Jw.T @ r
+
+
+def solve3(H: np.ndarray, g: np.ndarray) -> tuple[float, float, float]:
+    """``−H⁻¹ g`` for a symmetric 3×3 ``H`` (Cramer's rule; minimum-norm least squares when singular)."""
+    (a, b, c), (_, e, f), (_, _, i) = H.tolist()
+    g0, g1, g2 = g.tolist()
+    A = e * i - f * f
+    B = c * f - b * i
+    C = b * f - c * e
+    det = a * A + b * B + c * C
+    scale = max(abs(a), abs(e), abs(i), 1e-300)
+    if abs(det) <= 1e-9 * scale**3:
+        # (nearly) singular, e.g. a corridor: no step along the unconstrained direction
+        x = -np.linalg.lstsq(H, g, rcond=1e-6)[0]
+        return float(x[0]), float(x[1]), float(x[2])
+    E = a * i - c * c
+    F = b * c - a * f
+    I_ = a * e - b * b
+    return (
+        -(A * g0 + B * g1 + C * g2) / det,
+        -(B * g0 + E * g1 + F * g2) / det,
+        -(C * g0 + F * g1 + I_ * g2) / det,
+    )
+
+
+def add_prior(
+    H: np.ndarray,
+    g: np.ndarray,
+    prior: tuple[np.ndarray, np.ndarray],
+    pose: tuple[float, float, float],
+    centre,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Add a Gaussian prior on the pose to point-to-line normal equations about ``centre``.
+
+    Parameters
+    ----------
+    H, g : (3, 3), (3,) float
+        The scan's normal equations (:func:`p2l_system`).
+    prior : ((3,) float, (3, 3) float)
+        Prior pose ``[x, y, yaw]`` and its information matrix, in units of the point-to-line cost.
+    pose : (x, y, yaw)
+        The current estimate (metres, radians).
+    centre : (2,) float
+        The linearisation point of ``H, g``.
+    """
+    prior_pose, info = prior
+    tx, ty, yaw = pose
+    e = np.array(
+        [tx - prior_pose[0], ty - prior_pose[1], (yaw - prior_pose[2] + math.pi) % (2 * math.pi) - math.pi]
+    )
+    # d pose / d (dx, dy, theta) of the update about the centre
+    A = np.array([[1.0, 0.0, -(ty - centre[1])], [0.0, 1.0, tx - centre[0]], [0.0, 0.0, 1.0]])
+    AtI = A.T @ info
+    return H + AtI @ A, g + AtI @ e
+
+
+def p2l_step(
+    p: np.ndarray,
+    n: np.ndarray,
+    r: np.ndarray,
+    w: np.ndarray | None = None,
+    prior: tuple[np.ndarray, np.ndarray, tuple[float, float, float]] | None = None,
+) -> tuple[float, np.ndarray, float]:
+    """One Gauss–Newton step of point-to-line ICP.
+
+    Parameters
+    ----------
+    p, n, r, w
+        As in :func:`p2l_system`.
+    prior : (prior pose (3,), information (3, 3), current pose (x, y, yaw)), optional
+        A Gaussian prior on the pose (see :func:`add_prior`).
+
+    Returns
+    -------
+    theta : float
+        Rotation of the update, radians.
+    t : (2,) float
+        Translation of the update (``q ≈ R(theta) p + t``), metres.
+    shift : float
+        How far the update moves the matched points' centroid, metres.
+    """
+    centre = p.mean(0)
+    H, g = p2l_system(p, n, r, w, centre)
+    if prior is not None:
+        H, g = add_prior(H, g, prior[:2], prior[2], centre)
+    dx, dy, theta = solve3(H, g)
+    cs, sn = math.cos(theta), math.sin(theta)
+    R = np.array([[cs, -sn], [sn, cs]])
+    t = centre + (dx, dy) - R @ centre
+    return theta, t, math.hypot(dx, dy)
+
+
+def p2p_hessian(p: np.ndarray, w: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """Gauss–Newton Hessian ``(3, 3)`` of the point-to-point cost about ``centre`` (for the covariance)."""
+    d = p - centre
+    H = np.zeros((3, 3))
+    sw = w.sum()
+    H[0, 0] = H[1, 1] = sw
+    H[0, 2] = H[2, 0] = -(w @ d[:, 1])
+    H[1, 2] = H[2, 1] = w @ d[:, 0]
+    H[2, 2] = w @ (d[:, 0] ** 2 + d[:, 1] ** 2)
+    return H
