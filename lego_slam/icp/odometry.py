@@ -141,9 +141,8 @@ class OdometryConfig:
         ``"carmen"`` suits 180-beam, 1° SICK logs with a lagging wheel prior
         (ACES): no voxel filter, no coarse stage, tight convergence, keyframes
         by distance only (inserting them during fast turns corrupts the map)
-        and a 17-keyframe submap.  On ACES it scores 0.081 m with the relations
-        metric; its neighbours (submaps of 15 and 20 keyframes) 0.077 and
-        0.086 m, smaller or larger submaps 0.12–0.45 m.
+        and a 17-keyframe submap.  How it scores on ACES, and how the score moves
+        with the submap size, is in ``docs/benchmarks/icp.md``.
         """
         if name == "default":
             return cls()
@@ -454,7 +453,6 @@ def lidar_odometry(
     config: OdometryConfig | None = None,
     progress: bool = False,
     name: str = "lidar odometry",
-    frame_id: str = "odom",
 ) -> LidarOdometryResult:
     """Lidar odometry over every scan of a stream (:class:`LidarOdometry` scan after scan).
 
@@ -470,10 +468,13 @@ def lidar_odometry(
     config : OdometryConfig, optional
     progress : bool
         Show a tqdm progress bar.
+    name : str
+        Name of the trajectory (and of the progress bar).
 
     Returns
     -------
     LidarOdometryResult
+        Its trajectory is ``base_link`` in ``odom`` (the frame of the first scan's pose).
     """
     cfg = config or OdometryConfig()
     n = len(scans)
@@ -495,7 +496,7 @@ def lidar_odometry(
     reasons: dict[int, str] = {}
     iterator = range(n)
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # slow to import: only with a progress bar
 
         iterator = tqdm(iterator, desc=name, unit="scan")
     for k in iterator:
@@ -508,7 +509,7 @@ def lidar_odometry(
             reasons[k] = step.reason
     elapsed = time.perf_counter() - t0
     cpu = time.process_time() - c0
-    traj = Trajectory.from_se2(scans.stamps, poses, frame_id=frame_id, name=name)
+    traj = Trajectory.from_se2(scans.stamps, poses, frame_id="odom", name=name)
     traj.meta.update({"config": cfg.to_dict(), "fallbacks": int(fallback.sum())})
     return LidarOdometryResult(
         traj, poses, rmse, iters, fallback, reasons, odometry.n_keyframes, elapsed, cpu, cfg
@@ -543,7 +544,4 @@ def odometry_from_recording(
             mount = rec.tf.lookup("base_link", scans.frame_id)
     except RecordingError:
         mount = None
-    frame = "odom"
-    return lidar_odometry(
-        scans, odom_poses=odom_poses, mount=mount, config=config, progress=progress, frame_id=frame
-    )
+    return lidar_odometry(scans, odom_poses=odom_poses, mount=mount, config=config, progress=progress)

@@ -59,19 +59,20 @@ def cast_rays(segments: ArrayLike, origin: ArrayLike, directions: ArrayLike) -> 
     return np.where(hit, s, np.inf).min(axis=1)
 
 
+def beam_angles(n_beams: int, fov: float = 2 * np.pi) -> np.ndarray:
+    """``(n_beams,)`` beam angles spread evenly over ``fov`` radians, centred on the laser's +x axis."""
+    return np.linspace(-fov / 2, fov / 2, n_beams, endpoint=fov < 2 * np.pi - 1e-9)
+
+
 def _scan(
     segments: np.ndarray,
     pose: ArrayLike,
-    n_beams: int,
-    fov: float,
+    angles: ArrayLike,
     range_max: float,
     noise: float,
     rng: np.random.Generator | None,
-    angles: ArrayLike | None = None,
 ) -> np.ndarray:
     pose = np.asarray(pose, dtype=float)
-    if angles is None:
-        angles = np.linspace(-fov / 2, fov / 2, n_beams, endpoint=fov < 2 * np.pi - 1e-9)
     angles = np.asarray(angles, dtype=float).reshape(-1)
     world_dirs = np.column_stack([np.cos(angles + pose[2]), np.sin(angles + pose[2])])
     r = cast_rays(segments, pose[:2], world_dirs)
@@ -87,7 +88,6 @@ def room_scan(
     pose: ArrayLike = (0.0, 0.0, 0.0),
     *,
     n_beams: int = 360,
-    fov: float = 2 * np.pi,
     range_max: float = 10.0,
     noise: float = 0.0,
     rng: np.random.Generator | None = None,
@@ -100,29 +100,33 @@ def room_scan(
     pose : (3,) float
         Laser pose in the room (metres, radians).
     n_beams : int
-        Beams spread evenly over ``fov`` radians, centred on the laser's +x axis.
+        Beams spread evenly over the full circle (:func:`beam_angles`).
     range_max : float
         Longer returns are dropped, metres.
     noise : float
         Standard deviation of Gaussian range noise, metres (needs ``rng``).
     angles : (B,) float, optional
-        Explicit beam angles (radians, laser frame) instead of ``n_beams`` over ``fov``.
+        Explicit beam angles (radians, laser frame) instead of ``n_beams``; e.g.
+        ``beam_angles(240, np.radians(240))`` for a 240° scanner.
     """
-    return _scan(ROOM_SEGMENTS, pose, n_beams, fov, range_max, noise, rng, angles)
+    return _scan(
+        ROOM_SEGMENTS, pose, beam_angles(n_beams) if angles is None else angles, range_max, noise, rng
+    )
 
 
 def corridor_scan(
     pose: ArrayLike = (0.0, 0.0, 0.0),
     *,
     n_beams: int = 360,
-    fov: float = 2 * np.pi,
     range_max: float = 8.0,
     noise: float = 0.0,
     rng: np.random.Generator | None = None,
     angles: ArrayLike | None = None,
 ) -> np.ndarray:
     """Like :func:`room_scan` in the featureless :data:`CORRIDOR_SEGMENTS` (both ends out of range)."""
-    return _scan(CORRIDOR_SEGMENTS, pose, n_beams, fov, range_max, noise, rng, angles)
+    return _scan(
+        CORRIDOR_SEGMENTS, pose, beam_angles(n_beams) if angles is None else angles, range_max, noise, rng
+    )
 
 
 def world_points(pose: ArrayLike, points: ArrayLike) -> np.ndarray:
