@@ -69,16 +69,16 @@ def test_cli_out_of_range_option_is_one_line_exit_2(tmp_path, capsys, option, va
 
 
 def test_cli_turns_a_plain_valueerror_of_the_config_into_one_line(tmp_path, capsys, monkeypatch):
-    from lego_slam.icp.odometry import OdometryConfig
+    from lego_slam.icp.odometry import LidarOdometryConfig
 
     def refuse(cls, name):
-        raise ValueError("OdometryConfig.submap_keyframes must be >= 1")
+        raise ValueError("LidarOdometryConfig.submap_keyframes must be >= 1")
 
-    monkeypatch.setattr(OdometryConfig, "preset", classmethod(refuse))
+    monkeypatch.setattr(LidarOdometryConfig, "preset", classmethod(refuse))
     out = tmp_path / "t.tum"
     assert main(["icp", str(data.path("bags/room_loop")), "--out", str(out), "--quiet"]) == 2
     assert capsys.readouterr().err.strip() == (
-        "lego-slam icp: error: OdometryConfig.submap_keyframes must be >= 1"
+        "lego-slam icp: error: LidarOdometryConfig.submap_keyframes must be >= 1"
     )
     assert not out.exists()
 

@@ -10,7 +10,7 @@ import pytest
 from lego_slam.core import data
 from lego_slam.core import geometry as geo
 from lego_slam.core.errors import RecordingError
-from lego_slam.icp.odometry import OdometryConfig, lidar_odometry, odom_at, odometry_from_recording
+from lego_slam.icp.odometry import LidarOdometryConfig, lidar_odometry, odom_at, odometry_from_recording
 from lego_slam.icp.synthetic import CORRIDOR_SEGMENTS, cast_rays, room_scan
 from lego_slam.io.types import OdometryStream, ScanStream
 
@@ -41,7 +41,7 @@ def test_known_path_recovered_without_odometry(mode, flatness, tol_m, tol_rad):
     k = np.arange(40)
     truth = np.column_stack([-1.0 + 0.05 * k, -0.5 + 0.01 * k, 0.02 * k])
     scans = _synthetic_stream(truth)
-    base = OdometryConfig(mode=mode, max_range=np.inf, voxel=0.0)
+    base = LidarOdometryConfig(mode=mode, max_range=np.inf, voxel=0.0)
     cfg = replace(base, icp=base.icp.with_(correspondence="nn", normal_k=7, normal_flatness=flatness))
     res = lidar_odometry(scans, config=cfg)
     est = geo.compose(truth[0], res.poses)  # the estimate starts at the origin
@@ -55,7 +55,7 @@ def test_an_empty_first_scan_does_not_become_the_map(mode):
     """A robot standing still whose first scan is all NaN (a lidar still spinning up)."""
     scans = _synthetic_stream(np.zeros((12, 3)))
     scans.ranges[0] = np.nan
-    res = lidar_odometry(scans, config=OdometryConfig(mode=mode, max_range=np.inf, voxel=0.0))
+    res = lidar_odometry(scans, config=LidarOdometryConfig(mode=mode, max_range=np.inf, voxel=0.0))
     assert res.fallback.tolist() == [False, True] + [False] * 10  # only the scan with nothing to match
     assert np.abs(res.poses).max() < 2e-3  # standing still (the default normals bias corners ~0.5 mm)
 
@@ -65,7 +65,9 @@ def test_wheel_prior_is_used_and_bad_registrations_fall_back():
     truth = np.column_stack([0.05 * k, np.zeros(10), np.zeros(10)])
     scans = _synthetic_stream(truth)
     scans.ranges[5] = np.nan  # one blind scan: registration must fall back to the wheel prior
-    res = lidar_odometry(scans, odom_poses=truth, config=OdometryConfig(mode="scan2scan", max_range=np.inf))
+    res = lidar_odometry(
+        scans, odom_poses=truth, config=LidarOdometryConfig(mode="scan2scan", max_range=np.inf)
+    )
     # scan 5 has no points; scan 6 has no previous scan to match against
     assert np.flatnonzero(res.fallback).tolist() == [5, 6]
     assert "10 points" in res.reasons[5] and "previous scan" in res.reasons[6]
@@ -73,7 +75,7 @@ def test_wheel_prior_is_used_and_bad_registrations_fall_back():
     with pytest.raises(RecordingError, match="at least 2"):
         lidar_odometry(_synthetic_stream(truth[:1]))
     with pytest.raises(RecordingError, match="no wheel odometry"):
-        lidar_odometry(scans, config=OdometryConfig(prior="odom"))
+        lidar_odometry(scans, config=LidarOdometryConfig(prior="odom"))
 
 
 def test_corridor_needs_the_wheel_prior():
@@ -89,7 +91,7 @@ def test_corridor_needs_the_wheel_prior():
     scans = ScanStream(stamps=0.1 * k, ranges=full, angles=angles, range_min=0.05, range_max=8.0)
     wheels = truth.copy()
     wheels[:, 1:] = truth[0, 1:]  # the wheels: straight ahead, no drift sideways or in heading
-    base = OdometryConfig(mode="scan2scan", voxel=0.0)
+    base = LidarOdometryConfig(mode="scan2scan", voxel=0.0)
     without = lidar_odometry(scans, odom_poses=wheels, config=base)
     assert without.fallback[1:].all() and "degenerate" in without.reasons[1]
     with_prior = lidar_odometry(scans, odom_poses=wheels, config=replace(base, prior_sigma=(0.05, 0.2)))
@@ -151,11 +153,11 @@ def test_demo_bag_without_odometry(shared_data):
     from lego_slam.io import open_recording
 
     rec = open_recording(shared_data("rosbag1/laser_scan_matcher_demo.bag"))
-    res = odometry_from_recording(rec, config=OdometryConfig(mode="scan2map"))
+    res = odometry_from_recording(rec, config=LidarOdometryConfig(mode="scan2map"))
     assert len(res.poses) == 360 and res.fallback.sum() == 0
     assert np.nanmedian(res.rmse) < 0.03  # centimetre-level residuals on every registration
     # scan-to-scan and scan-to-map agree on where the robot went (no ground truth in this bag)
-    s2s = odometry_from_recording(rec, config=OdometryConfig(mode="scan2scan"))
+    s2s = odometry_from_recording(rec, config=LidarOdometryConfig(mode="scan2scan"))
     gap = np.hypot(*(res.poses[:, :2] - s2s.poses[:, :2]).T)
     assert res.trajectory.path_length > 1.0
     assert gap.max() < 0.1 * res.trajectory.path_length
@@ -179,5 +181,5 @@ def test_aces_relations_scan_matching_only(shared_data):
     assert est.trans_mean < raw.trans_mean / 3
 
 
-ACES_CONFIG = OdometryConfig.preset("carmen")  # see its docstring for how sensitive this log is
+ACES_CONFIG = LidarOdometryConfig.preset("carmen")  # see its docstring for how sensitive this log is
 ACES_LIMIT = 0.10  # the issue's goal; Kümmerle et al. 2009 report 0.173 m for scan matching

@@ -38,7 +38,7 @@ from .core import ICPTarget, icp
 from .scan import mount_pose, ranges_to_points, to_base, voxel_downsample
 
 __all__ = [
-    "OdometryConfig",
+    "LidarOdometryConfig",
     "LidarOdometry",
     "OdometryStep",
     "LidarOdometryResult",
@@ -52,7 +52,7 @@ PRIORS = ("auto", "odom", "constant_velocity", "none")
 
 
 @dataclass(frozen=True)
-class OdometryConfig:
+class LidarOdometryConfig:
     """Parameters of :func:`lidar_odometry`.
 
     Attributes
@@ -125,17 +125,17 @@ class OdometryConfig:
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
-            raise ValueError(f"OdometryConfig.mode must be one of {MODES}, got {self.mode!r}")
+            raise ValueError(f"LidarOdometryConfig.mode must be one of {MODES}, got {self.mode!r}")
         if self.prior not in PRIORS:
-            raise ValueError(f"OdometryConfig.prior must be one of {PRIORS}, got {self.prior!r}")
+            raise ValueError(f"LidarOdometryConfig.prior must be one of {PRIORS}, got {self.prior!r}")
         if self.submap_keyframes < 1:
-            raise ValueError("OdometryConfig.submap_keyframes must be >= 1")
+            raise ValueError("LidarOdometryConfig.submap_keyframes must be >= 1")
 
     def to_dict(self) -> dict:
         return asdict(self)
 
     @classmethod
-    def preset(cls, name: str) -> OdometryConfig:
+    def preset(cls, name: str) -> LidarOdometryConfig:
         """Named settings: ``"default"`` (dense URG scans, e.g. the kit's bags) or ``"carmen"``.
 
         ``"carmen"`` suits 180-beam, 1° SICK logs with a lagging wheel prior
@@ -177,7 +177,7 @@ class LidarOdometryResult:
         Wall-clock seconds spent.
     cpu_elapsed : float
         CPU seconds spent by this process (not inflated by other processes).
-    config : OdometryConfig
+    config : LidarOdometryConfig
     """
 
     trajectory: Trajectory
@@ -189,7 +189,7 @@ class LidarOdometryResult:
     n_keyframes: int
     elapsed: float
     cpu_elapsed: float
-    config: OdometryConfig
+    config: LidarOdometryConfig
 
     @property
     def realtime_factor(self) -> float:
@@ -286,7 +286,7 @@ class LidarOdometry:
 
     Parameters
     ----------
-    config : OdometryConfig, optional
+    config : LidarOdometryConfig, optional
     mount : pose (3,) or 4×4, optional
         ``T_base_laser``; identity when omitted.
 
@@ -308,8 +308,8 @@ class LidarOdometry:
     (1, 1)
     """
 
-    def __init__(self, config: OdometryConfig | None = None, mount: ArrayLike | None = None) -> None:
-        self.config = cfg = config or OdometryConfig()
+    def __init__(self, config: LidarOdometryConfig | None = None, mount: ArrayLike | None = None) -> None:
+        self.config = cfg = config or LidarOdometryConfig()
         self.mount = mount_pose(mount)
         self.n_scans = 0
         self.n_keyframes = 0
@@ -450,7 +450,7 @@ def lidar_odometry(
     *,
     odom_poses: ArrayLike | None = None,
     mount: ArrayLike | None = None,
-    config: OdometryConfig | None = None,
+    config: LidarOdometryConfig | None = None,
     progress: bool = False,
     name: str = "lidar odometry",
 ) -> LidarOdometryResult:
@@ -465,7 +465,7 @@ def lidar_odometry(
         :func:`odom_at`); used as the prior when ``config.prior`` allows.
     mount : pose (3,) or 4×4, optional
         ``T_base_laser``; identity when omitted.
-    config : OdometryConfig, optional
+    config : LidarOdometryConfig, optional
     progress : bool
         Show a tqdm progress bar.
     name : str
@@ -476,7 +476,7 @@ def lidar_odometry(
     LidarOdometryResult
         Its trajectory is ``base_link`` in ``odom`` (the frame of the first scan's pose).
     """
-    cfg = config or OdometryConfig()
+    cfg = config or LidarOdometryConfig()
     n = len(scans)
     if n < 2:
         raise RecordingError(f"scan stream {scans.topic}: {n} scans, lidar odometry needs at least 2")
@@ -520,7 +520,7 @@ def odometry_from_recording(
     rec,
     *,
     topic: str | None = None,
-    config: OdometryConfig | None = None,
+    config: LidarOdometryConfig | None = None,
     progress: bool = False,
     use_odometry: bool = True,
 ) -> LidarOdometryResult:
