@@ -119,8 +119,10 @@ def main(argv: list[str] | None = None) -> int:
         print(diagram)
         return 0
     text = README.read_text()
-    old = readme_diagram(text)
-    README.write_text(text.replace(old, diagram))
+    readme_diagram(text)  # the markers are there
+    head, rest = text.split(BEGIN, 1)
+    tail = rest.split(END, 1)[1]
+    README.write_text(f"{head}{BEGIN}\n{diagram}\n{END}{tail}")
     print(f"wrote the diagram into {README}")
     return 0
 

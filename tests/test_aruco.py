@@ -8,6 +8,7 @@ import pytest
 
 from lego_slam.aruco import (
     MarkerDetector,
+    PoseConfig,
     camera_in_marker,
     estimate_pose,
     estimate_poses,
@@ -222,15 +223,14 @@ def test_bad_configuration():
 
 def test_simulated_frames_pose_error_by_distance_and_angle():
     """The simulator's D435 (distortion, blur, noise, gamma) looking at a 12 cm marker of the room."""
-    from lego_slam.aruco.accuracy import accuracy_sweep
+    from lego_slam.aruco.accuracy import SweepConfig, accuracy_sweep
     from lego_slam.core import data
     from lego_slam.sim.camera import CameraParams
     from lego_slam.sim.world import load_world
 
     world = load_world(data.path("worlds/room.yaml"))
-    r = accuracy_sweep(
-        world, CameraParams(), 12, [1.0, 1.5, 2.0], [0.0, 20.0, 40.0, 60.0], np.random.default_rng(5)
-    )
+    sweep = SweepConfig(distances=[1.0, 1.5, 2.0], angles=[0.0, 20.0, 40.0, 60.0])
+    r = accuracy_sweep(world, CameraParams(), 12, sweep, np.random.default_rng(5))
     assert r["detected"].all()
     assert r["position_error"].max() <= 0.01, r["position_error"]
     oblique = r["angle"] >= 20.0
@@ -347,7 +347,8 @@ def test_tilt_floor_and_covariance_face_on():
     rng = np.random.default_rng(0)
     errors, sigmas = [], []
     for _ in range(200):
-        p = estimate_pose(corners + rng.normal(0.0, sigma, corners.shape), s, CAM, corner_sigma=sigma)
+        noisy = corners + rng.normal(0.0, sigma, corners.shape)
+        p = estimate_pose(noisy, s, CAM, config=PoseConfig(corner_sigma=sigma))
         errors.append(np.degrees(rotation_angle(T[:3, :3].T @ p.T_cam_m[:3, :3])))
         sigmas.append(p.rotation_sigma)
     errors, sigmas = np.array(errors), np.array(sigmas)
@@ -366,7 +367,7 @@ def test_simulated_area_sampled_frames_with_edges_refinement():
     """
     import dataclasses
 
-    from lego_slam.aruco.accuracy import accuracy_sweep
+    from lego_slam.aruco.accuracy import SweepConfig, accuracy_sweep
     from lego_slam.core import data
     from lego_slam.sim.camera import CameraParams
     from lego_slam.sim.world import load_world
@@ -374,15 +375,14 @@ def test_simulated_area_sampled_frames_with_edges_refinement():
     world = load_world(data.path("worlds/room.yaml"))
     params = dataclasses.replace(CameraParams(), supersample=3)
     cam = CameraModel.from_camera_info(params.to_camera_info())
+    sweep = SweepConfig(distances=[1.0, 1.5, 2.0], angles=[0.0, 20.0, 40.0], repeats=2)
     r = {
         m: accuracy_sweep(
             world,
             params,
             12,
-            [1.0, 1.5, 2.0],
-            [0.0, 20.0, 40.0],
+            sweep,
             np.random.default_rng(5),
-            repeats=2,
             detector=MarkerDetector("DICT_4X4_100", refinement=m, camera=cam),
         )
         for m in ("lines", "edges")
@@ -398,14 +398,17 @@ def test_simulated_area_sampled_frames_with_edges_refinement():
 
 
 def test_edges_refinement_without_camera_and_edge_cases():
-    from lego_slam.aruco import refine_corners_edges
+    from lego_slam.aruco import EdgeFitConfig, refine_corners_edges
 
     T = make_transform(FACING @ cv2.Rodrigues(np.radians([10.0, 25.0, 0.0]))[0], [0.05, -0.03, 1.2])
     img = render_marker(CAM, T, 11, 0.12, rng=np.random.default_rng(1))
     start = MarkerDetector("DICT_4X4_100").detect(img)
-    with_cam, sig = refine_corners_edges(img, start.corners, start.ids, "DICT_4X4_100", camera=CAM, gamma=2.2)
+    fit = EdgeFitConfig(gamma=2.2)  # the rendered image is gamma-encoded
+    with_cam, sig = refine_corners_edges(
+        img, start.corners, start.ids, "DICT_4X4_100", camera=CAM, config=fit
+    )
     # a lens without distortion: fitting in pixels is the same fit
-    in_px, _ = refine_corners_edges(img, start.corners, start.ids, "DICT_4X4_100", gamma=2.2)
+    in_px, _ = refine_corners_edges(img, start.corners, start.ids, "DICT_4X4_100", config=fit)
     np.testing.assert_allclose(in_px, with_cam, atol=2e-3)
     truth = CAM.project(marker_object_points(0.12) @ T[:3, :3].T + T[:3, 3])
     assert np.abs(with_cam[0] - truth).max() < 0.1 and 0.0 < sig[0] < 0.2

@@ -10,6 +10,7 @@ import pytest
 from lego_slam.core import geometry as geo
 from lego_slam.core.errors import TrajectoryError
 from lego_slam.evaluation import (
+    AssociationConfig,
     Trajectory,
     associate,
     ate,
@@ -117,12 +118,12 @@ def test_interpolated_association_exact_for_linear_motion():
     ref = Trajectory.from_se2(t, np.column_stack([t, 2 * t, np.zeros_like(t)]), name="ref")
     te = np.arange(0.5, 9.0, 0.5)
     est = Trajectory.from_se2(te, np.column_stack([te, 2 * te, np.zeros_like(te)]), name="est")
-    a = associate(est, ref, method="interpolate")
+    a = associate(est, ref, AssociationConfig(method="interpolate"))
     assert len(a) == len(te)
     np.testing.assert_allclose(a.ref.positions, a.est.positions, atol=1e-12)
     # a reference gap wider than max_gap is not bridged
     sparse = ref.subset(np.array([0, 1, 2, 8, 9]))
-    a2 = associate(est, sparse, method="interpolate", max_gap=1.5)
+    a2 = associate(est, sparse, AssociationConfig(method="interpolate", max_gap=1.5))
     assert np.all((a2.est.stamps <= 2) | (a2.est.stamps >= 8))
 
 
@@ -278,7 +279,8 @@ def test_ate_matches_evo(tum_pair):
         ape_t.process_data((r, e))
         ape_r = from_evo.APE(from_evo.PoseRelation.rotation_angle_deg)
         ape_r.process_data((r, e))
-        mine = ate(read_tum(pe), read_tum(pr), align=kind, method="nearest", max_dt=0.01)
+        nearest = AssociationConfig(method="nearest", max_dt=0.01)
+        mine = ate(read_tum(pe), read_tum(pr), align=kind, association=nearest)
         assert mine.translation.n == len(ape_t.error)
         assert mine.translation.rmse == pytest.approx(
             ape_t.get_statistic(from_evo.StatisticsType.rmse), abs=1e-6
@@ -304,9 +306,8 @@ def test_rpe_matches_evo(tum_pair, delta, unit, all_pairs):
         m = em.RPE(rel, delta=delta, delta_unit=evo_unit, all_pairs=all_pairs, pairs_from_reference=True)
         m.process_data((r, e))
         out[rel] = m.error
-    mine = rpe(
-        read_tum(pe), read_tum(pr), delta=delta, unit=unit, all_pairs=all_pairs, method="nearest", max_dt=0.01
-    )
+    nearest = AssociationConfig(method="nearest", max_dt=0.01)
+    mine = rpe(read_tum(pe), read_tum(pr), delta=delta, unit=unit, all_pairs=all_pairs, association=nearest)
     assert len(mine.errors) == len(out[em.PoseRelation.translation_part])
     np.testing.assert_allclose(mine.errors, out[em.PoseRelation.translation_part], atol=1e-6)
     np.testing.assert_allclose(mine.rot_errors, out[em.PoseRelation.rotation_angle_deg], atol=1e-6)

@@ -14,6 +14,7 @@ from lego_slam.grid import (
     UNKNOWN,
     GridSpec,
     LogOddsGrid,
+    MappingConfig,
     SensorModel,
     beam_poses,
     bresenham,
@@ -313,10 +314,10 @@ def _box_recording(n=40):
 def test_accumulate_keeps_free_space_rebuild_loses_it():
     scans, poses = _box_recording()
     spec = GridSpec(80, 60, 0.05, (-2.0, -1.5, 0.0))
-    acc = build_map(scans, poses, spec=spec, history_every=10)
-    reb = build_map(scans, poses, spec=spec, strategy="rebuild", history_every=10)
+    acc = build_map(scans, poses, config=MappingConfig(spec=spec, history_every=10))
+    reb = build_map(scans, poses, config=MappingConfig(spec=spec, strategy="rebuild", history_every=10))
     assert len(reb.history) == 4
-    last = build_map(scans, poses, spec=spec, indices=[len(scans) - 1])
+    last = build_map(scans, poses, config=MappingConfig(spec=spec), indices=[len(scans) - 1])
     assert acc.integrated.all() and len(acc.history) == 4
     # rebuilt map == a map of the last scan alone
     np.testing.assert_array_equal(reb.occupancy, last.occupancy)
@@ -333,7 +334,7 @@ def test_threshold_free_space_leaks_behind_walls():
     scans, poses = _box_recording()
     spec = GridSpec(120, 100, 0.05, (-3.0, -2.5, 0.0))
     thr = threshold_map(scans, poses, spec=spec, radius=2.5)
-    ray = build_map(scans, poses, spec=spec).occupancy
+    ray = build_map(scans, poses, config=MappingConfig(spec=spec)).occupancy
     c = spec.cell_to_world(np.stack(np.meshgrid(np.arange(spec.width), np.arange(spec.height)), -1))
     outside = (np.abs(c[..., 0]) > 1.6) | (np.abs(c[..., 1]) > 1.1)
     assert np.count_nonzero((thr == FREE) & outside) > 500
@@ -348,13 +349,13 @@ def test_build_map_skips_and_counts_bad_scans():
     poses[2] = np.nan
     scans.ranges[5] = np.nan
     poses[7, :2] = [50.0, 0.0]
-    res = build_map(scans, poses, spec=GridSpec(80, 60, 0.05, (-2.0, -1.5, 0.0)))
+    res = build_map(scans, poses, config=MappingConfig(spec=GridSpec(80, 60, 0.05, (-2.0, -1.5, 0.0))))
     assert res.skipped == {"no pose": 1, "no usable beam": 1, "laser outside the grid": 1}
     assert res.integrated.sum() == 7 and res.grid.n_scans == 7
     with pytest.raises(MapError, match="one laser pose"):
         build_map(scans, poses[:5])
     with pytest.raises(MapError, match="strategy"):
-        build_map(scans, poses, strategy="magic")
+        build_map(scans, poses, config=MappingConfig(strategy="magic"))
 
 
 def test_beam_poses_interpolate_at_constant_velocity():
@@ -392,8 +393,9 @@ def test_deskewing_a_turning_scan_sharpens_the_walls():
     spec = GridSpec(80, 60, 0.05, (-2.0, -1.5, 0.0))
     box = np.array([[-1.5, -1, 1.5, -1], [1.5, -1, 1.5, 1], [1.5, 1, -1.5, 1], [-1.5, 1, -1.5, -1]])
     truth = rasterize_segments(box, spec, seed=(0.0, 0.0))
-    sharp = score_map(build_map(scans, start, poses_end=end, spec=spec).occupancy, truth)
-    smeared = score_map(build_map(scans, start, spec=spec).occupancy, truth)
+    config = MappingConfig(spec=spec)
+    sharp = score_map(build_map(scans, start, poses_end=end, config=config).occupancy, truth)
+    smeared = score_map(build_map(scans, start, config=config).occupancy, truth)
     assert sharp.occupied_precision > 0.97 and sharp.occupied_recall > 0.97
     assert smeared.occupied_precision < 0.95 and smeared.n_occupied > 1.2 * sharp.n_occupied
 

@@ -12,6 +12,7 @@ from lego_slam.core import data
 from lego_slam.core.trajectory import Trajectory, write_tum
 from lego_slam.grid import (
     GridSpec,
+    MappingConfig,
     SensorModel,
     anchor_start,
     build_map,
@@ -74,10 +75,9 @@ def test_room_loop_rebuild_loses_free_space(room):
     start, end = scan_poses(rec.ground_truth, scans, mount)
     keep = np.arange(0, len(scans), 4)
     single = SensorModel(occupied_thresh=0.65, free_thresh=0.45)  # one scan is enough to mark a cell
-    acc = build_map(scans, start, poses_end=end, indices=keep, model=single, history_every=20)
-    reb = build_map(
-        scans, start, poses_end=end, indices=keep, model=single, history_every=20, strategy="rebuild"
-    )
+    accumulate = MappingConfig(model=single, history_every=20)
+    acc = build_map(scans, start, poses_end=end, config=accumulate, indices=keep)
+    reb = build_map(scans, start, poses_end=end, config=replace(accumulate, strategy="rebuild"), indices=keep)
     assert len(acc.history) == len(reb.history) == len(keep) // 20
     unknown_reb = [score_map(h, truth).unknown_fraction for _, h in reb.history]
     unknown_acc = [score_map(h, truth).unknown_fraction for _, h in acc.history]
@@ -91,30 +91,23 @@ def test_intel_lab_corrected_poses(shared_data, tmp_path):
     assert len(scans) == 910 and scans.poses is not None
     spec = GridSpec.covering(scans.poses[:, :2], 0.05, margin=10.0)
     assert spec.width * spec.resolution > 25 and spec.height * spec.resolution > 25  # bigger than 20 x 20 m
-    result = build_map(scans, scans.poses, spec=spec, model=SensorModel.sick_lms())
+    result = build_map(scans, scans.poses, config=MappingConfig(spec=spec, model=SensorModel.sick_lms()))
     occ = result.occupancy
-    frac = endpoint_hit_fraction(
-        occ, spec, scans.ranges, scans.angles, scans.poses, scans.range_min, scans.range_max
-    )
+    frac = endpoint_hit_fraction(occ, spec, scans, scans.poses)
     assert frac >= 0.90
     # the same beams from poses 20 cm off land on walls far less often
     shifted = scans.poses + [0.2, 0.0, 0.0]
-    assert (
-        endpoint_hit_fraction(occ, spec, scans.ranges, scans.angles, shifted, 0.0, scans.range_max)
-        < frac - 0.3
-    )
+    assert endpoint_hit_fraction(occ, spec, replace(scans, range_min=0.0), shifted) < frac - 0.3
     # written files load back identically
     y, _ = save_map(tmp_path / "intel.yaml", occ, spec)
     back, spec2, _ = load_map(y)
     np.testing.assert_array_equal(back, occ)
     assert spec2 == spec
     # growing on demand from the default 20 x 20 m grid gives the same walls where both grids exist
-    grown = build_map(scans, scans.poses, model=SensorModel.sick_lms(), auto_grow=True)
+    grown = build_map(scans, scans.poses, config=MappingConfig(model=SensorModel.sick_lms(), auto_grow=True))
     g = grown.grid.spec
     assert g.width > 400 and g.height > 400
-    frac2 = endpoint_hit_fraction(
-        grown.occupancy, g, scans.ranges, scans.angles, scans.poses, scans.range_min, scans.range_max
-    )
+    frac2 = endpoint_hit_fraction(grown.occupancy, g, scans, scans.poses)
     assert frac2 == pytest.approx(frac, abs=0.01)
 
 

@@ -38,3 +38,20 @@ def test_the_recording_positional_is_called_source_everywhere():
     assert set(shown) >= {"lego-slam info", "lego-slam groundtruth", "lego-slam odometry", "lego-slam icp",
                           "lego-slam map", "lego-slam slam"}  # fmt: skip
     assert set(shown.values()) == {"SOURCE"}
+
+
+def test_the_listing_read_from_the_sources_is_what_the_modules_say():
+    from lego_slam.cli import _command_modules, _summaries
+
+    assert _summaries() == {m.COMMAND: m.HELP for m in _command_modules()}
+
+
+def test_running_one_command_imports_only_its_module(capsys):
+    import sys
+
+    from lego_slam.cli import main
+
+    before = {m for m in sys.modules if m.startswith("lego_slam.cli.")}
+    assert main(["version"]) == 0
+    loaded = {m for m in sys.modules if m.startswith("lego_slam.cli.")} - before
+    assert loaded <= {"lego_slam.cli.version", "lego_slam.cli._checks"}

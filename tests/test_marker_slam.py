@@ -14,26 +14,27 @@ from lego_slam.core.errors import MarkerError
 from lego_slam.core.geometry import invert_transform, make_transform
 from lego_slam.core.trajectory import Trajectory
 from lego_slam.marker_slam import (
-    BundleOptions,
+    BundleConfig,
+    MapperConfig,
     MarkerMap,
     baseline_map,
-    build_map,
+    build_marker_map,
     localize,
     map_error,
     true_map,
     update_map,
 )
-from lego_slam.marker_slam.bundle import _Problem
+from lego_slam.marker_slam.bundle import _Problem, _Start
 from lego_slam.marker_slam.export import (
     read_markers_csv,
     read_markers_yaml,
-    write_map_bag,
+    write_marker_map_bag,
     write_markers_csv,
     write_markers_yaml,
 )
 from lego_slam.marker_slam.motion import WHEELS, camera_motion, motion_priors
 from lego_slam.marker_slam.smoother import _Smoother, smooth_localization
-from lego_slam.marker_slam.synthetic import look_at, synthetic_observations
+from lego_slam.marker_slam.synthetic import SyntheticConfig, look_at, synthetic_observations
 from lego_slam.marker_slam.walls import fit_walls
 from lego_slam.sim.world import load_world
 
@@ -62,7 +63,9 @@ def circle_cameras(n: int = 120, radius: float = 0.6) -> np.ndarray:
 @pytest.fixture(scope="module")
 def circle(truth):
     P = circle_cameras()
-    return P, synthetic_observations(truth, P, CAM, noise_px=0.2, rng=np.random.default_rng(1))
+    return P, synthetic_observations(
+        truth, P, CAM, rng=np.random.default_rng(1), config=SyntheticConfig(noise_px=0.2)
+    )
 
 
 def test_update_map_is_listing3():
@@ -83,7 +86,7 @@ def test_update_map_is_listing3():
 def test_bundle_adjustment_beats_baseline(circle, truth):
     P, obs = circle
     base = map_error(baseline_map(obs).map, truth)
-    res = build_map(obs)
+    res = build_marker_map(obs)
     opt = map_error(res.map, truth)
     assert len(opt.ids) >= 50
     assert opt.position_rmse < 0.01, opt.to_dict()
@@ -99,7 +102,7 @@ def test_bundle_adjustment_beats_baseline(circle, truth):
 
 def test_priors_keep_markers_level(circle, truth):
     _, obs = circle
-    res = build_map(obs, BundleOptions(common_height=True, vertical=True))
+    res = build_marker_map(obs, MapperConfig(bundle=BundleConfig(common_height=True, vertical=True)))
     up = np.array([0.0, 1.0, 0.0])  # the root marker's y axis
     h = res.map.centres @ up
     assert np.ptp(h) < 0.005
@@ -124,8 +127,8 @@ def test_analytic_jacobian_matches_finite_differences(circle, truth):
     W = motion_priors(np.array([P[0], P[3]]), np.arange(2), WHEELS, P[1])[0][3]  # a full 6 × 6 weight
     rel = ((*moves[0], (0.01, 0.01, 0.02, 0.005, 0.005, 0.01)), (*moves[1], W))
     for opts in (
-        BundleOptions(),
-        BundleOptions(
+        BundleConfig(),
+        BundleConfig(
             common_height=True,
             vertical=True,
             planes=walls,
@@ -133,7 +136,7 @@ def test_analytic_jacobian_matches_finite_differences(circle, truth):
             relative_poses=rel,
         ),
     ):
-        prob = _Problem(sub, np.arange(8), T_cam_map, ids, T_m, int(ids[0]), opts)
+        prob = _Problem(sub, _Start(np.arange(8), T_cam_map, ids, T_m, int(ids[0])), opts)
         x = prob.x0 + np.random.default_rng(3).normal(0, 0.01, len(prob.x0))
         J = prob.jacobian(x).toarray()
         num = np.empty_like(J)
@@ -152,8 +155,8 @@ def test_duplicate_id_at_two_places_is_reported(truth):
     fake = MarkerMap(ids, truth.T, truth.size, truth.dictionary)
     obs = synthetic_observations(fake, circle_cameras(), CAM, rng=np.random.default_rng(2))
     with pytest.raises(MarkerError, match="marker 3"):
-        build_map(obs)
-    res = build_map(obs, on_inconsistent="drop")
+        build_marker_map(obs)
+    res = build_marker_map(obs, MapperConfig(on_inconsistent="drop"))
     assert 3 in res.dropped and 3 not in res.map
     # one marker fewer than the clean scene (35's sightings carried id 3): same level of accuracy
     assert map_error(res.map, truth).position_rmse < 0.015
@@ -163,18 +166,18 @@ def test_bad_input(truth):
     none = synthetic_observations(truth, circle_cameras()[:3] @ np.diag([1, 1, 1, 1.0]), CAM)
     none = none.without(none.marker_ids)
     with pytest.raises(MarkerError, match="no .*marker detected in any of 3 frames"):
-        build_map(none)
+        build_marker_map(none)
     one = synthetic_observations(truth, circle_cameras(), CAM)
     one = one.without([i for i in one.marker_ids if i != one.marker_ids[0]])
     with pytest.raises(MarkerError, match="only marker"):
-        build_map(one)
+        build_marker_map(one)
     with pytest.raises(MarkerError, match="only marker"):
         baseline_map(one)
 
 
 def test_files_round_trip(tmp_path, circle, truth):
     _, obs = circle
-    mm = build_map(obs).map
+    mm = build_marker_map(obs).map
     write_markers_csv(tmp_path / "markers.csv", mm)
     back = read_markers_csv(tmp_path / "markers.csv", mm.size)
     np.testing.assert_array_equal(back.ids, mm.ids)
@@ -186,7 +189,7 @@ def test_files_round_trip(tmp_path, circle, truth):
         read_markers_csv(tmp_path / "bad.csv", 0.1)
     from lego_slam.io import open_recording
 
-    write_map_bag(tmp_path / "bag", mm, 10.0, localize(obs, mm))
+    write_marker_map_bag(tmp_path / "bag", mm, 10.0, localize(obs, mm))
     rec = open_recording(tmp_path / "bag")
     i = int(mm.ids[5])
     np.testing.assert_allclose(rec.tf.lookup("first_marker", f"marker_{i}", 10.0), mm.pose(i), atol=1e-6)
@@ -212,8 +215,8 @@ def test_same_id_twice_in_one_frame_is_reported(circle):
     with pytest.raises(
         MarkerError, match=rf"marker {ids[s[0]]}: detected twice in the same frame, in 1 frame\(s\) \({f}\)"
     ):
-        build_map(twin)
-    res = build_map(twin, on_inconsistent="drop")
+        build_marker_map(twin)
+    res = build_marker_map(twin, MapperConfig(on_inconsistent="drop"))
     assert int(ids[s[0]]) not in res.map and int(ids[s[0]]) in res.inconsistent
 
 
@@ -285,8 +288,8 @@ def test_start_poses_missing_where_the_first_marker_is_seen(circle, truth):
     P, obs = circle
     M = P.copy()
     M[0] = np.nan  # the first marker (the map's frame by default) is seen in frame 0 only at the start
-    res = build_map(obs, init=M, motion=M)
+    res = build_marker_map(obs, init=M, motion=M)
     assert res.map.root in set(obs.ids[np.isfinite(M[obs.frame, 0, 0])].tolist())  # a root with a known start
     assert map_error(res.map, truth).position_rmse < 0.02
     with pytest.raises(MarkerError, match="known initial camera pose"):
-        build_map(obs, init=np.full_like(P, np.nan))
+        build_marker_map(obs, init=np.full_like(P, np.nan))

@@ -11,9 +11,10 @@ from lego_slam.core.trajectory import Trajectory, read_tum
 from lego_slam.evaluation import ate
 from lego_slam.io import open_recording
 from lego_slam.marker_slam import (
-    BundleOptions,
+    BundleConfig,
+    MapperConfig,
     baseline_map,
-    build_map,
+    build_marker_map,
     localize,
     localize_planar,
     map_error,
@@ -26,7 +27,7 @@ from lego_slam.marker_slam.motion import WHEELS_GYRO, camera_motion
 from lego_slam.sim.world import load_world
 from lego_slam.slam.pipeline import wheel_gyro_odometry
 
-ROOM = BundleOptions(common_height=True, vertical=True)
+ROOM = BundleConfig(common_height=True, vertical=True)
 
 
 @pytest.fixture(scope="module")
@@ -39,12 +40,12 @@ def spin():
 
 @pytest.fixture(scope="module")
 def spin_walls(spin):
-    return build_map(spin[1], ROOM, walls=True)
+    return build_marker_map(spin[1], MapperConfig(bundle=ROOM, walls=True))
 
 
 def test_spin_unconstrained_map_beats_the_report(spin):
     rec, obs, truth, base = spin
-    res = build_map(obs)
+    res = build_marker_map(obs)
     eb, eo = map_error(base.map, truth), map_error(res.map, truth)
     assert len(eo.ids) == 48  # of the 60 markers, the 380° turn sees 48
     assert eb.position_rmse > 0.3  # the report's spiral: tens of centimetres
@@ -116,7 +117,8 @@ def test_loop_map_within_3cm_with_the_robots_motion(loop):
     # camera alone: 14 cm (markers 0-7 never share a frame with the rest; docs/benchmarks/marker_slam.md)
     rec, obs, truth = loop
     M = camera_motion(obs, wheel_gyro_odometry(rec))
-    res = build_map(obs, ROOM, walls=True, init=M, motion=M, motion_noise=WHEELS_GYRO, on_inconsistent="drop")
+    config = MapperConfig(bundle=ROOM, walls=True, motion_noise=WHEELS_GYRO, on_inconsistent="drop")
+    res = build_marker_map(obs, config, init=M, motion=M)
     e = map_error(res.map, truth)
     assert len(e.ids) == 52 and e.position_rmse <= 0.03 and e.rotation_rmse < 1.0, e.to_dict()
     assert res.bundle.rms_final < 0.4  # the prior does not bend the corners

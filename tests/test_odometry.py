@@ -9,6 +9,7 @@ from lego_slam.core.errors import CalibrationError
 from lego_slam.odometry import (
     DiffDriveParams,
     WheelNoise,
+    WheelReadings,
     body_increments,
     compare_integrators,
     integrate,
@@ -33,13 +34,13 @@ def _wheels_for(v, w, dt, n, p=P):
 def test_straight_line_is_exact_for_all_methods(method):
     # 10 wheel turns forward: 10 * 2 pi r
     wheels = np.linspace(0, 20 * np.pi, 101)[:, None] * [1.0, 1.0]
-    t = odometry_from_wheels(np.arange(101) * 0.1, wheels, P, method=method)
+    t = odometry_from_wheels(WheelReadings(np.arange(101) * 0.1, wheels), P, method=method)
     np.testing.assert_allclose(t.se2[-1], [10 * 2 * np.pi * 0.028, 0.0, 0.0], atol=1e-12)
 
 
 def test_ticks_straight_line():
     ticks = np.column_stack([np.arange(0, 3601, 36), np.arange(0, 3601, 36)])
-    t = odometry_from_wheels(np.arange(len(ticks)) * 0.1, ticks, P, units="ticks")
+    t = odometry_from_wheels(WheelReadings(np.arange(len(ticks)) * 0.1, ticks, units="ticks"), P)
     assert t.se2[-1, 0] == pytest.approx(10 * 2 * np.pi * 0.028, abs=1e-12)
 
 
@@ -56,7 +57,9 @@ def test_turn_in_place(method):
 def test_circle_of_known_radius_exact_integration():
     # v = 0.1 m/s, w = 0.2 rad/s -> radius 0.5 m, centre (0, 0.5); coarse 1 s steps
     v, w, dt, n = 0.1, 0.2, 1.0, 20
-    t = odometry_from_wheels(np.arange(n + 1) * dt, _wheels_for(v, w, dt, n), P, method="exact")
+    t = odometry_from_wheels(
+        WheelReadings(np.arange(n + 1) * dt, _wheels_for(v, w, dt, n)), P, method="exact"
+    )
     th = w * dt * np.arange(n + 1)
     expect = np.column_stack([0.5 * np.sin(th), 0.5 - 0.5 * np.cos(th)])
     np.testing.assert_allclose(t.positions[:, :2], expect, atol=1e-12)
@@ -89,7 +92,7 @@ def test_velocities():
 def test_unequal_wheels_curve_the_path():
     p = P.with_errors(left=-0.01, right=0.0)
     wheels = np.linspace(0, 20 * np.pi, 101)[:, None] * [1.0, 1.0]
-    t = odometry_from_wheels(np.arange(101) * 0.1, wheels, p)
+    t = odometry_from_wheels(WheelReadings(np.arange(101) * 0.1, wheels), p)
     # right wheel larger -> turns left, heading = (dR - dL)/b
     assert t.se2[-1, 2] == pytest.approx(0.01 * 0.028 * 20 * np.pi / 0.125, rel=1e-12)
     assert t.se2[-1, 1] > 0

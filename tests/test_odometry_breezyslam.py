@@ -22,6 +22,7 @@ import pytest
 from lego_slam.io import open_recording
 from lego_slam.odometry import (
     DiffDriveParams,
+    WheelReadings,
     body_increments,
     integrate,
     odometry_from_wheels,
@@ -74,7 +75,7 @@ def test_exp1_ticks_per_revolution_agrees_with_the_laser(exp1):
 
 def test_exp1_odometry_is_plausible(exp1):
     stamps, ticks, _, _ = exp1
-    traj = odometry_from_wheels(stamps, ticks, ROVER, units="ticks", name="exp1 odometry")
+    traj = odometry_from_wheels(WheelReadings(stamps, ticks, units="ticks"), ROVER, name="exp1 odometry")
     assert len(traj) == 756 and traj.duration == pytest.approx(74.62, abs=0.01)
     # 46 m in 75 s: a brisk indoor rover (0.62 m/s mean), never faster than 2 m/s
     assert traj.path_length == pytest.approx(45.96, abs=0.05)

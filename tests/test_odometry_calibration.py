@@ -7,8 +7,8 @@ import pytest
 
 from lego_slam.core.errors import CalibrationError
 from lego_slam.core.trajectory import Trajectory
-from lego_slam.odometry import DiffDriveParams, odometry_from_wheels
-from lego_slam.odometry.calibration import calibrate
+from lego_slam.odometry import DiffDriveParams, WheelReadings, odometry_from_wheels
+from lego_slam.odometry.calibration import calibrate_wheels
 from lego_slam.odometry.umbmark import run_umbmark, simulate_square, umbmark
 
 NOMINAL = DiffDriveParams()
@@ -28,9 +28,9 @@ def _drive(rng, n=6000, dt=0.025):
 
 
 def test_calibration_recovers_true_geometry_exactly_without_noise():
-    t, ang = _drive(np.random.default_rng(0))
-    gt = odometry_from_wheels(t, ang, TRUE).with_name("truth")
-    res = calibrate(t, ang, gt, NOMINAL)
+    wheels = WheelReadings(*_drive(np.random.default_rng(0)))
+    gt = odometry_from_wheels(wheels, TRUE).with_name("truth")
+    res = calibrate_wheels(wheels, gt, NOMINAL)
     for k, v in res.params.relative_error(TRUE).items():
         assert abs(v) < 1e-6, k
     # the closed-form linear start is already close (midpoint vs exact arc only)
@@ -42,11 +42,11 @@ def test_calibration_recovers_true_geometry_exactly_without_noise():
 def test_calibration_with_noisy_reference_and_encoder_quantisation():
     rng = np.random.default_rng(1)
     t, ang = _drive(rng)
-    gt = odometry_from_wheels(t, ang, TRUE)
+    gt = odometry_from_wheels(WheelReadings(t, ang), TRUE)
     noisy = gt.se2 + rng.normal(0, [0.003, 0.003, 0.003], gt.se2.shape)  # 3 mm, 0.17 deg reference noise
     ref = Trajectory.from_se2(t, noisy, name="noisy reference")
     ticks = np.round(ang / (2 * np.pi) * 360)  # 1-degree EV3 encoders
-    res = calibrate(t, ticks, ref, NOMINAL, units="ticks")
+    res = calibrate_wheels(WheelReadings(t, ticks, units="ticks"), ref, NOMINAL)
     for k, v in res.params.relative_error(TRUE).items():
         assert abs(v) < 0.003, k
         # the reported uncertainty is honest: the error is within 4 sigma
@@ -55,13 +55,13 @@ def test_calibration_with_noisy_reference_and_encoder_quantisation():
 
 def test_calibration_rejects_unobservable_runs():
     t = np.arange(100) * 0.1
-    ang = np.column_stack([t, t])  # straight line only: track width unobservable
-    gt = odometry_from_wheels(t, ang, TRUE)
+    wheels = WheelReadings(t, np.column_stack([t, t]))  # straight line only: track width unobservable
+    gt = odometry_from_wheels(wheels, TRUE)
     with pytest.raises(CalibrationError, match="unobservable"):
-        calibrate(t, ang, gt, NOMINAL)
+        calibrate_wheels(wheels, gt, NOMINAL)
     late = Trajectory(gt.stamps + 1e3, gt.positions, gt.quaternions, name="late")
     with pytest.raises(CalibrationError, match="do not overlap"):
-        calibrate(t, ang, late, NOMINAL)
+        calibrate_wheels(wheels, late, NOMINAL)
 
 
 def test_umbmark_first_order_model_signs():

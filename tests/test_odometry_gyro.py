@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from lego_slam.core.errors import RecordingError
-from lego_slam.odometry import DiffDriveParams
-from lego_slam.odometry.gyro import fuse_heading, gyro_angle_track, gyro_only_odometry
+from lego_slam.odometry import DiffDriveParams, WheelReadings
+from lego_slam.odometry.gyro import GyroReadings, fuse_heading, gyro_angle_track, gyro_only_odometry
 
 P = DiffDriveParams()
 DEG = np.pi / 180
@@ -28,13 +28,14 @@ def _scenario(bias_deg_s=0.05, seed=0):
     tg = np.arange(0, 110, 0.01)
     rate = np.interp(tg, t, w) + bias_deg_s * DEG + rng.normal(0, 0.3 * DEG, len(tg))
     angle = np.round(np.cumsum(rate * 0.01) / DEG) * DEG  # whole degrees, like the EV3
-    return t, wheels, true_heading, tg, angle, rate
+    return WheelReadings(t, wheels), true_heading, tg, angle, rate
 
 
 def test_standstill_estimates_the_bias_and_holds_the_heading():
-    t, wheels, truth, tg, angle, _ = _scenario()
-    f = fuse_heading(t, wheels, P, tg, gyro_angle=angle)
-    raw = gyro_only_odometry(t, wheels, P, tg, gyro_angle=angle)
+    wheels, truth, tg, angle, _ = _scenario()
+    t = wheels.stamps
+    f = fuse_heading(wheels, P, GyroReadings(tg, angle=angle))
+    raw = gyro_only_odometry(wheels, P, GyroReadings(tg, angle=angle))
     # the raw gyro drifts by bias x time (5.5 deg); the filter does not
     assert abs(np.degrees(raw.se2[-1, 2] - truth[-1])) > 4.0
     assert abs(np.degrees(f.heading[-1] - truth[-1])) < 0.5
@@ -46,9 +47,9 @@ def test_standstill_estimates_the_bias_and_holds_the_heading():
 
 
 def test_rate_input_and_angle_input_agree():
-    t, wheels, _, tg, angle, rate = _scenario(seed=1)
-    a = fuse_heading(t, wheels, P, tg, gyro_angle=angle)
-    r = fuse_heading(t, wheels, P, tg, gyro_rate=rate)
+    wheels, _, tg, angle, rate = _scenario(seed=1)
+    a = fuse_heading(wheels, P, GyroReadings(tg, angle=angle))
+    r = fuse_heading(wheels, P, GyroReadings(tg, rate=rate))
     assert np.degrees(np.abs(a.heading - r.heading).max()) < 1.0
     # the rate integrates to the same track as the (unquantised) angle
     g = gyro_angle_track(tg, rate=rate)
@@ -56,11 +57,12 @@ def test_rate_input_and_angle_input_agree():
 
 
 def test_gyro_errors():
-    t, wheels, _, tg, angle, _ = _scenario()
+    wheels, _, tg, angle, _ = _scenario()
+    late = GyroReadings(tg + 1e4, angle=angle)
     with pytest.raises(RecordingError, match="do not overlap"):
-        fuse_heading(t, wheels, P, tg + 1e4, gyro_angle=angle)
+        fuse_heading(wheels, P, late)
     with pytest.raises(RecordingError, match="do not overlap"):
-        gyro_only_odometry(t, wheels, P, tg + 1e4, gyro_angle=angle)
+        gyro_only_odometry(wheels, P, late)
     with pytest.raises(RecordingError, match="neither an angle nor a rate"):
         gyro_angle_track(tg)
 
@@ -71,8 +73,8 @@ def test_room_spin_gyro_beats_wheels_and_calibration_refuses():
     from lego_slam.core.errors import CalibrationError, LegoSlamError
     from lego_slam.evaluation import drift
     from lego_slam.io import open_recording
-    from lego_slam.odometry import odometry_from_joints, wheel_positions
-    from lego_slam.odometry.calibration import calibrate
+    from lego_slam.odometry import odometry_from_joints
+    from lego_slam.odometry.calibration import calibrate_wheels
     from lego_slam.odometry.gyro import imu_yaw
 
     try:
@@ -83,10 +85,10 @@ def test_room_spin_gyro_beats_wheels_and_calibration_refuses():
     j, gt = rec.joints(), rec.ground_truth
     nominal = DiffDriveParams.from_yaml(bag / "truth.yaml")
     stamps, angle, _ = imu_yaw(rec.imu_stream())
-    fused = fuse_heading(j.stamps, wheel_positions(j), nominal, stamps, gyro_angle=angle)
+    fused = fuse_heading(WheelReadings.from_joints(j), nominal, GyroReadings(stamps, angle=angle))
     e_wheels = abs(drift(odometry_from_joints(j, nominal), gt).final_heading_error_deg)
     e_fused = abs(drift(fused.trajectory, gt).final_heading_error_deg)
     assert e_wheels > 5.0 and e_fused * 3 <= e_wheels
     # a spin in place holds no straight driving: the wheel radii cannot be calibrated from it
     with pytest.raises(CalibrationError, match="unobservable"):
-        calibrate(j.stamps, wheel_positions(j), gt, nominal)
+        calibrate_wheels(WheelReadings.from_joints(j), gt, nominal)

@@ -14,9 +14,9 @@ import pytest
 from lego_slam.core import data
 from lego_slam.core.errors import LegoSlamError
 from lego_slam.evaluation import ate, drift
-from lego_slam.odometry import DiffDriveParams, odometry_from_joints, wheel_positions
-from lego_slam.odometry.calibration import calibrate
-from lego_slam.odometry.gyro import fuse_heading, imu_yaw
+from lego_slam.odometry import DiffDriveParams, WheelReadings, odometry_from_joints
+from lego_slam.odometry.calibration import calibrate_wheels
+from lego_slam.odometry.gyro import GyroReadings, fuse_heading, imu_yaw
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +41,7 @@ def room_loop():
 @pytest.fixture(scope="module")
 def calibrated(room_loop):
     j = room_loop["joints"]
-    return calibrate(j.stamps, wheel_positions(j), room_loop["gt"], room_loop["nominal"])
+    return calibrate_wheels(WheelReadings.from_joints(j), room_loop["gt"], room_loop["nominal"])
 
 
 def test_calibration_recovers_true_geometry(room_loop, calibrated):
@@ -64,7 +64,8 @@ def test_gyro_fusion_cuts_final_heading_error(room_loop, calibrated):
     stamps, angle, rate = imu_yaw(imu)
     assert angle is not None  # the EV3 driver publishes the integrated angle
     wheels = odometry_from_joints(j, room_loop["nominal"])
-    fused = fuse_heading(j.stamps, wheel_positions(j), room_loop["nominal"], stamps, gyro_angle=angle)
+    gyro = GyroReadings(stamps, angle=angle)
+    fused = fuse_heading(WheelReadings.from_joints(j), room_loop["nominal"], gyro)
     e_wheels = abs(drift(wheels, gt).final_heading_error_deg)
     e_fused = abs(drift(fused.trajectory, gt).final_heading_error_deg)
     assert e_fused * 3 <= e_wheels, (e_fused, e_wheels)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 from callgraph import README, mermaid, readme_diagram, trace_slam
 

@@ -7,7 +7,7 @@ import pytest
 
 from lego_slam.core.geometry import compose, relative, wrap_angle
 from lego_slam.posegraph import (
-    OptimizerParams,
+    OptimizerConfig,
     PoseGraph,
     PoseGraphError,
     format_g2o,
@@ -260,7 +260,7 @@ def test_kernels_are_consistent_with_their_weights():
 def test_params_validation():
     g = exact_graph(square_loop(), [])
     with pytest.raises(PoseGraphError, match="method"):
-        optimize(g, OptimizerParams(method="sgd"))
+        optimize(g, OptimizerConfig(method="sgd"))
     with pytest.raises(PoseGraphError, match="robust kernel"):
         optimize(g, kernel="tukey")
     with pytest.raises(PoseGraphError, match="kernel_width"):

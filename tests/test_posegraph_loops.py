@@ -11,12 +11,14 @@ from lego_slam.core.errors import RegistrationError
 from lego_slam.core.geometry import compose, relative, se2_to_matrix
 from lego_slam.posegraph import PoseGraph, PoseGraphError, optimize
 from lego_slam.posegraph.loop_closure import (
+    LoopMatchConfig,
+    LoopSearchConfig,
     add_loop_closures,
     icp_matcher,
     proximity_candidates,
     verify_candidates,
 )
-from lego_slam.posegraph.synthetic import manhattan_graph
+from lego_slam.posegraph.synthetic import ManhattanConfig, manhattan_graph
 
 
 def brute_force_pairs(p, r, gap, max_yaw=None, growth=0.0, cap=np.inf):
@@ -37,12 +39,14 @@ def test_candidates_match_brute_force():
     rng = np.random.default_rng(0)
     p = np.c_[rng.uniform(0, 10, (400, 2)), rng.uniform(-np.pi, np.pi, 400)]
     for r, gap, yaw in ((0.7, 5, None), (1.5, 50, 0.5)):
-        got = proximity_candidates(p, max_distance=r, min_index_gap=gap, max_yaw_difference=yaw)
+        search = LoopSearchConfig(max_distance=r, min_index_gap=gap, max_yaw_difference=yaw)
+        got = proximity_candidates(p, search)
         assert sorted(map(tuple, got.tolist())) == brute_force_pairs(p, r, gap, yaw)
         assert len(got) > 10 and np.all(np.diff(got[:, 1]) >= 0)
     # a radius that grows with the distance travelled between the two keyframes, capped
     q = np.c_[np.cumsum(rng.normal(0, 0.1, (300, 2)), axis=0), np.zeros(300)]
-    got = proximity_candidates(q, max_distance=0.3, min_index_gap=5, path_growth=0.02, max_radius=0.8)
+    growing = LoopSearchConfig(max_distance=0.3, min_index_gap=5, path_growth=0.02, max_radius=0.8)
+    got = proximity_candidates(q, growing)
     want = brute_force_pairs(q, 0.3, 5, growth=0.02, cap=0.8)
     assert sorted(map(tuple, got.tolist())) == want
     assert len(want) > len(brute_force_pairs(q, 0.3, 5)) > 0
@@ -51,17 +55,18 @@ def test_candidates_match_brute_force():
 def test_candidates_per_node_limit_newest_node_and_exclusions():
     rng = np.random.default_rng(1)
     p = np.c_[rng.uniform(0, 5, (300, 2)), np.zeros(300)]
-    full = proximity_candidates(p, max_distance=1.0, min_index_gap=10)
-    nearest = proximity_candidates(p, max_distance=1.0, min_index_gap=10, max_per_node=2)
+    search = LoopSearchConfig(max_distance=1.0, min_index_gap=10)
+    full = proximity_candidates(p, search)
+    nearest = proximity_candidates(p, LoopSearchConfig(max_distance=1.0, min_index_gap=10, max_per_node=2))
     for j in np.unique(full[:, 1]):
         mine = full[full[:, 1] == j]
         d = np.hypot(*(p[mine[:, 0], :2] - p[j, :2]).T)
         want = mine[np.argsort(d, kind="stable")[:2]]
         np.testing.assert_array_equal(nearest[nearest[:, 1] == j], want)
-    newest = proximity_candidates(p, max_distance=1.0, min_index_gap=10, nodes=[299])
+    newest = proximity_candidates(p, search, nodes=[299])
     np.testing.assert_array_equal(newest, full[full[:, 1] == 299])
     skip = {tuple(full[0])}
-    fewer = proximity_candidates(p, max_distance=1.0, min_index_gap=10, exclude=skip)
+    fewer = proximity_candidates(p, search, exclude=skip)
     assert len(fewer) == len(full) - 1 and tuple(full[0]) not in set(map(tuple, fewer.tolist()))
     with pytest.raises(PoseGraphError, match="shape"):
         proximity_candidates(np.zeros((4, 2)))
@@ -70,7 +75,7 @@ def test_candidates_per_node_limit_newest_node_and_exclusions():
 def test_fake_matcher_closes_the_loops():
     """Candidates from the drifted estimate, verified by a matcher that sees the truth."""
     rng = np.random.default_rng(2)
-    full, truth = manhattan_graph(200, rng, grid=5)
+    full, truth = manhattan_graph(200, rng, ManhattanConfig(grid=5))
     odo = PoseGraph()  # the same graph with the odometry edges only
     for p in full.poses:
         odo.add_node(p)
@@ -87,7 +92,9 @@ def test_fake_matcher_closes_the_loops():
         overlap = np.hypot(*true_rel[:2]) < 0.5  # scans overlap only when really close
         return compose(true_rel, rng.normal(0, [0.05, 0.05, 0.01])), info, overlap
 
-    cand = proximity_candidates(odo.poses, max_distance=1.5, min_index_gap=10, max_per_node=3)
+    cand = proximity_candidates(
+        odo.poses, LoopSearchConfig(max_distance=1.5, min_index_gap=10, max_per_node=3)
+    )
     closures = add_loop_closures(odo, cand, match)
     assert len(calls) == len(cand) and len(closures) == len(cand)
     np.testing.assert_allclose(calls[0][2], relative(odo.poses[cand[0, 0]], odo.poses[cand[0, 1]]))
@@ -133,17 +140,18 @@ def test_icp_matcher_adapts_an_icp_result():
         )
 
     scans = [np.full((5, 2), k, dtype=float) for k in range(3)]
-    match = icp_matcher(scans, icp=fake_icp, max_rmse=0.05)
+    match = icp_matcher(scans, LoopMatchConfig(max_rmse=0.05), icp=fake_icp)
     z, info, ok = match(0, 2, np.zeros(3))
     assert ok and seen["source"] is scans[2] and seen["target"] is scans[0]
     np.testing.assert_allclose(z, truth_rel, atol=1e-12)
     np.testing.assert_allclose(info, np.diag([1e4, 2.5e3, 1e6]), rtol=1e-9)
-    floored = icp_matcher(scans, icp=fake_icp, covariance_floor=np.diag([1e-4, 1e-4, 1e-6]))(
-        0, 2, np.zeros(3)
-    )
+    floor = LoopMatchConfig(covariance_floor=np.diag([1e-4, 1e-4, 1e-6]))
+    floored = icp_matcher(scans, floor, icp=fake_icp)(0, 2, np.zeros(3))
     np.testing.assert_allclose(floored[1], np.diag([5e3, 2e3, 5e5]), rtol=1e-9)
-    assert not icp_matcher(scans, icp=fake_icp, max_rmse=0.01)(0, 2, np.zeros(3))[2]
-    assert not icp_matcher(scans, icp=fake_icp, min_inlier_fraction=0.95)(0, 2, np.zeros(3))[2]
+    assert not icp_matcher(scans, LoopMatchConfig(max_rmse=0.01), icp=fake_icp)(0, 2, np.zeros(3))[2]
+    assert not icp_matcher(scans, LoopMatchConfig(min_inlier_fraction=0.95), icp=fake_icp)(0, 2, np.zeros(3))[
+        2
+    ]
 
 
 def test_icp_matcher_with_the_kit_icp_closes_a_loop_in_the_room():
@@ -161,8 +169,11 @@ def test_icp_matcher_with_the_kit_icp_closes_a_loop_in_the_room():
         odo.append(compose(odo[-1], z + [0.0, 0.0, 0.01] + rng.normal(0, [0.01, 0.01, 0.002])))
     odo = np.array(odo)
     graph = chain_graph(odo, information=np.diag([1e4, 1e4, 2.5e5]))
-    cand = proximity_candidates(graph.poses, max_distance=0.6, min_index_gap=30, max_per_node=2)
-    closures = add_loop_closures(graph, cand, icp_matcher(scans, max_rmse=0.05), max_correction=(1.0, 0.6))
+    cand = proximity_candidates(
+        graph.poses, LoopSearchConfig(max_distance=0.6, min_index_gap=30, max_per_node=2)
+    )
+    match = icp_matcher(scans, LoopMatchConfig(max_rmse=0.05))
+    closures = add_loop_closures(graph, cand, match, max_correction=(1.0, 0.6))
     ok = [c for c in closures if c.accepted]
     assert len(ok) >= 3
     for c in ok:  # every accepted ICP loop closure is right to a few centimetres

@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 from lego_slam.posegraph import optimize, read_g2o
-from lego_slam.posegraph.synthetic import add_false_loops, manhattan_graph
+from lego_slam.posegraph.synthetic import ManhattanConfig, add_false_loops, manhattan_graph
 
 INTEL = "posegraph/intel.g2o"
 
 
 @pytest.fixture(scope="module")
 def manhattan():
-    graph, truth = manhattan_graph(300, np.random.default_rng(0), grid=6)
+    graph, truth = manhattan_graph(300, np.random.default_rng(0), ManhattanConfig(grid=6))
     return graph, truth
 
 

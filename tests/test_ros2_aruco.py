@@ -14,7 +14,7 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 from lego_slam.core import data  # noqa: E402
 from lego_slam.core.geometry import transform_from_pos_quat  # noqa: E402
 from lego_slam.io import open_recording  # noqa: E402
-from lego_slam.marker_slam import BundleOptions, build_map, map_error, observe_recording, true_map  # noqa: E402
+from lego_slam.marker_slam import build_marker_map, map_error, observe_recording, true_map  # noqa: E402
 from lego_slam.ros2.aruco_node import ArucoSlamNode  # noqa: E402
 from lego_slam.ros2.bag_player import BagPlayer  # noqa: E402
 from lego_slam.ros2.harness import LiveSession  # noqa: E402
@@ -53,7 +53,7 @@ def test_live_marker_map_equals_offline():
     for field in ("stamps", "frame", "ids", "corners", "T_cam_m", "error", "ambiguous", "T_base_cam"):
         np.testing.assert_array_equal(getattr(live_obs, field), getattr(obs, field), err_msg=field)
     # ... hence the offline (lego-slam markers) map, published as a MarkerArray in the first marker's frame
-    ref = build_map(obs, BundleOptions()).map
+    ref = build_marker_map(obs).map
     live = _markers(arrays[-1])
     assert sorted(live) == sorted(int(i) for i in ref.ids) and len(live) == 48
     for i, T in ref.as_dict().items():

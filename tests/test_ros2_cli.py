@@ -98,9 +98,9 @@ def test_cli_lists_the_library_defaults(kind, capsys):
     assert main(["ros", kind, "--list"] + (["x"] if kind == "play" else [])) == 0
     out = capsys.readouterr().out
     if kind == "icp":
-        from lego_slam.icp.odometry import OdometryConfig
+        from lego_slam.icp.odometry import LidarOdometryConfig
 
-        assert f"voxel: {OdometryConfig().voxel!r}" in out and "mode: 'scan2map'" in out
+        assert f"voxel: {LidarOdometryConfig().voxel!r}" in out and "mode: 'scan2map'" in out
     elif kind == "map":
         assert "resolution: 0.05" in out and "size: [20.0, 20.0]" in out
     elif kind == "aruco":

@@ -14,7 +14,16 @@ require_ros()
 from nav_msgs.msg import OccupancyGrid  # noqa: E402
 
 from lego_slam.core import data  # noqa: E402
-from lego_slam.grid import GridSpec, SensorModel, build_map, scan_poses, score_map, visible_truth, world_map  # noqa: E402
+from lego_slam.grid import (  # noqa: E402
+    GridSpec,
+    MappingConfig,
+    SensorModel,
+    build_map,
+    scan_poses,
+    score_map,
+    visible_truth,
+    world_map,
+)
 from lego_slam.io import open_recording  # noqa: E402
 from lego_slam.io.types import ScanStream  # noqa: E402
 from lego_slam.ros2.bag_player import BagPlayer  # noqa: E402
@@ -38,7 +47,7 @@ def offline():
                      time_increment=s.time_increment)  # fmt: skip
     start, end = scan_poses(rec.ground_truth, sub, rec.tf.lookup("base_link", s.frame_id))
     spec = GridSpec.centred((20.0, 20.0), 0.05, frame_id="map")
-    res = build_map(sub, start, poses_end=end, spec=spec, model=SensorModel())
+    res = build_map(sub, start, poses_end=end, config=MappingConfig(spec=spec, model=SensorModel()))
     truth = visible_truth(world_map(load_world(data.path("worlds/room.yaml")), spec), spec, start[::5],
                           SensorModel().max_range)  # fmt: skip
     return {"occ": res.occupancy, "n": n, "last": float(sub.stamps[res.integrated][-1]), "truth": truth}

@@ -11,7 +11,7 @@ from ros2_support import require_ros
 
 from lego_slam.core import data
 from lego_slam.core.errors import LegoSlamError
-from lego_slam.icp.odometry import LidarOdometry, OdometryConfig, lidar_odometry, odom_at
+from lego_slam.icp.odometry import LidarOdometry, LidarOdometryConfig, lidar_odometry, odom_at
 from lego_slam.io import open_recording
 from lego_slam.io.types import OdometryStream, ScanStream
 from lego_slam.ros2.entry import node_defaults, parse_param
@@ -47,7 +47,7 @@ def test_incremental_equals_offline_scan2map(room_loop):
     sub = _head(room_loop.scan(), 400)  # 40 s: the first loop corner, ~20 keyframes
     mount = room_loop.tf.lookup("base_link", "laser")
     off = lidar_odometry(sub, odom_poses=odom_at(room_loop.odom(), sub.stamps), mount=mount)
-    poses, live = _live(room_loop, sub, OdometryConfig())
+    poses, live = _live(room_loop, sub, LidarOdometryConfig())
     assert poses.shape == off.poses.shape == (400, 3)
     np.testing.assert_array_equal(poses, off.poses)
     assert live.n_keyframes == off.n_keyframes and live.n_fallbacks == int(off.fallback.sum())
@@ -55,7 +55,7 @@ def test_incremental_equals_offline_scan2map(room_loop):
 
 def test_incremental_equals_offline_scan2scan_constant_velocity(room_loop):
     sub = _head(room_loop.scan(), 120)
-    cfg = OdometryConfig(mode="scan2scan", prior="constant_velocity")
+    cfg = LidarOdometryConfig(mode="scan2scan", prior="constant_velocity")
     off = lidar_odometry(sub, mount=room_loop.tf.lookup("base_link", "laser"), config=cfg)
     poses, _ = _live(room_loop, sub, cfg, use_odom=False)
     np.testing.assert_array_equal(poses, off.poses)
@@ -76,7 +76,7 @@ def test_incremental_equals_offline_with_options(room_loop, options):
     from dataclasses import replace
 
     sub = _head(room_loop.scan(), 150)
-    cfg = replace(OdometryConfig(), **options)
+    cfg = replace(LidarOdometryConfig(), **options)
     mount = room_loop.tf.lookup("base_link", "laser")
     off = lidar_odometry(sub, odom_poses=odom_at(room_loop.odom(), sub.stamps), mount=mount, config=cfg)
     poses, _ = _live(room_loop, sub, cfg)
@@ -118,7 +118,7 @@ def test_odom_buffer_unwraps_exactly_like_numpy_on_wild_yaw():
 
 
 def test_parameters_round_trip_and_validate():
-    cfg = OdometryConfig()
+    cfg = LidarOdometryConfig()
     assert odometry_config(odometry_defaults(cfg)) == cfg
     as_ros = {k: list(v) if isinstance(v, tuple) else v for k, v in odometry_defaults(cfg).items()}
     assert odometry_config(as_ros) == cfg  # array parameters come back as lists

@@ -98,11 +98,38 @@ def test_bundled_data_stays_under_40_mb():
     assert total < 40e6
 
 
+def _fields(msg) -> list:
+    """A message flattened to its leaf values, in field order (numbers, strings, arrays)."""
+    if hasattr(msg, "__dataclass_fields__"):
+        return [v for name in msg.__dataclass_fields__ for v in _fields(getattr(msg, name))]
+    if isinstance(msg, (list, tuple)):
+        return [v for item in msg for v in _fields(item)]
+    return [msg]
+
+
+def _same_values(a: list, b: list, atol: float) -> bool:
+    if len(a) != len(b):
+        return False
+    for x, y in zip(a, b):
+        if isinstance(x, (float, np.floating, np.ndarray)) or isinstance(y, (float, np.floating, np.ndarray)):
+            x, y = np.asarray(x), np.asarray(y)
+            if x.shape != y.shape or not np.allclose(x, y, rtol=0.0, atol=atol, equal_nan=True):
+                return False
+        elif x != y:
+            return False
+    return True
+
+
 @pytest.mark.parametrize("name", ["room_spin"])
 def test_bundled_bag_is_what_its_command_makes(world, tmp_path, name):
-    # same seed -> same messages: the bundled bag is reproducible by the current code
-    # (the camera is left out here for speed; it draws from its own random streams)
-    from rosbags.highlevel import AnyReader
+    """Same seed -> same messages: the bundled bag is reproducible by the current code.
+
+    Integers, strings, stamps and sensor readings must be equal; poses computed
+    with ``sin``/``cos`` may differ in the last bit between CPUs (numpy's SIMD
+    paths for AVX2 and AVX-512 round differently), so floats are compared to
+    1e-12. The camera is left out for speed; it draws from its own random streams.
+    """
+    from rosbags.highlevel import AnyReader  # slow to import
 
     from lego_slam.sim.record import simulate, write_bag
 
@@ -115,7 +142,18 @@ def test_bundled_bag_is_what_its_command_makes(world, tmp_path, name):
         with AnyReader([p]) as reader:
             for conn, t, raw in reader.messages():
                 if not conn.topic.startswith("/camera"):
-                    out.setdefault(conn.topic, []).append((t, bytes(raw)))
+                    out.setdefault(conn.topic, []).append((t, _fields(reader.deserialize(raw, conn.msgtype))))
         return out
 
-    assert messages(fresh) == messages(path)
+    got, want = messages(fresh), messages(path)
+    assert sorted(got) == sorted(want)
+    for topic in want:
+        assert [t for t, _ in got[topic]] == [t for t, _ in want[topic]], topic
+        differ = [
+            k
+            for k, ((_, a), (_, b)) in enumerate(zip(got[topic], want[topic]))
+            if not _same_values(a, b, 1e-12)
+        ]
+        assert differ == [], f"{topic}: {len(differ)} messages differ, first at {differ[:1]}"
+    # the comparison can fail: a pose off by a micrometre is caught
+    assert not _same_values([1.0], [1.0 + 1e-6], 1e-12)

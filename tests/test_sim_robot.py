@@ -17,7 +17,7 @@ from lego_slam.sim.robot import (
     simulate_gyro,
 )
 from lego_slam.sim.scenarios import make_scenario
-from lego_slam.sim.teleop import TeleopDriver, TeleopParams
+from lego_slam.sim.teleop import TeleopConfig, TeleopDriver
 from lego_slam.sim.world import load_world
 
 PERFECT = RobotParams(left_radius_error=0.0, right_radius_error=0.0, track_error=0.0, slip_std=0.0)
@@ -78,7 +78,7 @@ def _loop(seed=0):
     rng = np.random.default_rng(seed)
     sc = make_scenario(world, "loop", rng)
     log = simulate_drive(
-        world.robot, TeleopDriver(sc.plan, TeleopParams.from_robot(world.robot)), sc.start, rng
+        world.robot, TeleopDriver(sc.plan, TeleopConfig.from_robot(world.robot)), sc.start, rng
     )
     return world, sc, log
 
@@ -145,7 +145,7 @@ def test_spin_scenario_turns_a_bit_more_than_once():
     rng = np.random.default_rng(0)
     sc = make_scenario(world, "spin", rng)
     log = simulate_drive(
-        world.robot, TeleopDriver(sc.plan, TeleopParams.from_robot(world.robot)), sc.start, rng
+        world.robot, TeleopDriver(sc.plan, TeleopConfig.from_robot(world.robot)), sc.start, rng
     )
     turned = np.degrees(log.poses[-1, 2] - log.poses[0, 2])
     assert 360 < turned < 400

@@ -36,17 +36,20 @@ How well a single marker's tilt can be known at all is worked out in
 ``σ_θ = 2 σ Z² / (f s²)`` for corner noise ``σ`` px, distance ``Z``, focal
 ``f`` px and side ``s``; face-on, the width-to-height ratio makes it worse.
 
-Modules: :mod:`.detect` (detector, dictionaries), :mod:`.refine` (edge-line
-corner refinement), :mod:`.edges` (corners from every black/white edge of a
-decoded marker, ``refinement="edges"``), :mod:`.pose` (IPPE poses,
-covariance, frames), :mod:`.accuracy` (pose error against the simulator's
-ground truth, the tilt floor).
+Modules: :mod:`.dictionary` (OpenCV's dictionaries by name), :mod:`.detect`
+(detector), :mod:`.refine` (edge-line corner refinement), :mod:`.edges`
+(corners from every black/white edge of a decoded marker,
+``refinement="edges"``), :mod:`.pose` (IPPE poses, covariance, frames),
+:mod:`.accuracy` (pose error against the simulator's ground truth, the tilt
+floor).
 """
 
-from .detect import REFINEMENT, MarkerDetection, MarkerDetector, dictionary_names, get_dictionary
-from .edges import refine_corners_edges
+from .detect import REFINEMENT, MarkerDetection, MarkerDetector
+from .dictionary import dictionary_names, get_dictionary
+from .edges import EdgeFitConfig, refine_corners_edges
 from .pose import (
     MarkerPose,
+    PoseConfig,
     camera_in_marker,
     camera_mount,
     estimate_pose,
@@ -58,9 +61,11 @@ from .refine import refine_corners_lines
 
 __all__ = [
     "REFINEMENT",
+    "EdgeFitConfig",
     "MarkerDetection",
     "MarkerDetector",
     "MarkerPose",
+    "PoseConfig",
     "camera_in_marker",
     "camera_mount",
     "dictionary_names",

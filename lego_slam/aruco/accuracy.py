@@ -1,4 +1,4 @@
-"""How accurate is one marker's pose?  Measured on simulated frames with known ground truth.
+"""How accurate is one marker's pose?  Simulated frames with known ground truth.
 
 The camera is put at a chosen distance and viewing angle in front of a
 marker of the world, a frame is rendered with the simulator's camera
@@ -9,11 +9,14 @@ gamma), the marker is detected and its pose compared with the truth.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from ..camera import CameraModel
 from ..core.geometry import invert_transform, make_transform, rotation_angle
+from ..sim.camera import decode_jpeg, encode_jpeg, render_frame
 from .detect import MarkerDetector
 from .pose import estimate_pose, marker_object_points
 
@@ -92,19 +95,44 @@ def pose_error(T_true: np.ndarray, T_est: np.ndarray) -> tuple[float, float]:
     return dp, da
 
 
+@dataclass(frozen=True)
+class SweepConfig:
+    """The viewpoints and frames of :func:`accuracy_sweep`.
+
+    Attributes
+    ----------
+    distances : sequence of float
+        Camera–marker distances, metres.
+    angles : sequence of float
+        Viewing angles, degrees (see :func:`viewpoint`); every distance is tried at every angle.
+    repeats : int
+        Frames per grid point (different noise).
+    use_prior : bool
+        Disambiguate with a prior ``prior_error_deg`` away from the truth,
+        standing for a prediction from the previous frame or a marker map.
+    prior_error_deg : float
+        Rotation between the prior and the true pose, degrees (about a random axis).
+    jpeg_quality : int or None
+        Pass every frame through JPEG at this quality first (the bags'
+        ``CompressedImage`` stream uses 85); None: no compression.
+    """
+
+    distances: Sequence[float]
+    angles: Sequence[float]
+    repeats: int = 1
+    use_prior: bool = True
+    prior_error_deg: float = 10.0
+    jpeg_quality: int | None = None
+
+
 def accuracy_sweep(
     world,
     params,
     marker_id: int,
-    distances: Sequence[float],
-    angles: Sequence[float],
+    sweep: SweepConfig,
     rng: np.random.Generator,
     *,
-    repeats: int = 1,
     detector: MarkerDetector | None = None,
-    use_prior: bool = True,
-    prior_error_deg: float = 10.0,
-    jpeg_quality: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Pose error of marker ``marker_id`` over a grid of distances and viewing angles.
 
@@ -112,17 +140,14 @@ def accuracy_sweep(
     ----------
     world : :class:`lego_slam.sim.world.World`
     params : :class:`lego_slam.sim.camera.CameraParams`
-    distances : metres; angles : degrees (see :func:`viewpoint`)
+    marker_id : int
+        The marker of ``world`` looked at.
+    sweep : SweepConfig
+        Distances, angles, frames per viewpoint, prior, JPEG compression.
     rng : numpy.random.Generator
         Sensor noise of the rendered frames (and the prior's perturbation).
-    repeats : int
-        Frames per grid point (different noise).
-    use_prior : bool
-        Disambiguate with a prior ``prior_error_deg`` away from the truth,
-        standing for a prediction from the previous frame or a marker map.
-    jpeg_quality : int, optional
-        Pass every frame through JPEG at this quality first (the bags'
-        ``CompressedImage`` stream uses 85).
+    detector : MarkerDetector, optional
+        Default ``MarkerDetector`` of the marker's dictionary.
 
     Returns
     -------
@@ -132,8 +157,6 @@ def accuracy_sweep(
     (px, RMS distance of the detected corners from the true corners projected
     through the lens); NaN where not detected.
     """
-    from ..sim.camera import decode_jpeg, encode_jpeg, render_frame
-
     marker = next((m for m in world.markers if m.id == marker_id), None)
     if marker is None:
         raise KeyError(f"world has no marker {marker_id}")
@@ -141,24 +164,24 @@ def accuracy_sweep(
     det = detector or MarkerDetector(marker.dictionary)
     obj = marker_object_points(marker.size)
     rows = []
-    for d in distances:
-        for a in angles:
+    for d in sweep.distances:
+        for a in sweep.angles:
             T_map_opt = viewpoint(marker.T_map_marker, d, a)
             truth = invert_transform(T_map_opt) @ marker.T_map_marker
             true_corners = camera.project(obj @ truth[:3, :3].T + truth[:3, 3])
-            for _ in range(repeats):
+            for _ in range(sweep.repeats):
                 frame = render_frame(world, T_map_opt, params, rng)
-                if jpeg_quality is not None:
-                    frame = decode_jpeg(encode_jpeg(frame, int(jpeg_quality)))
+                if sweep.jpeg_quality is not None:
+                    frame = decode_jpeg(encode_jpeg(frame, int(sweep.jpeg_quality)))
                 found = det.detect(frame)
                 hit = np.flatnonzero(found.ids == marker_id)
                 if hit.size == 0:
                     rows.append((d, a, False, np.nan, np.nan, False, np.nan, np.nan, np.nan))
                     continue
                 prior = None
-                if use_prior:
+                if sweep.use_prior:
                     axis = rng.normal(size=3)
-                    axis *= np.radians(prior_error_deg) / np.linalg.norm(axis)
+                    axis *= np.radians(sweep.prior_error_deg) / np.linalg.norm(axis)
                     prior = truth @ make_transform(_rodrigues(axis))
                 p = estimate_pose(
                     found.corners[hit[0]], marker.size, camera, marker_id=marker_id, prior=prior
@@ -184,6 +207,4 @@ def accuracy_sweep(
 
 
 def _rodrigues(v: np.ndarray) -> np.ndarray:
-    import cv2
-
     return cv2.Rodrigues(np.asarray(v, dtype=np.float64).reshape(3))[0]

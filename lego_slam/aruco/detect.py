@@ -1,4 +1,4 @@
-"""ArUco detection with :class:`cv2.aruco.ArucoDetector`: dictionaries, settings, corners.
+"""ArUco detection with :class:`cv2.aruco.ArucoDetector`: settings and corners.
 
 Corners come in OpenCV's order: top-left, top-right, bottom-right,
 bottom-left as printed on the marker, pixels with ``(0, 0)`` the centre of
@@ -13,7 +13,8 @@ import cv2
 import numpy as np
 
 from ..core.errors import MarkerError
-from .edges import refine_corners_edges
+from .dictionary import get_dictionary
+from .edges import EdgeFitConfig, refine_corners_edges
 from .refine import refine_corners_lines
 
 REFINEMENT = {
@@ -24,21 +25,6 @@ REFINEMENT = {
     "contour": cv2.aruco.CORNER_REFINE_CONTOUR,
     "apriltag": cv2.aruco.CORNER_REFINE_APRILTAG,
 }
-
-
-def dictionary_names() -> list[str]:
-    """Names of OpenCV's predefined dictionaries (``"DICT_6X6_250"``, ...)."""
-    return sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_") and n == n.upper())
-
-
-def get_dictionary(name: str) -> cv2.aruco.Dictionary:
-    """A predefined dictionary by name; raises :class:`MarkerError` listing the valid names."""
-    key = str(name).strip().upper()
-    if not key.startswith("DICT_"):
-        key = "DICT_" + key
-    if key not in dictionary_names():
-        raise MarkerError(f"unknown ArUco dictionary {name!r}; known: {', '.join(dictionary_names())}")
-    return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, key))
 
 
 @dataclass
@@ -151,14 +137,9 @@ class MarkerDetector:
                 refined[failed] = refine_corners_lines(gray, sub, cells=cells, gamma=self.gamma, limit=0.7)
             c = refined
             if self.refinement == "edges":
+                fit = EdgeFitConfig(gamma=self.gamma, inner_offsets=self.edge_offsets)
                 c, _ = refine_corners_edges(
-                    gray,
-                    c,
-                    ids.ravel(),
-                    self.dictionary_name,
-                    camera=self.camera,
-                    gamma=self.gamma,
-                    inner_offsets=self.edge_offsets,
+                    gray, c, ids.ravel(), self.dictionary_name, camera=self.camera, config=fit
                 )
         return MarkerDetection(
             np.zeros(0, np.int32) if ids is None else ids.ravel().astype(np.int32), c, len(rejected), r

@@ -10,9 +10,9 @@ point-to-line least-squares fit, Huber-weighted against blur, JPEG ringing
 and a neighbour's edge).  The four corners are the fitted homography applied
 to the corners of the square.
 
-Why bother: with the outer sides only, a 12 cm marker face-on at 2 m has its
-tilt measured by corner shifts of a few hundredths of a pixel (see
-``docs/benchmarks/aruco.md``).  The inner edges add 2–4 times as many edge
+Why bother: with the outer sides only, a small marker seen face-on from afar
+has its tilt measured by corner shifts of a small fraction of a pixel (see
+``docs/benchmarks/aruco.md``).  The inner edges add several times as many edge
 points, spread over the marker, and their pixel phases differ, so errors that
 depend on where an edge falls within a pixel (aliasing) average out instead
 of adding up.
@@ -30,9 +30,37 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .dictionary import get_dictionary
+
 JUNCTION = 0.25  # cells left unsampled next to a perpendicular boundary
 TAPS = 15
 UNIT_CORNERS = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])  # TL, TR, BR, BL
+
+
+@dataclass(frozen=True)
+class EdgeFitConfig:
+    """Settings of :func:`refine_corners_edges`.
+
+    Attributes
+    ----------
+    gamma : float
+        Encoding gamma of the image (intensities are linearised with it); 1.0 for linear images.
+    passes : int
+        Re-sampling passes of the edge profiles around the current fit.
+    iterations : int
+        Gauss–Newton steps per pass.
+    inner_offsets : bool
+        Give every straight run of inner edge a free offset across it, so that only its
+        direction counts (the outer sides keep their positions): robust to edge-position
+        errors that differ from edge to edge (printer dot gain, the simulator's
+        quantisation of edges lying along the pixel grid), at the price of the information
+        in the inner edges' positions.
+    """
+
+    gamma: float = 1.0
+    passes: int = 2
+    iterations: int = 1
+    inner_offsets: bool = False
 
 
 @dataclass(frozen=True)
@@ -62,8 +90,6 @@ class EdgeModel:
 
 def marker_grid(dictionary: str, marker_id: int) -> np.ndarray:
     """(cells + 2, cells + 2) float: the marker's cells (1 white, 0 black) inside a one-cell white margin."""
-    from .detect import get_dictionary
-
     d = get_dictionary(dictionary)
     cells = d.markerSize + 2
     img = cv2.aruco.generateImageMarker(d, int(marker_id), cells, borderBits=1)
@@ -131,10 +157,7 @@ def refine_corners_edges(
     dictionary: str,
     *,
     camera=None,
-    gamma: float = 1.0,
-    passes: int = 2,
-    iterations: int = 1,
-    inner_offsets: bool = False,
+    config: EdgeFitConfig | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Corners of decoded markers from a homography fitted to all their black/white edges.
 
@@ -149,16 +172,9 @@ def refine_corners_edges(
         Dictionary name, e.g. ``"DICT_4X4_100"``.
     camera : CameraModel or None
         Lens of ``gray``: the fit is made in undistorted coordinates.  None: in pixels.
-    gamma : float
-        Encoding gamma of ``gray`` (intensities are linearised with it).
-    passes, iterations : int
-        Re-sampling passes around the current fit, and Gauss–Newton steps per pass.
-    inner_offsets : bool
-        Give every straight run of inner edge a free offset across it, so that only its
-        direction counts (the outer sides keep their positions): robust to edge-position
-        errors that differ from edge to edge (printer dot gain, the simulator's
-        quantisation of edges lying along the pixel grid), at the price of the information
-        in the inner edges' positions.
+    config : EdgeFitConfig, optional
+        Gamma of ``gray``, passes and Gauss–Newton steps, free inner-edge offsets
+        (default ``EdgeFitConfig()``: linear image, 2 passes of 1 step).
 
     Returns
     -------
@@ -169,6 +185,7 @@ def refine_corners_edges(
         Robust RMS of the edge residuals, pixels (NaN where the fit failed): the
         noise of one edge point, for weighting.
     """
+    config = config or EdgeFitConfig()
     quads = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
     ids = np.asarray(ids).ravel()
     n = len(quads)
@@ -185,7 +202,7 @@ def refine_corners_edges(
     if not usable.any():
         return out, sigma
     idx = np.flatnonzero(usable)
-    lut = (255.0 * (np.arange(256) / 255.0) ** float(gamma)).astype(np.float32)
+    lut = (255.0 * (np.arange(256) / 255.0) ** float(config.gamma)).astype(np.float32)
     img = cv2.LUT(np.ascontiguousarray(gray, dtype=np.uint8), lut)
     lens = _Lens(camera)
     counts = np.array([len(models[i].points) for i in idx])
@@ -196,7 +213,7 @@ def refine_corners_edges(
     run = np.concatenate(
         [models[i].run + o for i, o in zip(idx, np.concatenate([[0], np.cumsum(nruns)[:-1]]))]
     )
-    inner = np.concatenate([models[i].inner for i in idx]) if inner_offsets else np.zeros(len(P), bool)
+    inner = np.concatenate([models[i].inner for i in idx]) if config.inner_offsets else np.zeros(len(P), bool)
     owner = np.repeat(np.arange(len(idx)), counts)
     # conditioned homographies: centred unit square -> (x - centre) / scale in the fit's coordinates
     q0 = lens.to_plane(quads[idx].reshape(-1, 2)).reshape(-1, 4, 2)
@@ -204,15 +221,14 @@ def refine_corners_edges(
     scale = np.linalg.norm(np.roll(q0, -1, axis=1) - q0, axis=2).mean(axis=1)
     Hc = _homographies(UNIT_CORNERS - 0.5, (q0 - centre[:, None]) / scale[:, None, None])
     px_per_unit = lens.pixels_per_unit(centre) * scale  # fit units -> pixels, per marker
+    samples = _Samples(P, N, owner, start, run, inner, centre, scale, px_per_unit, cells)
     cell_px = side_px[idx].mean(axis=1) / cells
     ok = np.ones(len(idx), bool)
     res_sigma = np.full(len(idx), np.nan)
-    for _ in range(passes):
-        target, valid, weight = _measure(img, lens, Hc, P, N, owner, centre, scale, cells, start)
-        for _ in range(iterations):
-            Hc, res_sigma = _gauss_newton(
-                Hc, P, N, owner, target, valid, weight, start, px_per_unit, run, inner
-            )
+    for _ in range(config.passes):
+        target, valid, weight = _measure(img, lens, Hc, samples)
+        for _ in range(config.iterations):
+            Hc, res_sigma = _gauss_newton(Hc, samples, target, valid, weight)
         enough = np.add.reduceat(valid.astype(int), start) >= 0.5 * counts
         ok &= enough
     unit = np.broadcast_to(UNIT_CORNERS - 0.5, (len(idx), 4, 2))
@@ -225,6 +241,46 @@ def refine_corners_edges(
     out[idx[ok]] = fitted[ok]
     sigma[idx[ok]] = res_sigma[ok]
     return out, sigma
+
+
+@dataclass(frozen=True)
+class _Samples:
+    """The edge samples of all the markers fitted at once: ``S`` samples of ``M`` markers.
+
+    Attributes
+    ----------
+    points : (S, 2) float
+        Model points on the centred unit square (:class:`EdgeModel` points − 0.5).
+    normals : (S, 2) float
+        Model normals, towards the lighter side.
+    owner : (S,) int
+        Marker (0..M-1) of each sample.
+    start : (M,) int
+        Index of each marker's first sample (for ``np.add.reduceat``).
+    run : (S,) int
+        Straight run of boundary of each sample, numbered over all markers.
+    inner : (S,) bool
+        Samples whose run has a free offset (``inner_offsets``).
+    centre : (M, 2) float
+        Conditioning of each marker's homography: the centre of its starting corners...
+    scale : (M,) float
+        ...and their mean side, in the fit's coordinates.
+    px_per_unit : (M,) float
+        Pixels per fit unit of each marker.
+    cells : int
+        Cells across the black square.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    owner: np.ndarray
+    start: np.ndarray
+    run: np.ndarray
+    inner: np.ndarray
+    centre: np.ndarray
+    scale: np.ndarray
+    px_per_unit: np.ndarray
+    cells: int
 
 
 class _Lens:
@@ -282,8 +338,13 @@ def _apply(H: np.ndarray, P: np.ndarray) -> np.ndarray:
     return np.stack([u, v], axis=-1)
 
 
-def _measure(img, lens, Hc, P, N, owner, centre, scale, cell_count, start):
-    """Edge points found across every model edge: (S, 2) targets in fit units, validity, weights."""
+def _measure(img: np.ndarray, lens: _Lens, Hc: np.ndarray, samples: _Samples):
+    """Edge points found across every model edge: (S, 2) targets in fit units, validity, weights.
+
+    ``img`` is the linearised image, ``Hc`` (M, 3, 3) the current conditioned homographies.
+    """
+    P, N, owner, start = samples.points, samples.normals, samples.owner, samples.start
+    centre, scale, cell_count = samples.centre, samples.scale, samples.cells
     H = Hc[owner]
     uv = _apply(H, P)
     xy = uv * scale[owner, None] + centre[owner]
@@ -332,8 +393,15 @@ def _centre_runs(values, run, inner, W):
     return out if values.ndim == 2 else out[:, 0]
 
 
-def _gauss_newton(Hc, P, N, owner, target, valid, weight, start, px_per_unit, run, inner):
-    """One Huber-weighted Gauss–Newton step of the point-to-line fit; returns Hc and residual sigma (px)."""
+def _gauss_newton(
+    Hc: np.ndarray, samples: _Samples, target: np.ndarray, valid: np.ndarray, weight: np.ndarray
+):
+    """One Huber-weighted Gauss–Newton step of the point-to-line fit; returns Hc and residual sigma (px).
+
+    ``target``, ``valid``, ``weight`` (S, ...) are what :func:`_measure` found.
+    """
+    P, N, owner, start = samples.points, samples.normals, samples.owner, samples.start
+    px_per_unit, run, inner = samples.px_per_unit, samples.run, samples.inner
     H = Hc[owner]
     X, Y = P[:, 0], P[:, 1]
     w = H[:, 2, 0] * X + H[:, 2, 1] * Y + 1.0

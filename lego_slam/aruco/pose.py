@@ -111,6 +111,25 @@ class MarkerPose:
         return float(np.linalg.norm(self.T_cam_m[:3, 3]))
 
 
+@dataclass(frozen=True)
+class PoseConfig:
+    """Settings of :func:`estimate_pose` and :func:`estimate_poses`.
+
+    Attributes
+    ----------
+    ambiguity_threshold : float
+        ``error / error_alt`` above which the pose is flagged ambiguous.
+    corner_sigma : float
+        Corner noise, pixels, assumed for :attr:`MarkerPose.covariance`.
+    refine : bool
+        Polish both IPPE solutions by minimising the reprojection error.
+    """
+
+    ambiguity_threshold: float = 0.5
+    corner_sigma: float = 0.1
+    refine: bool = True
+
+
 def _rt_to_T(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
     # Listing 2 of the report: rvec --Rodrigues--> R; T = [R t; 0 1]
     R, _ = cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3))
@@ -123,19 +142,17 @@ def estimate_pose(
     camera: CameraModel,
     *,
     marker_id: int = -1,
-    ambiguity_threshold: float = 0.5,
     prior: np.ndarray | None = None,
-    corner_sigma: float = 0.1,
-    refine: bool = True,
+    config: PoseConfig | None = None,
 ) -> MarkerPose:
     """Pose of one square marker from its four corners (IPPE_SQUARE, then Gauss–Newton).
 
     IPPE solves the pose in closed form from the marker's homography; it is
     not the pose that minimises the reprojection error, and near face-on it
-    can be several degrees off (2.8 degrees median at 0.5 m for 0.1 px corner
-    noise).  Each of its two solutions is therefore polished with
-    ``cv2.solvePnPRefineVVS`` (Gauss–Newton on the reprojection error, as
-    accurate as ``solvePnPRefineLM`` here and three times faster) before they are compared.
+    can be several degrees off (``docs/benchmarks/aruco.md``).  Each of its
+    two solutions is therefore polished with ``cv2.solvePnPRefineVVS``
+    (Gauss–Newton on the reprojection error; as accurate as
+    ``solvePnPRefineLM`` here, and faster) before they are compared.
 
     Parameters
     ----------
@@ -144,15 +161,14 @@ def estimate_pose(
         Marker side, metres.
     camera : CameraModel
         Intrinsics and distortion of that image (``camera.rectified()`` for rectified images).
-    ambiguity_threshold : float
-        ``error / error_alt`` above which the pose is flagged ambiguous.
+    marker_id : int
+        Id recorded in the pose (and named in error messages).
     prior : (4, 4) float, optional
         Expected ``T_cam_m``; an ambiguous pose takes the solution closest to it in rotation.
-    corner_sigma : float
-        Corner noise, pixels, assumed for :attr:`MarkerPose.covariance`.
-    refine : bool
-        Polish both IPPE solutions by minimising the reprojection error.
+    config : PoseConfig, optional
+        Ambiguity threshold, corner noise for the covariance, refinement (default ``PoseConfig()``).
     """
+    config = config or PoseConfig()
     img = np.asarray(corners, dtype=np.float64).reshape(4, 2)
     obj = marker_object_points(size)
     n, rvecs, tvecs, errs = cv2.solvePnPGeneric(obj, img, camera.K, camera.D, flags=cv2.SOLVEPNP_IPPE_SQUARE)
@@ -160,7 +176,7 @@ def estimate_pose(
         raise MarkerError(f"marker {marker_id}: IPPE found no pose for corners {img.tolist()}")
     rvecs, tvecs = list(rvecs[:n]), list(tvecs[:n])
     errs = np.array([_rms(obj, img, r, t, camera) for r, t in zip(rvecs, tvecs)])
-    if refine:
+    if config.refine:
         # polish the better solution, and the other one when it could compete
         first = int(np.argmin(errs))
         for i in range(n):
@@ -180,7 +196,7 @@ def estimate_pose(
     # two solutions that explain the corners equally well and really differ (after refinement
     # both may have settled in the same minimum: then there is nothing to choose)
     apart = n >= 2 and np.degrees(rotation_angle(Ts[best][:3, :3].T @ Ts[alt][:3, :3])) > 1.0
-    ambiguous = bool(ratio > ambiguity_threshold and apart)
+    ambiguous = bool(ratio > config.ambiguity_threshold and apart)
     if ambiguous and prior is not None and n >= 2:
         Rp = np.asarray(prior, dtype=np.float64)[:3, :3]
         d = [rotation_angle(Rp.T @ Ts[i][:3, :3]) for i in (best, alt)]
@@ -195,7 +211,7 @@ def estimate_pose(
         ratio,
         Ts[alt],
         e_alt,
-        float(corner_sigma),
+        float(config.corner_sigma),
         camera,
     )
 
@@ -237,15 +253,15 @@ def estimate_poses(
     sizes: float | Mapping[int, float],
     camera: CameraModel,
     *,
-    ambiguity_threshold: float = 0.5,
     priors: Mapping[int, np.ndarray] | None = None,
-    corner_sigma: float = 0.1,
+    config: PoseConfig | None = None,
 ) -> list[MarkerPose]:
     """Pose of every detected marker (the report's Listing 2, one ``T_cam_m`` per id).
 
     ``sizes`` is one side length for all markers or a mapping id → side
     (metres); markers whose id is not in the mapping get no pose.
-    ``priors`` maps ids to expected ``T_cam_m`` (see :func:`estimate_pose`).
+    ``priors`` maps ids to expected ``T_cam_m``; ``config`` is passed on
+    (see :func:`estimate_pose`).
     """
     out = []
     for mid, c in zip(detection.ids.tolist(), detection.corners):
@@ -256,17 +272,7 @@ def estimate_poses(
         else:
             s = sizes
         prior = None if priors is None else priors.get(mid)
-        out.append(
-            estimate_pose(
-                c,
-                s,
-                camera,
-                marker_id=mid,
-                ambiguity_threshold=ambiguity_threshold,
-                prior=prior,
-                corner_sigma=corner_sigma,
-            )
-        )
+        out.append(estimate_pose(c, s, camera, marker_id=mid, prior=prior, config=config))
     return out
 
 

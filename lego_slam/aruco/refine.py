@@ -2,10 +2,10 @@
 
 OpenCV's ``CORNER_REFINE_SUBPIX`` runs ``cornerSubPix`` in a small window at
 each corner of the black square.  On such an "L" corner (not a saddle) it
-stops short of the true corner, about 0.2–0.6 px inside it (more on
+stops short of the true corner, a fraction of a pixel inside it (more on
 gamma-encoded camera images); the marker then looks smaller and so farther
-away — 1–5 cm at 2 m for a 12 cm marker.  Fitting lines to the four edges
-and intersecting them does not have that bias.
+away, by centimetres at a few metres (``docs/benchmarks/aruco.md``).
+Fitting lines to the four edges and intersecting them does not have that bias.
 
 All markers and sides are processed at once (one ``cv2.remap`` per pass).
 """

@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+
+from ..core.atomic import atomic_path, check_target
+from ._checks import at_least, non_negative
 
 COMMAND = "calibrate"
 HELP = "calibrate a camera from chessboard/ChArUco images and write the ROS camera_calibration YAML"
@@ -36,9 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..calibration import calibrate
-    from ..core.atomic import check_target
-    from ._checks import at_least, non_negative
+    from ..calibration import calibrate  # cv2: slow to import
 
     for path in (args.out, args.coverage):
         if path:
@@ -57,13 +59,11 @@ def run(args: argparse.Namespace) -> int:
     print(result.summary())
     print(f"wrote {path}")
     if args.coverage:
-        import matplotlib
+        import matplotlib  # matplotlib: slow to import
 
         matplotlib.use("Agg")
-        from pathlib import Path
 
-        from ..core.atomic import atomic_path
-        from ..viz.camera import plot_coverage
+        from ..viz.camera import plot_coverage  # cv2: slow to import
 
         fig = plot_coverage(result.views, result.camera.size, outliers=result.outlier_views)
         with atomic_path(args.coverage) as tmp:

@@ -12,16 +12,26 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import logging
 import shlex
+import socket
+import threading
+from pathlib import Path
+
+from ..core.errors import ConfigError, LegoSlamError
+from ..ev3 import brick, brick_server, protocol
+from ..ev3.protocol import DEFAULT_PORT
+from ..ev3.record import DEFAULT_SCRIPT, parse_script, record_brick, record_sim
+from ..ev3.sim_brick import SimBrick
+from ..sim.world import load_world
+from ._checks import at_least, non_negative, positive
 
 COMMAND = "ev3"
 HELP = "the EV3 robot: simulated brick, lego_driver ROS 2 node, recordings through the driver"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from ..ev3.protocol import DEFAULT_PORT
-
     sub = parser.add_subparsers(dest="ev3_command", metavar="ACTION", required=True)
 
     def action(name: str, text: str) -> argparse.ArgumentParser:
@@ -70,8 +80,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _check_port(args: argparse.Namespace) -> None:
-    from ..core.errors import ConfigError
-
     if not 0 <= args.port <= 65535:
         raise ConfigError(f"--port must be a TCP port 0..65535, got {args.port}")
 
@@ -83,21 +91,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _files(args: argparse.Namespace) -> int:
-    from ..ev3 import brick, brick_server, protocol
-
     print(protocol.__file__, brick_server.__file__, brick.__file__)
     return 0
 
 
 def _sim_brick(args: argparse.Namespace) -> int:
-    import errno
-    import socket
-    import threading
-
-    from ..core.errors import LegoSlamError
-    from ..ev3.sim_brick import SimBrick
-    from ._checks import at_least, non_negative, positive
-
     _check_port(args)
     at_least("--seed", args.seed, 0)
     positive("--rate", args.rate, allow_inf=False)
@@ -105,7 +103,7 @@ def _sim_brick(args: argparse.Namespace) -> int:
     non_negative("--duration", args.duration)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
     try:
-        brick = SimBrick(
+        sim = SimBrick(
             seed=args.seed, host=args.host, port=args.port, rate=args.rate, watchdog_s=args.watchdog
         )
     except (OSError, OverflowError) as exc:
@@ -117,20 +115,20 @@ def _sim_brick(args: argparse.Namespace) -> int:
         else:
             hint = "try another --port or --host"
         raise LegoSlamError(f"{args.host}:{args.port}: cannot listen ({why}); {hint}") from None
-    print(f"simulated EV3 brick listening on {args.host}:{brick.server.port} (Ctrl-C stops it)", flush=True)
+    print(f"simulated EV3 brick listening on {args.host}:{sim.server.port} (Ctrl-C stops it)", flush=True)
     done = threading.Event()
-    brick.start()
+    sim.start()
     try:
         done.wait(args.duration)
     except KeyboardInterrupt:
         pass
     finally:
-        brick.stop()
+        sim.stop()
     return 0
 
 
 def _drive(args: argparse.Namespace) -> int:
-    from ..ev3.driver_node import main
+    from ..ev3.driver_node import main  # optional ROS 2 extra
 
     _check_port(args)
     ros_args = ["lego_driver", "--ros-args", "-p", f"host:={args.host}", "-p", f"port:={args.port}"]
@@ -140,11 +138,6 @@ def _drive(args: argparse.Namespace) -> int:
 
 
 def _record(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from ..ev3.record import DEFAULT_SCRIPT, parse_script, record_brick, record_sim
-    from ._checks import at_least
-
     _check_port(args)
     at_least("--seed", args.seed, 0)
     if args.script:
@@ -152,8 +145,6 @@ def _record(args: argparse.Namespace) -> int:
         try:
             text = path.read_text()
         except OSError as exc:
-            from ..core.errors import LegoSlamError
-
             raise LegoSlamError(f"{path}: cannot read the script ({exc.strerror or exc})") from None
         segments = parse_script(text, str(path))
     else:
@@ -161,8 +152,6 @@ def _record(args: argparse.Namespace) -> int:
     if args.sim:
         world = None
         if args.world:
-            from ..sim.world import load_world
-
             world = load_world(args.world)
         parts = ["lego-slam", "ev3", "record", "--sim", "--out", str(args.out), "--seed", str(args.seed)]
         parts += ["--script", args.script] if args.script else []

@@ -4,6 +4,25 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
+
+from ..core.atomic import atomic_path, check_target
+from ..core.errors import TrajectoryError
+from ..core.trajectory import read_tum
+from ..evaluation import (
+    AssociationConfig,
+    associate,
+    ate,
+    compare,
+    drift,
+    read_relations,
+    relations_error,
+    rpe,
+)
+from ..evaluation.rpe import pair_indices, pair_span
+from ..io import open_recording
+from ..viz.trajectories import plot_trajectories
+from ._checks import positive
 
 COMMAND = "evaluate"
 HELP = "score trajectories (TUM) against ground truth (ATE/RPE/drift) or a relations file"
@@ -40,28 +59,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _reference(path: str):
-    from pathlib import Path
-
-    from ..core.errors import TrajectoryError
-    from ..core.trajectory import read_tum
-
     p = Path(path)
     if p.is_file() and p.suffix in (".tum", ".txt", ".csv"):
         return read_tum(p)
-    from ..io import open_recording
-
     rec = open_recording(p)
     if rec.ground_truth is None:
         raise TrajectoryError(f"{p}: recording holds no ground truth (/ground_truth)")
     return rec.ground_truth.with_name(f"{p.name} ground truth")
 
 
-def _rpe_skipped(est, ref, args: argparse.Namespace, assoc: dict) -> str | None:
+def _rpe_skipped(est, ref, args: argparse.Namespace, assoc: AssociationConfig) -> str | None:
     """Why RPE is skipped for ``est`` (the reference is shorter than ``--delta``), or None."""
-    from ..evaluation import associate
-    from ..evaluation.rpe import pair_indices, pair_span
-
-    base = associate(est, ref, **assoc).ref
+    base = associate(est, ref, assoc).ref
     modes = {args.all_pairs, False}  # compare() (the table) uses consecutive pairs
     if all(len(pair_indices(base, args.delta, args.delta_unit, all_pairs=m)) for m in modes):
         return None
@@ -74,12 +83,6 @@ def _rpe_skipped(est, ref, args: argparse.Namespace, assoc: dict) -> str | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..core.atomic import check_target
-    from ..core.errors import TrajectoryError
-    from ..core.trajectory import read_tum
-    from ..evaluation import ate, compare, drift, read_relations, relations_error, rpe
-    from ._checks import positive
-
     if not args.gt and not args.relations:
         raise TrajectoryError("give --gt REFERENCE and/or --relations FILE")
     if args.plot:
@@ -94,38 +97,39 @@ def run(args: argparse.Namespace) -> int:
         ests = [e.with_name(str(p)) for e, p in zip(ests, args.estimates)]
     ref = _reference(args.gt) if args.gt else None
     rel = read_relations(args.relations) if args.relations else None
-    assoc = {"method": args.method, "max_dt": args.max_dt}
+    assoc = AssociationConfig(method=args.method, max_dt=args.max_dt)
     out: dict = {"estimates": []}
     rpe_ok = True
     for est in ests:
         entry: dict = {"name": est.name}
         if ref is not None:
-            entry["ate"] = ate(est, ref, align=args.align, **assoc).to_dict()
+            entry["ate"] = ate(est, ref, align=args.align, association=assoc).to_dict()
             skipped = _rpe_skipped(est, ref, args, assoc)
             if skipped is None:
                 entry["rpe"] = rpe(
-                    est, ref, delta=args.delta, unit=args.delta_unit, all_pairs=args.all_pairs, **assoc
+                    est,
+                    ref,
+                    delta=args.delta,
+                    unit=args.delta_unit,
+                    all_pairs=args.all_pairs,
+                    association=assoc,
                 ).to_dict()
             else:
                 entry["rpe"], entry["rpe_skipped"] = None, skipped
                 rpe_ok = False
-            entry["drift"] = drift(est, ref, **assoc).to_dict()
+            entry["drift"] = drift(est, ref, association=assoc).to_dict()
         if rel is not None:
             entry["relations"] = relations_error(est, rel).to_dict()
         out["estimates"].append(entry)
     table = compare(
         ests, ref, relations=rel, align=args.align, rpe_delta=args.delta if ref is not None and rpe_ok else None,
-        rpe_unit=args.delta_unit, **assoc,
+        rpe_unit=args.delta_unit, method=args.method, max_dt=args.max_dt,
     )  # fmt: skip
     out["table"] = table.to_dict()
     if args.plot:
         if ref is None:
             raise TrajectoryError("--plot needs --gt")
-        from ..viz.trajectories import plot_trajectories
-
         fig = plot_trajectories(ests, ref, align=args.align, title=f"aligned ({args.align})")
-        from ..core.atomic import atomic_path
-
         with atomic_path(args.plot) as tmp:
             fig.savefig(tmp, dpi=120)
         out["plot"] = str(args.plot)

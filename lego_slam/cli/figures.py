@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import argparse
 
+from ..core.errors import LegoSlamError
+from ..report.figures import FIGURES, make_figures
+
 COMMAND = "figures"
 HELP = "regenerate the report's figures and the comparison plots (PNG/GIF + figures.md) from the bundled data"
 
@@ -23,11 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import matplotlib
+    import matplotlib  # matplotlib: slow to import
 
     matplotlib.use("Agg")
-    from ..core.errors import LegoSlamError
-    from ..report.figures import FIGURES, make_figures
 
     if args.list:
         for f in FIGURES:

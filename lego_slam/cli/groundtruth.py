@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import argparse
 
+from ..core.atomic import check_target
+from ..core.errors import RecordingError
+from ..core.trajectory import write_tum
+from ..io import open_recording
+
 COMMAND = "groundtruth"
 HELP = "write the ground truth (/ground_truth, base_link in map) of a recording as a TUM file"
 
@@ -16,11 +21,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..core.atomic import check_target
-    from ..core.errors import RecordingError
-    from ..core.trajectory import write_tum
-    from ..io import open_recording
-
     check_target(args.out)
     rec = open_recording(args.source)
     gt = rec.ground_truth

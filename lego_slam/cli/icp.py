@@ -4,6 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
+
+from ..core.atomic import check_target, write_text
+from ..core.errors import ConfigError
+from ..core.trajectory import write_tum
+from ..io import open_recording
+from ._checks import at_least, non_negative, positive
 
 COMMAND = "icp"
 HELP = "lidar odometry by ICP scan matching (scan-to-scan or scan-to-map) into a TUM trajectory"
@@ -53,14 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dataclasses import replace
-
-    from ..core.atomic import check_target, write_text
-    from ..core.errors import ConfigError
-    from ..core.trajectory import write_tum
-    from ..icp.odometry import OdometryConfig, odometry_from_recording
-    from ..io import open_recording
-    from ._checks import at_least, non_negative, positive
+    from ..icp.odometry import LidarOdometryConfig, odometry_from_recording  # scipy: slow to import
 
     check_target(args.out)
     if args.save_config:
@@ -80,13 +80,13 @@ def run(args: argparse.Namespace) -> int:
     if args.max_iterations is not None:
         icp_changes["max_iterations"] = args.max_iterations
     try:
-        cfg = replace(OdometryConfig.preset(preset), mode=args.mode, prior=args.prior)
+        cfg = replace(LidarOdometryConfig.preset(preset), mode=args.mode, prior=args.prior)
         cfg = replace(cfg, icp=cfg.icp.with_(**icp_changes))
         if args.voxel is not None:
             cfg = replace(cfg, voxel=args.voxel)
     except ConfigError:
         raise
-    except ValueError as exc:  # OdometryConfig's own checks raise a plain ValueError
+    except ValueError as exc:  # LidarOdometryConfig's own checks raise a plain ValueError
         raise ConfigError(str(exc)) from None
 
     res = odometry_from_recording(

@@ -5,6 +5,10 @@ from __future__ import annotations
 import argparse
 import math
 
+import numpy as np
+
+from ..io import open_recording
+
 COMMAND = "info"
 HELP = "print what a recording (ROS 2/ROS 1 bag, CARMEN or BreezySLAM log) holds"
 
@@ -30,8 +34,6 @@ def _rate(count: int, first: float, last: float) -> str:
 
 def describe(rec) -> list[str]:
     """Lines describing a :class:`~lego_slam.io.recording.Recording` (what ``info`` prints)."""
-    import numpy as np
-
     fmt = _FORMATS.get(rec.format, rec.format)
     if rec.storage:
         fmt += f" ({rec.storage})"
@@ -98,8 +100,6 @@ def describe(rec) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..io import open_recording
-
     rec = open_recording(args.source)
     print("\n".join(describe(rec)))
     return 0

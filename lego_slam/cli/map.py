@@ -22,6 +22,29 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import asdict, replace
+
+import numpy as np
+import yaml
+
+from ..core.atomic import check_target, write_text
+from ..core.errors import MapError, RecordingError
+from ..core.trajectory import Trajectory, read_tum
+from ..grid import (
+    GridSpec,
+    MappingConfig,
+    SensorModel,
+    build_map,
+    save_map,
+    scan_poses,
+    score_map,
+    visible_truth,
+    world_map,
+    write_map_bag,
+)
+from ..io import open_recording
+from ..sim.world import load_world
+from ._checks import non_negative, positive
 
 COMMAND = "map"
 HELP = "build an occupancy-grid map (map_saver PGM + YAML) from a recording's scans and poses"
@@ -68,12 +91,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _poses(args, rec, scans):
     """Laser poses (start, end-or-None), the grid frame, and a description."""
-    import numpy as np
-
-    from ..core.errors import MapError, RecordingError
-    from ..core.trajectory import Trajectory, read_tum
-    from ..grid import scan_poses
-
     mount = None
     try:
         if scans.frame_id and "base_link" in rec.tf.frames() and scans.frame_id != "base_link":
@@ -108,17 +125,6 @@ def _poses(args, rec, scans):
 
 
 def run(args: argparse.Namespace) -> int:
-    from dataclasses import asdict
-
-    import numpy as np
-    import yaml
-
-    from ..core.atomic import check_target, write_text
-    from ..core.errors import MapError
-    from ..grid import GridSpec, SensorModel, build_map, save_map, score_map, visible_truth, world_map
-    from ..io import open_recording
-    from ._checks import non_negative, positive
-
     check_target(args.out)
     if args.bag:
         check_target(args.bag, directory=True)
@@ -138,8 +144,6 @@ def run(args: argparse.Namespace) -> int:
     if args.clear_range is not None:
         over["clear_range"] = args.clear_range
     if over:
-        from dataclasses import replace
-
         model = replace(model, **over)
     if args.size:
         spec = GridSpec.centred(tuple(args.size), args.resolution, frame_id=frame)
@@ -153,9 +157,8 @@ def run(args: argparse.Namespace) -> int:
             or xy[:, 1].max() + reach > y1
         ):  # fmt: skip
             spec = GridSpec.covering(xy, args.resolution, margin=reach, frame_id=frame)
-    result = build_map(
-        scans, start, poses_end=end, spec=spec, model=model, auto_grow=args.grow, progress=not args.quiet
-    )
+    config = MappingConfig(spec=spec, model=model, auto_grow=args.grow)
+    result = build_map(scans, start, poses_end=end, config=config, progress=not args.quiet)
     n_ok = int(result.integrated.sum())
     if n_ok == 0:
         raise MapError(f"{rec.path}: no scan could be integrated ({result.skipped})")
@@ -186,14 +189,10 @@ def run(args: argparse.Namespace) -> int:
         "map_file_flavor": args.flavor,
     }
     if args.bag:
-        from ..grid import write_map_bag
-
         stamp = float(scans.stamps[np.flatnonzero(result.integrated)[-1]])
         write_map_bag(args.bag, occ, grid.spec, stamp=stamp)
         print(f"map: /map written to {args.bag}")
     if args.world:
-        from ..sim.world import load_world
-
         if frame != "map":
             print(f"map: not scored: the map is in frame {frame!r}, the world in 'map'", file=sys.stderr)
         else:

@@ -22,6 +22,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+from ..core.atomic import check_target
+from ..core.errors import ConfigError
+from ..core.trajectory import write_tum
+from ..io import open_recording
+from ..odometry import odometry_from_joints
+from ._checks import at_least, positive
 
 COMMAND = "markers"
 HELP = "map ArUco markers from a recording's camera and localise the camera/robot against them"
@@ -54,23 +62,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from ..core.atomic import check_target
-    from ..core.errors import ConfigError
-    from ..core.trajectory import write_tum
-    from ..io import open_recording
-    from ..marker_slam import (
-        BundleOptions,
+    from ..marker_slam import (  # cv2 + scipy: slow to import
+        BundleConfig,
+        MapperConfig,
         baseline_map,
-        build_map,
+        build_marker_map,
         localize,
         localize_planar,
         observe_recording,
         smooth_localization,
     )
-    from ..marker_slam.export import write_map_bag, write_markers_csv, write_markers_yaml
-    from ._checks import at_least, positive
+    from ..marker_slam.export import (  # cv2 + scipy: lego_slam.marker_slam's __init__ imports them
+        write_marker_map_bag,
+        write_markers_csv,
+        write_markers_yaml,
+    )
 
     if args.baseline and args.motion:
         raise ConfigError("--motion needs the bundle-adjusted mapper; drop --baseline")
@@ -86,16 +92,19 @@ def run(args: argparse.Namespace) -> int:
         res = baseline_map(obs)
         mm = res.map
     else:
-        opts = BundleOptions(common_height=args.constrain, vertical=args.constrain)
-        on_bad = "drop" if args.drop_inconsistent else "raise"
-        kw = {}
+        kw, noise = {}, {}
         if args.motion:
-            M, noise = _motion(rec, obs, args.motion)
-            kw = dict(init=M, motion=M, motion_noise=noise)
+            M, motion_noise = _motion(rec, obs, args.motion)
+            kw, noise = dict(init=M, motion=M), dict(motion_noise=motion_noise)
             run_info["motion"] = args.motion
-        res = build_map(
-            obs, opts, keyframe_step=args.keyframe_step, on_inconsistent=on_bad, walls=args.constrain, **kw
+        config = MapperConfig(
+            bundle=BundleConfig(common_height=args.constrain, vertical=args.constrain),
+            keyframe_step=args.keyframe_step,
+            on_inconsistent="drop" if args.drop_inconsistent else "raise",
+            walls=args.constrain,
+            **noise,
         )
+        res = build_marker_map(obs, config, **kw)
         mm = res.map
         run_info.update(rms_px=res.bundle.rms_final, keyframes=len(res.keyframes),
                         dropped=res.dropped, inconsistent=list(res.inconsistent.values()))  # fmt: skip
@@ -113,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
         write_tum(out / "camera.tum", loc.camera_trajectory())
         write_tum(out / "base.tum", loc.base_trajectory())
     if not args.no_bag:
-        write_map_bag(out / "bag", mm, float(obs.stamps[0]) if obs.n_frames else 0.0, loc)
+        write_marker_map_bag(out / "bag", mm, float(obs.stamps[0]) if obs.n_frames else 0.0, loc)
     print(f"{len(mm)} markers ({mm.method}), {int(loc.located.sum())}/{obs.n_frames} frames located → {out}")
     for msg in run_info.get("inconsistent", []):
         print(f"warning: {msg}", file=sys.stderr)
@@ -122,16 +131,14 @@ def run(args: argparse.Namespace) -> int:
 
 def _motion(rec, obs, source: str):
     """(F, 4, 4) camera poses from the recording's odometry ``source`` and its noise preset."""
-    from ..marker_slam.motion import LIDAR, WHEELS, WHEELS_GYRO, camera_motion
+    from ..marker_slam.motion import LIDAR, WHEELS, WHEELS_GYRO, camera_motion  # cv2 + scipy: slow to import
 
     if source == "gyro":
-        from ..slam.pipeline import wheel_gyro_odometry
+        from ..slam.pipeline import wheel_gyro_odometry  # scipy: slow to import
 
         return camera_motion(obs, wheel_gyro_odometry(rec)), WHEELS_GYRO
     if source == "wheels":
-        from ..odometry import odometry_from_joints
-
         return camera_motion(obs, odometry_from_joints(rec.joints())), WHEELS
-    from ..icp.odometry import odometry_from_recording
+    from ..icp.odometry import odometry_from_recording  # scipy: slow to import
 
     return camera_motion(obs, odometry_from_recording(rec).trajectory), LIDAR

@@ -5,6 +5,16 @@ from __future__ import annotations
 import argparse
 import json
 
+import numpy as np
+
+from ..core.atomic import check_target
+from ..core.errors import RecordingError
+from ..core.trajectory import write_tum
+from ..io import open_recording
+from ..odometry import DiffDriveParams, WheelReadings, odometry_from_joints
+from ..odometry.calibration import calibrate_wheels
+from ..odometry.gyro import GyroReadings, fuse_heading, imu_yaw
+
 COMMAND = "odometry"
 HELP = "integrate wheel encoders (optionally fused with the gyro) of a recording into a TUM trajectory"
 
@@ -44,14 +54,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from ..core.atomic import check_target
-    from ..core.errors import RecordingError
-    from ..core.trajectory import write_tum
-    from ..io import open_recording
-    from ..odometry import DiffDriveParams, odometry_from_joints, wheel_positions
-
     for path in (args.out, args.save_robot):
         if path:
             check_target(path)
@@ -60,25 +62,19 @@ def run(args: argparse.Namespace) -> int:
         DiffDriveParams.from_yaml(args.robot, which=args.robot_which) if args.robot else DiffDriveParams()
     )
     joints = rec.joints(args.joints)
-    wheels = wheel_positions(joints, args.left, args.right)
+    wheels = WheelReadings.from_joints(joints, args.left, args.right)
     summary: dict = {"source": str(args.source), "poses": len(joints)}
     if args.calibrate:
-        from ..odometry.calibration import calibrate
-
         if rec.ground_truth is None:
             raise RecordingError(
                 f"{args.source}: --calibrate needs a ground-truth trajectory in the recording"
             )
-        res = calibrate(joints.stamps, wheels, rec.ground_truth, params, units=joints.units)
+        res = calibrate_wheels(wheels, rec.ground_truth, params)
         params = res.params
         summary["calibration"] = res.to_dict()
     if args.gyro:
-        from ..odometry.gyro import fuse_heading, imu_yaw
-
-        stamps, angle, rate = imu_yaw(rec.imu_stream(args.imu))
-        fused = fuse_heading(
-            joints.stamps, wheels, params, stamps, gyro_angle=angle, gyro_rate=rate, units=joints.units
-        )
+        gyro = GyroReadings(*imu_yaw(rec.imu_stream(args.imu)))
+        fused = fuse_heading(wheels, params, gyro)
         traj = fused.trajectory
         summary["gyro"] = fused.to_dict()
     else:

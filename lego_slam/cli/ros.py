@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import argparse
 
+from ..ros2.entry import NODES, node_defaults, parse_param, run_node
+
 COMMAND = "ros"
 HELP = "run a live ROS 2 node (icp, map, aruco) or play a recording onto ROS topics (play)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from ..ros2.entry import NODES
-
     sub = parser.add_subparsers(dest="ros_node", metavar="NODE", required=True)
     for kind, (_, _, what) in NODES.items():
         p = sub.add_parser(kind, help=what, description=what)
@@ -46,8 +46,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..ros2.entry import node_defaults, parse_param, run_node
-
     kind = args.ros_node
     defaults = node_defaults(kind)
     if args.list:

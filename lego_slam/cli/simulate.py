@@ -5,6 +5,11 @@ from __future__ import annotations
 import argparse
 import shlex
 
+from ..core import data
+from ..sim.record import check_replaceable, record
+from ..sim.world import load_world
+from ._checks import at_least, positive
+
 COMMAND = "simulate"
 HELP = "simulate the EV3 robot in a world file and record a ROS 2 bag (or calibration images)"
 
@@ -47,10 +52,6 @@ def _command_line(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..core import data
-    from ..sim.world import load_world
-    from ._checks import at_least, positive
-
     at_least("--seed", args.seed, 0)
     positive("--camera-fps", args.camera_fps, allow_inf=False)
 
@@ -58,15 +59,13 @@ def run(args: argparse.Namespace) -> int:
     world = load_world(world_path)
     command = _command_line(args)
     if args.scenario == "calibration":
-        from ..sim.boards import write_calibration_set
-        from ..sim.record import check_replaceable
+        from ..sim.boards import write_calibration_set  # cv2: slow to import
 
         check_replaceable(args.out, ("truth.yaml",))
         out = write_calibration_set(args.out, world.camera, rng=args.seed)
         if not args.quiet:
             print(f"wrote calibration images to {out}")
         return 0
-    from ..sim.record import record
 
     sim = record(
         world,

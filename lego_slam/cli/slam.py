@@ -21,6 +21,18 @@ with ``--front-end``.
 from __future__ import annotations
 
 import argparse
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import yaml
+
+from ..core.atomic import write_text
+from ..core.errors import MapError
+from ..core.trajectory import write_tum
+from ..grid import save_map
+from ..io import open_recording
+from ..slam.output import write_slam_bag
 
 COMMAND = "slam"
 HELP = "lidar pose-graph SLAM: trajectory (TUM), map (PGM + YAML), a ROS 2 bag and the parameters"
@@ -41,18 +53,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import time
-    from pathlib import Path
-
-    import yaml
-
-    from ..core.atomic import write_text
-    from ..core.errors import MapError
-    from ..core.trajectory import write_tum
-    from ..grid import save_map
-    from ..io import open_recording
-    from ..slam.output import write_slam_bag
-    from ..slam.pipeline import run_slam, slam_map
+    from ..slam.pipeline import default_config, run_slam, slam_map  # scipy: slow to import
 
     if not args.resolution > 0:
         raise MapError(f"--resolution must be positive, got {args.resolution}")
@@ -63,10 +64,6 @@ def run(args: argparse.Namespace) -> int:
         raise MapError(f"{out}: --out must be a folder, and this is a file")
     rec = open_recording(args.source)
     progress = not args.quiet
-    from dataclasses import replace
-
-    from ..slam.pipeline import default_config
-
     config = replace(default_config(rec), front_end=args.front_end)
     slam = run_slam(rec, topic=args.topic, config=config, progress=progress, n_scans=args.scans)
     t0 = time.perf_counter()

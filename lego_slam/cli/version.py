@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import importlib.metadata as md
 
+from .. import __version__
+
 COMMAND = "version"
 HELP = "print the kit's version and the versions of the libraries it relies on"
 
@@ -25,8 +27,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import __version__
-
     print(f"lego-slam {__version__}")
     for name in _LIBS:
         try:

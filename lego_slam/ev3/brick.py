@@ -16,6 +16,7 @@ the watchdog and the command limits) until Ctrl-C, and stops the motors on
 the way out.
 """
 
+import argparse
 import logging
 import socket
 
@@ -48,7 +49,7 @@ class EV3Hardware:
         self.ticks_per_rev = self.left.count_per_rot
         self.gyro = None
         try:
-            from ev3dev2.sensor.lego import GyroSensor
+            from ev3dev2.sensor.lego import GyroSensor  # only on the brick
 
             self.gyro = GyroSensor(gyro_port)
             self.gyro.mode = "GYRO-G&A"  # angle and rate in one read
@@ -89,8 +90,6 @@ class EV3Hardware:
 
 def main(argv=None):
     """Entry point on the brick: ``python3 brick.py [options]`` (``--help``)."""
-    import argparse
-
     ap = argparse.ArgumentParser(
         description="lego-slam EV3 brick program (protocol v%d)" % P.PROTOCOL_VERSION
     )

@@ -33,7 +33,9 @@ import logging
 import time
 
 from ..core import geometry as geo
+from ..ros2.convert import to_stamp
 from ..ros2.runtime import INSTALL_HINT, ROSUnavailableError
+from ..ros2.tf import TransformSink
 from . import convert as cov  # the covariances of the simulated bags (as `lego-slam ev3 record` writes)
 from .client import EV3Client, Limits
 from .convert import Sample, StateConverter
@@ -65,11 +67,9 @@ DRIVER_DEFAULTS = {
 @functools.cache
 def _make_node_class():
     try:
-        from rclpy.node import Node
+        from rclpy.node import Node  # optional ROS 2 extra
 
-        from ..ros2.convert import to_stamp
-        from ..ros2.params import declared
-        from ..ros2.tf import TransformSink
+        from ..ros2.params import declared  # scipy: slow to import
     except ImportError as exc:
         raise ROSUnavailableError(f"lego_driver needs rclpy ({exc}): {INSTALL_HINT}") from None
 
@@ -78,9 +78,9 @@ def _make_node_class():
 
         def __init__(self, *, context=None, **overrides) -> None:
             super().__init__("lego_driver", context=context)
-            from geometry_msgs.msg import Twist
-            from nav_msgs.msg import Odometry
-            from sensor_msgs.msg import Imu, JointState
+            from geometry_msgs.msg import Twist  # optional ROS 2 extra
+            from nav_msgs.msg import Odometry  # optional ROS 2 extra
+            from sensor_msgs.msg import Imu, JointState  # optional ROS 2 extra
 
             unknown = sorted(set(overrides) - set(DRIVER_DEFAULTS))
             if unknown:
@@ -143,8 +143,8 @@ def _make_node_class():
                 self.publish(self.converter.update(state))
 
         def publish(self, s: Sample) -> None:
-            from nav_msgs.msg import Odometry
-            from sensor_msgs.msg import Imu, JointState
+            from nav_msgs.msg import Odometry  # optional ROS 2 extra
+            from sensor_msgs.msg import Imu, JointState  # optional ROS 2 extra
 
             p = self.params
             stamp = to_stamp(s.stamp)
@@ -201,7 +201,7 @@ def make_driver(*, context=None, **overrides):
 def main(argv: list[str] | None = None, **overrides) -> int:
     """Run ``lego_driver`` until Ctrl-C (``argv``: ROS arguments, e.g. ``--ros-args -p host:=ev3dev``)."""
     try:
-        import rclpy
+        import rclpy  # optional ROS 2 extra
     except ImportError as exc:
         raise ROSUnavailableError(f"lego_driver needs rclpy ({exc}): {INSTALL_HINT}") from None
 

@@ -31,9 +31,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
 
+from ..core import data
 from ..core import geometry as geo
+from ..core.atomic import write_text
 from ..core.errors import LegoSlamError, RecordingError
+from ..io.writer import BagWriter
+from ..sim.lidar import URG_TIME_INCREMENT, laser_height, simulate_scans
+from ..sim.params import to_mapping
+from ..sim.record import JOINT_NAMES, TOPICS, check_replaceable, static_transforms
+from ..sim.robot import sensor_stamps
+from ..sim.world import load_world
 from .client import BrickState, EV3Client, Limits
 from .convert import (
     IMU_ANGULAR_VELOCITY_COV,
@@ -44,6 +53,7 @@ from .convert import (
     Sample,
     StateConverter,
 )
+from .sim_brick import SimBrick
 
 LOG = logging.getLogger("lego_slam.ev3.record")
 
@@ -186,15 +196,6 @@ def record_sim(
     command: str = "",
 ) -> tuple[Path, Drive]:
     """Drive a simulated brick with ``segments`` and write the bag folder ``out`` (+ ``truth.yaml``)."""
-    import yaml
-
-    from ..core import data
-    from ..core.atomic import write_text
-    from ..sim.params import to_mapping
-    from ..sim.record import check_replaceable
-    from ..sim.world import load_world
-    from .sim_brick import SimBrick
-
     check_replaceable(out, ("metadata.yaml",))
     world = world or load_world(data.path("worlds/room.yaml"))
     segments = segments or parse_script(DEFAULT_SCRIPT, "DEFAULT_SCRIPT")
@@ -266,8 +267,6 @@ def record_brick(
     limits: Limits | None = None,
 ) -> tuple[Path, Drive]:
     """Drive the brick at ``host:port`` with ``segments`` and write its streams (no scans, no truth)."""
-    from ..sim.record import check_replaceable
-
     check_replaceable(out, ("metadata.yaml",))
     client = EV3Client(host, port, limits=limits).start()
     try:
@@ -298,11 +297,6 @@ def write_recording(
     truth : DriveLog or None
         True motion of the simulated robot, ``truth.t`` seconds after ``truth_origin`` (bag clock).
     """
-    from ..io.writer import BagWriter
-    from ..sim.lidar import URG_TIME_INCREMENT, laser_height, simulate_scans
-    from ..sim.record import JOINT_NAMES, TOPICS, static_transforms
-    from ..sim.robot import sensor_stamps
-
     if not drive.samples:
         raise RecordingError(f"{Path(out).name}: no STATE frames were received; nothing to record")
     events: list[tuple[float, int, str, int]] = [

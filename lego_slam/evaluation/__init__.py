@@ -18,7 +18,7 @@ from __future__ import annotations
 from ..core.trajectory import Trajectory, read_tum, write_tum
 from .alignment import KINDS as ALIGNMENTS
 from .alignment import Alignment, fit_alignment, umeyama
-from .association import Association, associate, nearest_indices
+from .association import Association, AssociationConfig, associate, nearest_indices
 from .compare import Comparison, compare
 from .metrics import (
     ATEResult,
@@ -39,6 +39,7 @@ __all__ = [
     "ATEResult",
     "Alignment",
     "Association",
+    "AssociationConfig",
     "Comparison",
     "DriftResult",
     "ErrorStats",

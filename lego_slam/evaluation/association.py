@@ -16,7 +16,6 @@ pose gets a reference pose at (nearly) the same time, either
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TypedDict
 
 import numpy as np
 
@@ -26,17 +25,26 @@ from ..core.trajectory import Trajectory
 METHODS = ("nearest", "interpolate")
 
 
-class AssocOptions(TypedDict, total=False):
-    """The time-association keywords the metrics pass on to :func:`associate` (its defaults apply).
+@dataclass(frozen=True)
+class AssociationConfig:
+    """How :func:`associate` pairs estimate and reference poses in time.
 
-    ``method`` (``"interpolate"`` or ``"nearest"``), ``max_dt`` and ``max_gap``
-    (seconds) and ``offset`` (seconds added to the estimate's stamps).
+    Attributes
+    ----------
+    method : {"interpolate", "nearest"}
+        Interpolate the reference at the estimate's stamps, or take the nearest pose.
+    max_dt : float
+        Seconds: largest stamp difference of a nearest-neighbour pair.
+    max_gap : float
+        Seconds: largest reference interval to interpolate across.
+    offset : float
+        Seconds added to the estimate's stamps before matching (clock offset).
     """
 
-    method: str
-    max_dt: float
-    max_gap: float
-    offset: float
+    method: str = "interpolate"
+    max_dt: float = 0.02
+    max_gap: float = 1.0
+    offset: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -123,11 +131,8 @@ def nearest_indices(
 def associate(
     est: Trajectory,
     ref: Trajectory,
+    config: AssociationConfig | None = None,
     *,
-    method: str = "interpolate",
-    max_dt: float = 0.02,
-    max_gap: float = 1.0,
-    offset: float = 0.0,
     min_pairs: int = 3,
 ) -> Association:
     """Pair the poses of ``est`` with those of ``ref`` in time.
@@ -137,13 +142,8 @@ def associate(
     est, ref : Trajectory
         Estimate and reference; both are validated (finite, strictly increasing
         stamps, at least three poses).
-    method : {"interpolate", "nearest"}
-    max_dt : float
-        Seconds: largest stamp difference of a nearest-neighbour pair.
-    max_gap : float
-        Seconds: largest reference interval to interpolate across.
-    offset : float
-        Seconds added to the estimate's stamps before matching (clock offset).
+    config : AssociationConfig, optional
+        Method, tolerances and clock offset (default :class:`AssociationConfig`).
     min_pairs : int
         Fewer pairs raise :class:`TrajectoryError`.
 
@@ -157,6 +157,8 @@ def associate(
         Bad input trajectories, spans that do not overlap in time, or fewer
         than ``min_pairs`` pairs.
     """
+    cfg = config or AssociationConfig()
+    method, max_dt, max_gap, offset = cfg.method, cfg.max_dt, cfg.max_gap, cfg.offset
     if method not in METHODS:
         raise TrajectoryError(f"unknown association method {method!r}; use one of {METHODS}")
     en, rn = _label(est, "estimate"), _label(ref, "reference")

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 from ..core.errors import TrajectoryError
 from ..core.trajectory import Trajectory
+from .association import AssociationConfig
 from .metrics import ate, drift, rpe
 from .relations import Relations, relations_error
 
@@ -138,6 +139,7 @@ def compare(
     if reference is None and relations is None:
         raise TrajectoryError("compare: give a reference trajectory, relations, or both")
     assoc = {"method": method, "max_dt": max_dt, "max_gap": max_gap}
+    association = AssociationConfig(**assoc)
     rows, results = [], {}
     for k, est in enumerate(estimates, 1):
         name = est.name or f"estimate {k}"
@@ -145,8 +147,8 @@ def compare(
         row: dict = {"name": name, "poses": len(est), "path_m": est.path_length}
         res: dict = {}
         if reference is not None:
-            a = ate(est, reference, align=align, **assoc)
-            d = drift(est, reference, **assoc)
+            a = ate(est, reference, align=align, association=association)
+            d = drift(est, reference, association=association)
             row.update(
                 ate_rmse_m=a.translation.rmse,
                 ate_max_m=a.translation.max,
@@ -156,7 +158,7 @@ def compare(
             )
             res.update(ate=a, drift=d)
             if rpe_delta is not None:
-                r = rpe(est, reference, delta=rpe_delta, unit=rpe_unit, **assoc)
+                r = rpe(est, reference, delta=rpe_delta, unit=rpe_unit, association=association)
                 row.update(rpe_trans_rmse_m=r.translation.rmse, rpe_rot_rmse_deg=r.rotation.rmse)
                 res["rpe"] = r
         if relations is not None:

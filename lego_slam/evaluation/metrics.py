@@ -26,7 +26,6 @@ Definitions (as in Sturm et al. 2012 and evo):
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Unpack
 
 import numpy as np
 
@@ -34,7 +33,7 @@ from ..core import geometry as geo
 from ..core.errors import TrajectoryError
 from ..core.trajectory import Trajectory
 from .alignment import Alignment, fit_alignment
-from .association import AssocOptions, associate
+from .association import AssociationConfig, associate
 from .rpe import DELTA_UNITS, RPEResult, pair_indices, relative_errors, rpe
 from .stats import ErrorStats, rotation_angle_deg
 
@@ -90,7 +89,7 @@ def ate(
     *,
     align: str = "se3",
     align_n: int | None = None,
-    **assoc: Unpack[AssocOptions],
+    association: AssociationConfig | None = None,
 ) -> ATEResult:
     """Absolute trajectory error of ``est`` against ``ref``.
 
@@ -101,8 +100,8 @@ def ate(
         Transform removed before measuring (see :mod:`.alignment`).
     align_n : int, optional
         Fit the alignment on the first ``align_n`` pairs only.
-    **assoc
-        Time association (``method``, ``max_dt``, ``max_gap``, ``offset``), see
+    association : AssociationConfig, optional
+        Time association (method, tolerances, clock offset), see
         :func:`~lego_slam.evaluation.association.associate`.
 
     Raises
@@ -110,7 +109,7 @@ def ate(
     TrajectoryError
         Bad trajectories, no overlap in time, too few pairs, degenerate alignment.
     """
-    a = associate(est, ref, **assoc)
+    a = associate(est, ref, association)
     al = fit_alignment(a.est, a.ref, align, n=align_n)
     e = al.apply(a.est)
     err = np.linalg.norm(a.ref.positions - e.positions, axis=1)
@@ -151,18 +150,19 @@ class DriftResult:
 def drift(
     est: Trajectory,
     ref: Trajectory,
-    **assoc: Unpack[AssocOptions],
+    *,
+    association: AssociationConfig | None = None,
 ) -> DriftResult:
     """Final drift of ``est`` after moving its first pose onto the reference's first pose.
 
-    ``**assoc`` are the time-association keywords of :func:`ate`.
+    ``association`` is the time association, as in :func:`ate`.
 
     Raises
     ------
     TrajectoryError
         Bad input, no overlap, or a reference that does not move.
     """
-    a = associate(est, ref, **assoc)
+    a = associate(est, ref, association)
     e = fit_alignment(a.est, a.ref, "first").apply(a.est)
     length = a.ref.path_length
     if length <= 0:

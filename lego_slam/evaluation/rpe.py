@@ -15,14 +15,13 @@ semantics, except that the delta is measured on the *reference* by default,
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Unpack
 
 import numpy as np
 
 from ..core import geometry as geo
 from ..core.errors import TrajectoryError
 from ..core.trajectory import Trajectory
-from .association import AssocOptions, associate
+from .association import AssociationConfig, associate
 from .stats import ErrorStats, rotation_angle_deg
 
 DELTA_UNITS = ("m", "s", "frames")
@@ -179,7 +178,7 @@ def rpe(
     all_pairs: bool = False,
     rel_tol: float = 0.1,
     pairs_from: str = "reference",
-    **assoc: Unpack[AssocOptions],
+    association: AssociationConfig | None = None,
 ) -> RPEResult:
     """Relative pose error of ``est`` against ``ref`` over ``delta`` ``unit``.
 
@@ -189,8 +188,8 @@ def rpe(
         Pair selection, see :func:`pair_indices`.
     pairs_from : {"reference", "estimate"}
         Which of the associated trajectories the delta is measured on.
-    **assoc
-        Time association (``method``, ``max_dt``, ``max_gap``, ``offset``), see
+    association : AssociationConfig, optional
+        Time association (method, tolerances, clock offset), see
         :func:`~lego_slam.evaluation.association.associate`.
 
     Raises
@@ -200,7 +199,7 @@ def rpe(
     """
     if pairs_from not in ("reference", "estimate"):
         raise TrajectoryError(f"pairs_from must be 'reference' or 'estimate', got {pairs_from!r}")
-    a = associate(est, ref, **assoc)
+    a = associate(est, ref, association)
     base = a.ref if pairs_from == "reference" else a.est
     pairs = pair_indices(base, delta, unit, all_pairs=all_pairs, rel_tol=rel_tol)
     if len(pairs) == 0:

@@ -40,7 +40,8 @@ def rotation_angle_deg(R: np.ndarray) -> np.ndarray:
     """Rotation angles (degrees, ``[0, 180]``) of matrices ``(..., 3, 3)``, accurate near 0.
 
     ``atan2(|vee(R − Rᵀ)|/2, (tr R − 1)/2)`` keeps full precision for small
-    angles, where ``arccos`` of the trace loses half the digits.
+    angles, where ``arccos`` of the trace (:func:`lego_slam.core.geometry.rotation_angle`,
+    used by the camera and marker stages) loses half the digits.
     """
     R = np.asarray(R, dtype=float)
     v = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1)

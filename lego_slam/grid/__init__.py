@@ -14,7 +14,16 @@ from .bresenham import bresenham, bresenham_many
 from .grid import FREE, OCCUPIED, UNKNOWN, GridSpec, LogOddsGrid, ScanRays, SensorModel, logit
 from .groundtruth import rasterize_segments, segment_cells, visible_truth, world_map
 from .mapfile import MapMetadata, load_map, read_pgm, save_map, write_map_bag
-from .mapping import MapResult, anchor_start, beam_poses, build_map, laser_poses, scan_poses, threshold_map
+from .mapping import (
+    MappingConfig,
+    MapResult,
+    anchor_start,
+    beam_poses,
+    build_map,
+    laser_poses,
+    scan_poses,
+    threshold_map,
+)
 from .metrics import MapScore, endpoint_hit_fraction, score_map
 
 __all__ = [
@@ -26,6 +35,7 @@ __all__ = [
     "MapMetadata",
     "MapResult",
     "MapScore",
+    "MappingConfig",
     "ScanRays",
     "SensorModel",
     "anchor_start",

@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.errors import MapError
+from .bresenham import _trace
 from .grid import FREE, OCCUPIED, UNKNOWN, GridSpec
 
 
@@ -77,7 +78,7 @@ def rasterize_segments(
     bounds : (xmin, ymin, xmax, ymax), optional
         Clip the free region to this box if it leaks to the grid edge.
     """
-    from scipy import ndimage
+    from scipy import ndimage  # scipy: slow to import
 
     occ = np.full(spec.shape, UNKNOWN, dtype=np.int8)
     cells = segment_cells(segments, spec)
@@ -161,8 +162,6 @@ def visible_truth(
         Metres.
     n_rays : int
     """
-    from .bresenham import _trace
-
     truth = np.asarray(truth)
     occ = (truth == OCCUPIED).reshape(-1)
     seen = np.zeros(occ.size, dtype=bool)

@@ -48,6 +48,7 @@ import yaml
 
 from ..core.atomic import atomic_path
 from ..core.errors import MapError
+from ..io.writer import BagWriter
 from .grid import GridSpec
 
 GREY_OCCUPIED, GREY_FREE, GREY_UNKNOWN = 0, 254, 205
@@ -272,7 +273,7 @@ def load_map(
     if meta.image.suffix.lower() in (".pgm", ".pnm"):
         grey = read_pgm(meta.image)
     else:
-        from PIL import Image
+        from PIL import Image  # pillow: optional, only for non-PGM images
 
         with Image.open(meta.image) as im:
             grey = np.asarray(im.convert("L"))
@@ -295,8 +296,6 @@ def write_map_bag(
     The topic is recorded latched (transient-local QoS, like ``map_server``'s ``/map``), so a
     viewer that joins after the single message still gets the map.
     """
-    from ..io.writer import BagWriter
-
     occupancy = np.asarray(occupancy, dtype=np.int8)
     if occupancy.shape != spec.shape:
         raise MapError(f"occupancy shape {occupancy.shape} does not match the grid {spec.shape}")

@@ -22,8 +22,35 @@ import numpy as np
 
 from ..core.errors import MapError
 from ..core.geometry import compose, inverse, se2_from_transform, wrap_angle
+from ..core.trajectory import Trajectory
 from ..io.types import ScanStream
 from .grid import FREE, OCCUPIED, UNKNOWN, GridSpec, LogOddsGrid, SensorModel
+
+
+@dataclass(frozen=True)
+class MappingConfig:
+    """Settings of :func:`build_map`.
+
+    Attributes
+    ----------
+    spec : GridSpec, optional
+        The grid's geometry.  Default: the report's 20 × 20 m at 5 cm centred on the origin.
+    model : SensorModel, optional
+        The beam model (default :class:`SensorModel`, the URG preset).
+    strategy : {"accumulate", "rebuild"}
+        ``"rebuild"`` clears the grid before every scan (the vanishing free space).
+    auto_grow : bool
+        Grow the grid when a scan reaches outside it; otherwise such scans are
+        skipped (``"laser outside the grid"``).
+    history_every : int
+        Keep a snapshot every so many integrated scans (0: none).
+    """
+
+    spec: GridSpec | None = None
+    model: SensorModel | None = None
+    strategy: str = "accumulate"
+    auto_grow: bool = False
+    history_every: int = 0
 
 
 @dataclass
@@ -39,7 +66,7 @@ class MapResult:
     skipped : dict of str to int
         Why the others did not (``"no pose"``, ``"no usable beam"``, ...).
     history : list of (stamp, (H, W) int8)
-        Snapshots of the −1/0/100 map every ``history_every`` scans (empty if 0).
+        Snapshots of the −1/0/100 map every ``MappingConfig.history_every`` scans (empty if 0).
     """
 
     grid: LogOddsGrid
@@ -105,8 +132,6 @@ def anchor_start(trajectory, reference, name: str | None = None):
     Trajectory
         Same stamps, poses in ``reference.frame_id``.
     """
-    from ..core.trajectory import Trajectory
-
     t0 = max(float(trajectory.stamps[0]), float(reference.stamps[0]))
     if t0 > min(float(trajectory.stamps[-1]), float(reference.stamps[-1])):
         raise MapError("anchor_start: the trajectories do not overlap in time")
@@ -159,12 +184,8 @@ def build_map(
     poses: np.ndarray,
     *,
     poses_end: np.ndarray | None = None,
-    spec: GridSpec | None = None,
-    model: SensorModel | None = None,
-    strategy: str = "accumulate",
-    auto_grow: bool = False,
+    config: MappingConfig | None = None,
     indices: np.ndarray | None = None,
-    history_every: int = 0,
     progress: bool = False,
 ) -> MapResult:
     """Build an occupancy grid from scans taken at known laser poses.
@@ -182,23 +203,16 @@ def build_map(
         back to the start pose).  A robot turning at
         0.8 rad/s during the URG's 67 ms sweep would otherwise smear a wall 3 m
         away by 15 cm.
-    spec : GridSpec, optional
-        Default: the report's 20 × 20 m at 5 cm centred on the origin.
-    model : SensorModel, optional
-    strategy : {"accumulate", "rebuild"}
-        ``"rebuild"`` clears the grid before every scan (the vanishing free space).
-    auto_grow : bool
-        Grow the grid when a scan reaches outside it; otherwise such scans are
-        skipped (``"laser outside the grid"``).
+    config : MappingConfig, optional
+        Grid, sensor model, strategy, growth and snapshots (default :class:`MappingConfig`).
     indices : (K,) int, optional
         Integrate only these scans (in this order).
-    history_every : int
-        Keep a snapshot every so many integrated scans (0: none).
     progress : bool
         Show a ``tqdm`` progress bar.
     """
-    if strategy not in ("accumulate", "rebuild"):
-        raise MapError(f"unknown mapping strategy {strategy!r} (use 'accumulate' or 'rebuild')")
+    cfg = config or MappingConfig()
+    if cfg.strategy not in ("accumulate", "rebuild"):
+        raise MapError(f"unknown mapping strategy {cfg.strategy!r} (use 'accumulate' or 'rebuild')")
     poses = np.asarray(poses, dtype=float)
     if poses.shape != (len(scans), 3):
         raise MapError(f"need one laser pose [x, y, yaw] per scan: {len(scans)} scans, poses {poses.shape}")
@@ -206,7 +220,7 @@ def build_map(
         poses_end = np.asarray(poses_end, dtype=float)
         if poses_end.shape != poses.shape:
             raise MapError(f"poses_end {poses_end.shape} must match poses {poses.shape}")
-    grid = LogOddsGrid(spec or GridSpec(), model or SensorModel(), auto_grow=auto_grow)
+    grid = LogOddsGrid(cfg.spec or GridSpec(), cfg.model or SensorModel(), auto_grow=cfg.auto_grow)
     order = np.arange(len(scans)) if indices is None else np.asarray(indices, dtype=int).reshape(-1)
     integrated = np.zeros(len(scans), dtype=bool)
     skipped: dict[str, int] = {}
@@ -214,7 +228,7 @@ def build_map(
     n_done = 0
     iterator = order
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # tqdm: slow to import, progress bars only
 
         iterator = tqdm(order, desc="mapping", unit="scan")
     for i in iterator:
@@ -230,12 +244,12 @@ def build_map(
             reason = "no usable beam" if "no usable beam" in str(exc) else "laser outside the grid"
             skipped[reason] = skipped.get(reason, 0) + 1
             continue
-        if strategy == "rebuild":
+        if cfg.strategy == "rebuild":
             grid.reset()
         grid.apply(rays)
         integrated[i] = True
         n_done += 1
-        if history_every and n_done % history_every == 0:
+        if cfg.history_every and n_done % cfg.history_every == 0:
             history.append((float(scans.stamps[i]), grid.to_occupancy()))
     return MapResult(grid, integrated, skipped, history)
 

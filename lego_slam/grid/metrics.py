@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..core.errors import MapError
+from ..io.types import ScanStream
 from .grid import GridSpec
 
 
@@ -78,7 +79,7 @@ def score_map(estimate: np.ndarray, truth: np.ndarray, tolerance_cells: float = 
     >>> round(s.occupied_precision, 3), round(s.occupied_recall, 3)
     (1.0, 1.0)
     """
-    from scipy import ndimage
+    from scipy import ndimage  # scipy: slow to import
 
     est = np.asarray(estimate)
     tru = np.asarray(truth)
@@ -112,13 +113,7 @@ def score_map(estimate: np.ndarray, truth: np.ndarray, tolerance_cells: float = 
 
 
 def endpoint_hit_fraction(
-    occupancy: np.ndarray,
-    spec: GridSpec,
-    ranges: np.ndarray,
-    angles: np.ndarray,
-    poses: np.ndarray,
-    range_min: float = 0.0,
-    range_max: float = np.inf,
+    occupancy: np.ndarray, spec: GridSpec, scans: ScanStream, poses: np.ndarray
 ) -> float:
     """Share of beam end points that fall on an occupied cell of the map.
 
@@ -129,20 +124,19 @@ def endpoint_hit_fraction(
     ----------
     occupancy : (H, W) int8
     spec : GridSpec
-    ranges : (N, B) float, metres
-    angles : (B,) float, radians in the laser frame
+    scans : ScanStream
+        ``N`` scans: ranges ``(N, B)`` in metres, angles ``(B,)`` in radians in the
+        laser frame; only returns with ``range_min <= r < range_max`` count.
     poses : (N, 3) float
         Laser poses ``[x, y, yaw]`` in the map frame (rows with NaN are left out).
-    range_min, range_max : float
-        Only returns with ``range_min <= r < range_max`` count.
     """
-    r = np.asarray(ranges, dtype=float)
+    r = np.asarray(scans.ranges, dtype=float)
     p = np.asarray(poses, dtype=float)
     ok_pose = np.isfinite(p).all(axis=1)
     r, p = r[ok_pose], p[ok_pose]
     with np.errstate(invalid="ignore"):
-        valid = np.isfinite(r) & (r > 0) & (r >= range_min) & (r < range_max)
-    th = p[:, 2:3] + np.asarray(angles, dtype=float)[None, :]
+        valid = np.isfinite(r) & (r > 0) & (r >= scans.range_min) & (r < scans.range_max)
+    th = p[:, 2:3] + np.asarray(scans.angles, dtype=float)[None, :]
     xy = np.stack([p[:, 0:1] + r * np.cos(th), p[:, 1:2] + r * np.sin(th)], axis=-1)[valid]
     if len(xy) == 0:
         raise MapError("endpoint_hit_fraction: no valid beam end point")

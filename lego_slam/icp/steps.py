@@ -19,6 +19,8 @@ import math
 
 import numpy as np
 
+from ..core.geometry import rot2, wrap_angle
+
 __all__ = ["add_prior", "p2l_step", "p2l_system", "p2p_hessian", "p2p_step", "solve3"]
 
 
@@ -66,8 +68,7 @@ def p2p_step(
     dot = w @ (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])
     cross = w @ (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
     theta = float(np.arctan2(cross, dot))
-    c, s = np.cos(theta), np.sin(theta)
-    R = np.array([[c, -s], [s, c]])
+    R = rot2(theta)
     return theta, R, mq - R @ mp
 
 
@@ -149,9 +150,7 @@ def add_prior(
     """
     prior_pose, info = prior
     tx, ty, yaw = pose
-    e = np.array(
-        [tx - prior_pose[0], ty - prior_pose[1], (yaw - prior_pose[2] + math.pi) % (2 * math.pi) - math.pi]
-    )
+    e = np.array([tx - prior_pose[0], ty - prior_pose[1], wrap_angle(yaw - prior_pose[2])])
     # d pose / d (dx, dy, theta) of the update about the centre
     A = np.array([[1.0, 0.0, -(ty - centre[1])], [0.0, 1.0, tx - centre[0]], [0.0, 0.0, 1.0]])
     AtI = A.T @ info

@@ -11,24 +11,23 @@ Layout, one line per scan, whitespace-separated integers (0-based fields):
 706        not a range (kept in ``metadata["last_field"]``)
 =========  ===============================================================
 
-Checked against ``exp1.dat``: every line has 707 fields; the stamps rise
-by 98.8 ms on average (the URG-04LX's 10 Hz); 52 % of the ranges are 0,
-and the zeros crowd the edges (96 % of the first 70 beams, 80 % of the last
-70, 43 % in between), which is why the original software ignores 70 beams
-at each edge.  A further 6 % of the readings are 1..15 mm: URG error codes
-(no valid echo), masked by ``range_min = 0.02`` m; real echoes start at
-0.25 m.  The kit keeps all 682 beams and records
-``metadata["ignored_edge_beams"] = 70``.
+In ``exp1.dat`` every line has 707 fields and the scans come at the
+URG-04LX's 10 Hz.  Many ranges are 0 (no return), most of them near the
+edges of the scan, which is why the original software ignores 70 beams at
+each edge; readings of a few millimetres are URG error codes (no valid
+echo), masked by ``range_min = 0.02`` m.  The kit keeps all 682 beams and
+records ``metadata["ignored_edge_beams"] = 70``.  ``tests/test_io_breezyslam.py``
+checks these claims on the file.
 
 Beam angles: the URG-04LX scans 240° in 682 steps; the kit puts beam 0 at
 -120° and beam 681 at +120° (counter-clockwise, the ROS convention, step
 240°/681).  A rough scan-matching check of scans 10 apart in ``exp1.dat``
-supports the direction: the heading change it finds has the sign of
-(field 3 - field 2) encoder ticks for 80 % of the pairs with this order
-(20 % with the reverse order).  That is, the counterclockwise beam order
-goes with field 2 = left and field 3 = right wheel, the assignment of the
-original tools; scans alone cannot tell a mirrored world apart, so the two
-claims stand or fall together.
+supports the direction: the heading change it finds mostly has the sign of
+(field 3 - field 2) encoder ticks with this order, and mostly not with the
+reverse order.  That is, the counterclockwise beam order goes with field
+2 = left and field 3 = right wheel, the assignment of the original tools;
+scans alone cannot tell a mirrored world apart, so the two claims stand or
+fall together.
 
 Encoders: kept as raw counters in ``joint_states["/joint_states"]`` with
 ``units="ticks"`` (joints ``left_wheel_joint``, ``right_wheel_joint``); the
@@ -37,9 +36,9 @@ ticks per cycle, laser 145 mm ahead of the axle) is in ``metadata``.
 Note on the tick scale: the original tools turn ticks into wheel degrees as
 ``ticks * 180 / 2000`` but then add (rather than average) the two wheels'
 travel, which together equals 2000 ticks per wheel revolution, 0.242 mm of
-travel per tick.  The same rough scan matching finds 0.19-0.22 mm per tick
-of forward travel, so 2000 ticks per revolution (not 4000) is the reading
-the data supports; calibrate before relying on it.
+travel per tick.  The laser agrees with this scale, not with half of it
+(``tests/test_odometry_breezyslam.py``), so 2000 ticks per revolution (not
+4000) is the reading the data supports; calibrate before relying on it.
 """
 
 from __future__ import annotations

@@ -10,9 +10,9 @@ Records read
     these logs were published with (GMapping's ``RangeSensor``, the FLIRT and
     CARMEN log readers all start at ``-pi/2`` with resolution ``pi/n``).
     The data agree: projected with the GMapping-corrected poses of
-    ``intel-corrected.log.gz``, consecutive scans overlap best (median
-    nearest-neighbour distance 3.66 cm) with this layout, and worse with the
-    centred one (-89.5°..+89.5°: 3.70 cm) or shifted the other way.
+    ``intel-corrected.log.gz``, consecutive scans overlap best (smallest
+    median nearest-neighbour distance) with this layout, and worse with the
+    centred one (-89.5°..+89.5°) or shifted the other way.
 ``ROBOTLASER1``
     Carries its own ``start_angle``, ``angular_resolution`` and ``maximum_range``.
 ``ODOM``

@@ -12,6 +12,7 @@ from collections import Counter
 import numpy as np
 
 from ..core import geometry as geo
+from ..core.errors import RecordingError
 from ..core.trajectory import Trajectory
 from .types import CameraInfo, ImuStream, JointStateStream, OdometryStream, ScanStream
 
@@ -247,8 +248,6 @@ class TFAccumulator:
                 self.dynamic.setdefault(key, []).append(row)
 
     def fill(self, tf, warnings: list[str]) -> None:
-        from ..core.errors import RecordingError
-
         for (parent, child), v in self.static.items():
             try:
                 tf.add_static(parent, child, geo.transform_from_pos_quat(v[:3], v[3:]))

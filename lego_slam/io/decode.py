@@ -82,7 +82,7 @@ def decode_image(msg) -> np.ndarray:
     Raw 16-bit and float images keep their dtype (``(H, W)`` uint16/float32).
     """
     if hasattr(msg, "format"):  # CompressedImage
-        import cv2
+        import cv2  # OpenCV: slow to import, only for compressed images
 
         buf = np.asarray(msg.data, dtype=np.uint8)
         img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)

@@ -49,7 +49,7 @@ def _string(buf, pos: int) -> tuple[str, int]:
 def _decompress(kind: str, data: bytes) -> bytes:
     if kind == "":
         return data
-    from rosbags.rosbag2.storage_mcap import DECOMPRESSORS
+    from rosbags.rosbag2.storage_mcap import DECOMPRESSORS  # rosbags: slow to import
 
     if kind not in DECOMPRESSORS:
         raise ValueError(f"unknown chunk compression {kind!r}")
@@ -63,6 +63,7 @@ class McapScanSource(IndexedMessages):
     cdr = True
 
     def __init__(self, path: Path) -> None:
+        # rosbags: slow to import
         from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 
         self.path = path

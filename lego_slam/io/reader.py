@@ -17,7 +17,11 @@ import os
 from pathlib import Path
 
 from ..core.errors import RecordingError
+from .breezyslam import read_breezyslam
+from .carmen import read_carmen
 from .recording import Recording
+from .ros1 import read_ros1
+from .ros2 import read_ros2
 
 _MCAP_MAGIC = b"\x89MCAP"
 _SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -98,17 +102,9 @@ def open_recording(path: str | os.PathLike[str]) -> Recording:
     p = Path(path)
     fmt = detect_format(p)
     if fmt == "carmen":
-        from .carmen import read_carmen
-
         return read_carmen(p)
     if fmt == "breezyslam":
-        from .breezyslam import read_breezyslam
-
         return read_breezyslam(p)
     if fmt == "ros1":
-        from .ros1 import read_ros1
-
         return read_ros1(p)
-    from .ros2 import read_ros2
-
     return read_ros2(p)

@@ -22,6 +22,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import NamedTuple
 
+import lz4.frame
 import numpy as np
 
 from ..core.errors import RecordingError
@@ -87,8 +88,6 @@ def _decompress(kind: str, data: bytes, size: int, *, partial: bool = False) -> 
         except (OSError, EOFError):
             return b""
     if kind == "lz4":
-        import lz4.frame
-
         if not partial:
             return lz4.frame.decompress(data)
         d = lz4.frame.LZ4FrameDecompressor()
@@ -122,8 +121,8 @@ class Ros1ScanSource(IndexedMessages):
     cdr = False
 
     def __init__(self, path: Path) -> None:
-        from rosbags.typesys import Stores, get_typestore
-        from rosbags.typesys.msg import get_types_from_msg, normalize_msgtype
+        from rosbags.typesys import Stores, get_typestore  # rosbags: slow to import
+        from rosbags.typesys.msg import get_types_from_msg, normalize_msgtype  # rosbags: slow to import
 
         self.path = path
         self.warnings: list[str] = []

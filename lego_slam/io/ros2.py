@@ -20,8 +20,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..core.errors import RecordingError
+from .mcap_scan import McapScanSource
 from .recording import Recording
 from .rosbag import AnyReaderSource, read_bag
+from .source import wrap_error
 
 
 def _storage_file(path: Path) -> Path | None:
@@ -69,9 +71,6 @@ def read_ros2(path: str | Path) -> Recording:
 
 
 def _read_scanned(path: Path, mcap: Path, exc: BaseException, notes: list[str]) -> Recording:
-    from .mcap_scan import McapScanSource
-    from .source import wrap_error
-
     try:
         scan = McapScanSource(mcap)
     except Exception as exc2:

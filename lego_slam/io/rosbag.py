@@ -47,8 +47,8 @@ class AnyReaderSource:
     """A rosbags ``AnyReader`` over one ROS 2 bag (folder or bare file) or one ROS 1 bag."""
 
     def __init__(self, path: Path) -> None:
-        from rosbags.highlevel import AnyReader
-        from rosbags.typesys import Stores, get_typestore
+        from rosbags.highlevel import AnyReader  # rosbags: slow to import
+        from rosbags.typesys import Stores, get_typestore  # rosbags: slow to import
 
         store = Stores.ROS2_JAZZY if path.suffix != ".bag" else Stores.ROS1_NOETIC
         self.reader = AnyReader([path], default_typestore=get_typestore(store))
@@ -175,7 +175,7 @@ def _read_all(rec: Recording, src: BagSource, shared: SharedSource) -> None:
         handled = topic in acc or mt == TF or mt == CAMINFO
         if not handled or topic in failed:
             continue
-        if mt == SCAN:  # fast path: straight from the bytes (about 3x faster than deserialising)
+        if mt == SCAN:  # fast path: straight from the bytes, no deserialising (docs/benchmarks/io.md)
             parsed = decode.fast_laserscan(raw, cdr=cdr)
             if parsed is not None:
                 sec, nsec, frame, f, ranges, intens = parsed

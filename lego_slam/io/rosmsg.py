@@ -45,13 +45,14 @@ def stamp_to_ns(stamp: float) -> int:
 
 def jazzy_typestore():
     """rosbags' ROS 2 Jazzy typestore."""
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import Stores, get_typestore  # rosbags: slow to import
 
     return get_typestore(Stores.ROS2_JAZZY)
 
 
-def qos_profile(*, transient_local: bool):
+def recorded_qos(*, transient_local: bool):
     """The QoS a recorder stores: reliable, keep-last; transient-local (latched) for ``/tf_static``."""
+    # rosbags: slow to import
     from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
     inf = QosTime(*INF_TIME)

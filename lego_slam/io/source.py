@@ -25,7 +25,7 @@ class BagSource(Protocol):
 class SharedSource:
     """One open :class:`BagSource` kept for the lazy image reads of a recording.
 
-    Opening a bag costs rosbags a metadata parse (about 0.1-0.5 s), so the
+    Opening a bag costs rosbags a metadata parse (see docs/benchmarks/io.md), so the
     source opened to read the recording stays open while it has images, and
     is reopened on demand after :meth:`close` (``Recording.close()``).
     """

@@ -30,7 +30,7 @@ from pathlib import Path
 
 from ..core.atomic import atomic_path
 from ..core.errors import RecordingError
-from .rosmsg import MessageFactory, qos_profile, stamp_to_ns
+from .rosmsg import MessageFactory, recorded_qos, stamp_to_ns
 from .types import CameraInfo
 
 __all__ = ["BagWriter", "stamp_to_ns"]
@@ -87,7 +87,7 @@ class BagWriter:
     # ------------------------------------------------------------- lifecycle
     def open(self) -> BagWriter:
         """Start writing into a temporary folder beside ``path``."""
-        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.rosbag2 import StoragePlugin, Writer  # rosbags: slow to import
 
         if self._writer is not None:
             raise RecordingError(f"{self.target.name}: BagWriter is already open")
@@ -147,7 +147,7 @@ class BagWriter:
                 raise RecordingError(
                     f"{self.target.name}: message type {msgtype!r} is not in the Jazzy typestore"
                 )
-            qos = [qos_profile(transient_local=topic in self.latched)]
+            qos = [recorded_qos(transient_local=topic in self.latched)]
             conn = self._writer.add_connection(topic, msgtype, typestore=self.ts, offered_qos_profiles=qos)
             self._conns[topic] = conn
             self._types[topic] = msgtype

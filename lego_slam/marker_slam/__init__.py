@@ -4,7 +4,7 @@
 * :mod:`.baseline` — the report's ``updateMap`` (Listings 2–3), chaining markers;
 * :mod:`.graph` — co-visibility graph, spanning-tree initial map;
 * :mod:`.bundle` — joint optimisation of markers and cameras on corner reprojection;
-* :mod:`.mapper` — the improved pipeline (:func:`build_map`);
+* :mod:`.mapper` — the improved pipeline (:func:`build_marker_map`);
 * :mod:`.localize` — robust multi-marker PnP against a fixed map, with tracking;
 * :mod:`.smoother` — all camera poses at once: corners + a constant-velocity prior (free 6 DOF);
 * :mod:`.planar` — the same for a robot on a flat floor: (x, y, yaw) with a motion prior;
@@ -12,34 +12,37 @@
 * :mod:`.incremental`, :mod:`.walls`, :mod:`.synthetic` — tracking start, wall planes, test scenes;
 * :mod:`.priors`, :mod:`.lie` — prior terms of the bundle adjustment, SO(3) helpers;
 * :mod:`.markermap` — the map, the true layout, errors after rigid alignment;
-* :mod:`.io` — ``markers.csv`` / YAML, TUM trajectories, a ROS 2 bag for RViz/Foxglove.
+* :mod:`.export` — ``markers.csv`` / YAML, TUM trajectories, a ROS 2 bag for RViz/Foxglove.
 
 Frames: a map's frame is that of its root marker (the first one seen),
 ``T_map_m`` maps marker-frame points into it; cameras are optical frames.
 """
 
 from .baseline import BaselineResult, baseline_map, update_map
-from .bundle import BundleOptions, BundleResult, bundle_adjust
+from .bundle import BundleConfig, BundleResult, bundle_adjust
 from .graph import CovisibilityGraph, covisibility_graph, spanning_tree_map
 from .localize import Localization, localize
-from .mapper import MapperResult, build_map
-from .markermap import MapError, MarkerMap, map_error, true_map
+from .mapper import MapperConfig, MapperResult, build_marker_map
+from .markermap import MapAccuracy, MarkerMap, map_error, true_map
 from .observe import Observations, observe_frames, observe_recording
-from .planar import floor_frame, localize_planar
-from .smoother import smooth_localization
+from .planar import PlanarConfig, floor_frame, localize_planar
+from .smoother import SmootherConfig, smooth_localization
 
 __all__ = [
     "BaselineResult",
-    "BundleOptions",
+    "BundleConfig",
     "BundleResult",
     "CovisibilityGraph",
     "Localization",
-    "MapError",
+    "MapAccuracy",
+    "MapperConfig",
     "MapperResult",
     "MarkerMap",
     "Observations",
+    "PlanarConfig",
+    "SmootherConfig",
     "baseline_map",
-    "build_map",
+    "build_marker_map",
     "bundle_adjust",
     "covisibility_graph",
     "floor_frame",

@@ -14,7 +14,7 @@ corner, so residuals are in pixels.  The Jacobian is analytic and sparse (one
 8 × 12 block per sighting; ``∂(exp(φ)R0 y)/∂φ = −[R y]× J_l(φ)`` with
 ``J_l`` the left Jacobian of SO(3)), and :func:`scipy.optimize.least_squares`
 solves with its trust-region reflective method and LSMR, under a robust
-loss (soft-L1, 1 px by default) so that a bad corner or a wrong detection
+loss (soft-L1, 2 px by default) so that a bad corner or a wrong detection
 cannot pull the whole map.  ``jacobian="2-point"`` uses finite differences
 with the same ``jac_sparsity`` pattern instead (slower; for checking).
 
@@ -51,8 +51,8 @@ from .observe import Observations
 from .priors import PriorTerms
 
 
-@dataclass
-class BundleOptions:
+@dataclass(frozen=True)
+class BundleConfig:
     """Settings of :func:`bundle_adjust`.
 
     Attributes
@@ -132,8 +132,30 @@ class BundleResult:
     info: dict = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class _Start:
+    """The unknowns of one bundle adjustment at their initial values.
+
+    Attributes
+    ----------
+    cam_frames : (C,) int — frame index of each camera optimised
+    T_cam_map : (C, 4, 4) float — their initial poses (map → optical frame)
+    marker_ids : (K,) int — the markers optimised
+    T_map_m : (K, 4, 4) float — their initial poses
+    root : int — id of the marker held fixed
+    """
+
+    cam_frames: np.ndarray
+    T_cam_map: np.ndarray
+    marker_ids: np.ndarray
+    T_map_m: np.ndarray
+    root: int
+
+
 class _Problem(PriorTerms):
-    def __init__(self, obs, cam_frames, T_cam_map0, marker_ids, T_map_m0, root, opts):
+    def __init__(self, obs: Observations, start: _Start, opts: BundleConfig):
+        cam_frames, T_cam_map0, marker_ids = start.cam_frames, start.T_cam_map, start.marker_ids
+        T_map_m0, root = start.T_map_m, start.root
         self.opts = opts
         self.C = len(cam_frames)
         self.ids = np.asarray(marker_ids)
@@ -254,7 +276,7 @@ def bundle_adjust(
     T_map_m0: dict[int, np.ndarray],
     T_map_cam0: dict[int, np.ndarray],
     root: int,
-    options: BundleOptions | None = None,
+    options: BundleConfig | None = None,
 ) -> BundleResult:
     """Jointly optimise marker and camera poses (see the module docstring).
 
@@ -264,8 +286,9 @@ def bundle_adjust(
     T_map_m0 : dict id → (4, 4) — initial marker poses (their ids are the markers optimised)
     T_map_cam0 : dict frame index → (4, 4) — initial camera poses (the frames optimised)
     root : int — marker held fixed (must be in ``T_map_m0``)
+    options : BundleConfig — loss, tolerances, priors (default ``BundleConfig()``)
     """
-    opts = options or BundleOptions()
+    opts = options or BundleConfig()
     if root not in T_map_m0:
         raise MarkerError(f"bundle_adjust: root marker {root} has no initial pose")
     ids = np.array(sorted(T_map_m0), dtype=int)
@@ -274,7 +297,7 @@ def bundle_adjust(
         raise MarkerError(f"{obs.source}: no camera pose to optimise")
     Tm = np.array([T_map_m0[int(i)] for i in ids])
     Tc = np.array([invert_transform(T_map_cam0[int(f)]) for f in frames])
-    prob = _Problem(obs, frames, Tc, ids, Tm, root, opts)
+    prob = _Problem(obs, _Start(frames, Tc, ids, Tm, root), opts)
     t0 = time.perf_counter()
     r0 = prob.residuals(prob.x0)[: 8 * len(prob.use)]
     kw = dict(loss=opts.loss, f_scale=opts.f_scale, max_nfev=opts.max_nfev, x_scale="jac",

@@ -20,6 +20,7 @@ import yaml
 from ..core.atomic import write_text
 from ..core.errors import MarkerError
 from ..core.geometry import pos_quat_from_transform, transform_from_pos_quat
+from ..io.writer import BagWriter
 from .markermap import MarkerMap
 
 CSV_HEADER = "id,x,y,z,qx,qy,qz,qw"
@@ -115,15 +116,15 @@ def marker_visuals(mm: MarkerMap, frame_id: str = "map") -> list[dict]:
     return out
 
 
-def write_map_bag(path: str | os.PathLike[str], mm: MarkerMap, stamp: float = 0.0, localization=None) -> Path:
+def write_marker_map_bag(
+    path: str | os.PathLike[str], mm: MarkerMap, stamp: float = 0.0, localization=None
+) -> Path:
     """ROS 2 bag folder with the map and optionally the camera.
 
     The marker frames go on ``/tf_static`` and the ``MarkerArray`` on ``/markers``, both
     recorded transient-local (latched), so RViz2 or Foxglove show the map at any point of
     playback.
     """
-    from ..io.writer import BagWriter
-
     frame = mm.frame_id
     tfs = [(frame, f"marker_{int(i)}", T) for i, T in zip(mm.ids, mm.T)]
     with BagWriter(path, latched_topics=["/markers"]) as w:

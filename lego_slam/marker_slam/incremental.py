@@ -1,16 +1,17 @@
 """Sequential (tracking) initialisation of a marker map: multi-marker PnP, then place and average.
 
 Why not only the spanning tree of :mod:`.graph`?  Its edges are relative
-poses of two *single-marker* poses, whose orientation is poor at 2 m (the
-tilt moves the corners by hundredths of a pixel per degree): several degrees
-per edge.  On a 360° turn the tree is a chain of ~50 such edges and the
-error walks (≈ 2° · √50 ≈ 14° at the far end, half a metre of position),
-far outside the basin of the bundle adjustment.  Tracking avoids that: each
-frame's camera pose comes from *all* its known markers' corners at once
-(:func:`.localize.locate_frame`), whose spread across the image pins the
-orientation to a fraction of a degree; a new marker is placed through that
-camera pose (its position is good, its orientation only starts the
-average), and every marker keeps the weighted mean of all its placements.
+poses of two *single-marker* poses, whose orientation is poor at a few
+metres (the tilt moves the corners by a small fraction of a pixel per
+degree): several degrees per edge.  On a 360° turn the tree is a long
+chain of such edges, and the error walks (it grows with the square root of
+the number of edges) far outside the basin of the bundle adjustment.
+Tracking avoids that: each frame's camera pose comes from *all* its known
+markers' corners at once (:func:`.localize.locate_frame`), whose spread
+across the image pins the orientation to a fraction of a degree; a new
+marker is placed through that camera pose (its position is good, its
+orientation only starts the average), and every marker keeps the weighted
+mean of all its placements.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from scipy.spatial.transform import Rotation
 
 from ..aruco import marker_object_points
 from ..core.geometry import invert_transform, make_transform
+from .bundle import BundleConfig, bundle_adjust
 from .graph import sighting_sigma
 from .localize import locate_frame
 from .observe import Observations
@@ -116,13 +118,11 @@ def _mean(samples: list[tuple[np.ndarray, float]]) -> np.ndarray:
 
 
 def _adjust(obs, markers, cams, root):
-    from .bundle import BundleOptions, bundle_adjust
-
     frames = sorted(cams)
     step = max(1, len(frames) // 60)
     keep = set(frames[::step]) | set(frames[-3:])
     sub = {f: cams[f] for f in keep}
-    ba = bundle_adjust(obs, markers, sub, root, BundleOptions(f_scale=30.0, max_nfev=15))
+    ba = bundle_adjust(obs, markers, sub, root, BundleConfig(f_scale=30.0, max_nfev=15))
     new_m = dict(zip(ba.marker_ids.tolist(), ba.T_map_m))
     adj = dict(zip(ba.frames.tolist(), ba.T_map_cam))
     # frames not in the adjustment follow their nearest adjusted neighbour's correction

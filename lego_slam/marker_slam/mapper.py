@@ -1,6 +1,6 @@
 """The improved marker mapper: keep every sighting, spanning-tree start, bundle adjustment.
 
-Steps of :func:`build_map`:
+Steps of :func:`build_marker_map`:
 
 1. refuse hopeless input (no marker, a single marker) with a clear
    :class:`MarkerError`; report an id detected twice in one frame;
@@ -22,13 +22,13 @@ Steps of :func:`build_map`:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..core.errors import MarkerError
 from ..core.geometry import invert_transform
-from .bundle import BundleOptions, BundleResult, bundle_adjust
+from .bundle import BundleConfig, BundleResult, bundle_adjust
 from .graph import covisibility_graph, spanning_tree_map
 from .incremental import map_from_cameras, tracking_map
 from .localize import Localization, localize
@@ -38,9 +38,52 @@ from .observe import Observations
 from .walls import fit_walls
 
 
+@dataclass(frozen=True)
+class MapperConfig:
+    """Settings of :func:`build_marker_map`.
+
+    Attributes
+    ----------
+    bundle : BundleConfig
+        Robust loss and priors of the bundle adjustment (common height, vertical walls).
+    keyframe_step : int or None
+        Bundle-adjust every n-th located frame only (the others are localised
+        afterwards with :func:`localize`); None: a step giving about
+        ``max_keyframes`` keyframes (plus the frames that rarely seen markers
+        need, see :func:`select_camera_keyframes`).
+    max_keyframes : int
+        Keyframes aimed at when ``keyframe_step`` is None.
+    on_inconsistent : {"raise", "drop"}
+        What to do with an id seen at two places.
+    threshold : float
+        Marker inlier threshold of the PnP steps, pixels.
+    inconsistent_px : float
+        A sighting the optimised map misses by more than this (corner RMS, pixels)
+        contradicts its frame; many such: an id at two places.
+    walls : bool
+        Fit vertical wall planes to the first optimised map (:func:`.walls.fit_walls`)
+        and make the final pass keep each marker on its wall.
+    odometry_sigma : (float, float)
+        Standard deviation of the ``odometry`` distance prior: relative (per metre
+        moved) and absolute (metres).
+    motion_noise : MotionNoise
+        Standard deviations of the ``motion`` relative-pose prior (:mod:`.motion`).
+    """
+
+    bundle: BundleConfig = field(default_factory=BundleConfig)
+    keyframe_step: int | None = None
+    max_keyframes: int = 150
+    on_inconsistent: str = "raise"
+    threshold: float = 3.0
+    inconsistent_px: float = 20.0
+    walls: bool = False
+    odometry_sigma: tuple[float, float] = (0.02, 0.005)
+    motion_noise: MotionNoise = WHEELS
+
+
 @dataclass
 class MapperResult:
-    """What :func:`build_map` produced.
+    """What :func:`build_marker_map` produced.
 
     Attributes
     ----------
@@ -95,7 +138,9 @@ def inconsistent_markers(
     return out
 
 
-def select_keyframes(obs: Observations, frames: np.ndarray, step: int, min_sightings: int = 3) -> np.ndarray:
+def select_camera_keyframes(
+    obs: Observations, frames: np.ndarray, step: int, min_sightings: int = 3
+) -> np.ndarray:
     """Every ``step``-th of ``frames``, plus frames until each marker has ``min_sightings`` in them.
 
     A marker seen in few frames would otherwise be optimised from one or no
@@ -113,50 +158,33 @@ def select_keyframes(obs: Observations, frames: np.ndarray, step: int, min_sight
     return np.array(sorted(keys), dtype=int)
 
 
-def build_map(
+def build_marker_map(
     obs: Observations,
-    options: BundleOptions | None = None,
+    config: MapperConfig | None = None,
     *,
-    keyframe_step: int | None = None,
     init: str | np.ndarray = "tracking",
-    on_inconsistent: str = "raise",
-    threshold: float = 3.0,
-    inconsistent_px: float = 20.0,
-    walls: bool = False,
-    max_keyframes: int = 150,
     odometry: np.ndarray | None = None,
-    odometry_sigma: tuple[float, float] = (0.02, 0.005),
     motion: np.ndarray | None = None,
-    motion_noise: MotionNoise = WHEELS,
 ) -> MapperResult:
     """Map the markers of ``obs`` (see the module docstring).
 
     Parameters
     ----------
-    options : BundleOptions — robust loss, priors (common height, vertical walls)
-    keyframe_step : int — bundle-adjust every n-th located frame only (the
-        others are localised afterwards with :func:`localize`); default: a
-        step giving about ``max_keyframes`` keyframes (plus the frames that rarely
-        seen markers need, see :func:`select_keyframes`)
+    obs : Observations — every marker sighting
+    config : MapperConfig — keyframes, thresholds, bundle adjustment and its priors
+        (default ``MapperConfig()``)
     init : {"tracking", "tree"} or (F, 4, 4) array — initial map; an array gives
         approximate camera poses ``T_X_cam`` of every frame (NaN: unknown), e.g.
         wheel odometry composed with the camera mount, from which the markers start
-    on_inconsistent : {"raise", "drop"} — what to do with an id seen at two places
-    threshold : float, pixels — marker inlier threshold of the PnP steps
-    walls : bool — fit vertical wall planes to the first optimised map
-        (:func:`.walls.fit_walls`) and make the final pass keep each marker on its wall
     odometry : (F, 4, 4) array, optional — camera poses from another sensor (e.g. wheel
         odometry · mount, NaN where unknown): the distance the camera moved between
-        consecutive keyframes becomes a prior (relative σ, absolute σ in metres:
-        ``odometry_sigma``); it fixes the scale along drives whose co-visible markers never
-        close a loop
+        consecutive keyframes becomes a prior (``config.odometry_sigma``); it fixes the
+        scale along drives whose co-visible markers never close a loop
     motion : (F, 4, 4) array, optional — camera poses ``T_odom_cam`` from the robot's own
         motion (:func:`.motion.camera_motion` of lidar or wheel odometry, NaN where unknown):
         the whole relative pose between consecutive keyframes becomes a prior
-        (:mod:`.relpose`) with ``motion_noise`` standard deviations; it holds the map together
-        where the co-visible markers never close the loop (``room_loop``)
-    inconsistent_px : float, pixels — a sighting the optimised map misses by more
-        than this (corner RMS) contradicts its frame; many such → an id at two places
+        (:mod:`.relpose`) with ``config.motion_noise`` standard deviations; it holds the map
+        together where the co-visible markers never close the loop (``room_loop``)
 
     Raises
     ------
@@ -164,6 +192,7 @@ def build_map(
         No marker, a single marker, an id seen twice in one frame or at two
         places (``on_inconsistent="raise"``), markers never seen together.
     """
+    config = config or MapperConfig()
     obs.require_markers()
     inconsistent: dict[int, str] = {}
     dup = duplicate_in_frame(obs)
@@ -173,7 +202,7 @@ def build_map(
             f"marker {i}: detected twice in the same frame, in {len(frames)} frame(s) ({shown}): "
             f"two markers share id {i}"
         )
-    if inconsistent and on_inconsistent == "raise":
+    if inconsistent and config.on_inconsistent == "raise":
         raise MarkerError(f"{obs.source}: " + "; ".join(inconsistent.values()))
     work = obs.without(dup) if dup else obs
     if len(work.marker_ids) < 2:
@@ -210,7 +239,7 @@ def build_map(
         start = spanning_tree_map(graph, root)
         init_map = MarkerMap(list(start), np.array(list(start.values())), obs.size, obs.dictionary, root,
                              "first_marker", "spanning tree")  # fmt: skip
-        loc = localize(work, init_map, threshold=max(threshold, 10.0))
+        loc = localize(work, init_map, threshold=max(config.threshold, 10.0))
         cam0 = {int(f): loc.T_map_cam[f] for f in np.flatnonzero(loc.located)}
     elif init == "tracking":
         start, cam0 = tracking_map(
@@ -222,43 +251,41 @@ def build_map(
         raise MarkerError(f"unknown initialisation {init!r}; use 'tracking' or 'tree'")
     dropped = sorted(int(i) for i in graph.ids if int(i) not in start)
     frames = np.array(sorted(cam0), dtype=int)
-    step = keyframe_step or max(1, int(np.ceil(len(frames) / max_keyframes)))
-    keys = select_keyframes(work, frames, step)
+    step = config.keyframe_step or max(1, int(np.ceil(len(frames) / config.max_keyframes)))
+    keys = select_camera_keyframes(work, frames, step)
     cams = {int(f): cam0[int(f)] for f in keys}
     # graduated robustness: a wide loss first (a drifted loop is tens of pixels off
     # and must pull), then the narrow one
-    opts = options or BundleOptions()
+    opts = config.bundle
     if odometry is not None:
         Cod = np.asarray(odometry, dtype=float).reshape(obs.n_frames, 4, 4)[:, :3, 3]
         dist = []
         for fa, fb in zip(keys[:-1], keys[1:]):
             d = float(np.linalg.norm(Cod[fb] - Cod[fa]))
             if np.isfinite(d):
-                dist.append((int(fa), int(fb), d, odometry_sigma[0] * d + odometry_sigma[1]))
+                dist.append((int(fa), int(fb), d, config.odometry_sigma[0] * d + config.odometry_sigma[1]))
         opts = replace(opts, distances=tuple(dist))
     if motion is not None:
         M = np.asarray(motion, dtype=float).reshape(obs.n_frames, 4, 4)
-        opts = replace(opts, relative_poses=motion_priors(M, keys, motion_noise, obs.T_base_cam))
+        opts = replace(opts, relative_poses=motion_priors(M, keys, config.motion_noise, obs.T_base_cam))
     wide = replace(opts, f_scale=max(opts.f_scale, 30.0))
     ba = bundle_adjust(work, start, cams, root, wide)
-    if walls:
+    if config.walls:
         first = MarkerMap(ba.marker_ids, ba.T_map_m, obs.size)
         opts = replace(opts, planes=fit_walls(first, np.asarray(opts.up)))
     ba = bundle_adjust(work, dict(zip(ba.marker_ids.tolist(), ba.T_map_m)),
                        dict(zip(ba.frames.tolist(), ba.T_map_cam)), root, opts)  # fmt: skip
     # check: markers the optimised map cannot explain in many frames; a second pass without them
     mm = MarkerMap(ba.marker_ids, ba.T_map_m, obs.size, obs.dictionary, root, "first_marker")
-    loc = localize(work, mm, threshold=inconsistent_px)
+    loc = localize(work, mm, threshold=config.inconsistent_px)
     bad = inconsistent_markers(work, loc)
     if bad:
         inconsistent.update(bad)
-        if on_inconsistent == "raise":
+        if config.on_inconsistent == "raise":
             raise MarkerError(f"{obs.source}: " + "; ".join(bad.values()))
         # start again without them: the first solution was pulled by their wrong sightings
-        sub = build_map(work.without(bad), options, keyframe_step=keyframe_step, init=init,
-                        on_inconsistent="drop", threshold=threshold, inconsistent_px=inconsistent_px,
-                        walls=walls, odometry=odometry, odometry_sigma=odometry_sigma,
-                        motion=motion, motion_noise=motion_noise)  # fmt: skip
+        again = replace(config, on_inconsistent="drop")
+        sub = build_marker_map(work.without(bad), again, init=init, odometry=odometry, motion=motion)
         sub.dropped[:0] = sorted(set(dropped) | set(bad))
         sub.inconsistent.update(inconsistent)
         return sub

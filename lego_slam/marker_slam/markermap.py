@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..aruco import marker_object_points
 from ..core.errors import MarkerError, TrajectoryError
 from ..core.geometry import make_transform, rotation_angle
 from ..evaluation import umeyama
@@ -71,8 +72,6 @@ class MarkerMap:
 
     def corners(self) -> np.ndarray:
         """(K, 4, 3) corners TL TR BR BL in the map frame, metres."""
-        from ..aruco import marker_object_points
-
         obj = marker_object_points(self.size)
         return np.einsum("kij,nj->kni", self.T[:, :3, :3], obj) + self.T[:, None, :3, 3]
 
@@ -92,8 +91,8 @@ class MarkerMap:
 
 
 @dataclass(frozen=True)
-class MapError:
-    """Error of an estimated map after the best rigid alignment to the truth.
+class MapAccuracy:
+    """Errors of an estimated map after the best rigid alignment to the truth.
 
     Attributes
     ----------
@@ -141,7 +140,7 @@ def true_map(world, dictionary: str | None = None) -> MarkerMap:
     )  # fmt: skip
 
 
-def map_error(estimate: MarkerMap, truth: MarkerMap) -> MapError:
+def map_error(estimate: MarkerMap, truth: MarkerMap) -> MapAccuracy:
     """Align ``estimate`` onto ``truth`` (SE(3) Umeyama over common marker centres) and measure it.
 
     Raises
@@ -167,4 +166,4 @@ def map_error(estimate: MarkerMap, truth: MarkerMap) -> MapError:
     Ta = A @ Te
     pos = np.linalg.norm(Ta[:, :3, 3] - Tt[:, :3, 3], axis=1)
     rot = np.degrees(rotation_angle(np.swapaxes(Tt[:, :3, :3], 1, 2) @ Ta[:, :3, :3]))
-    return MapError(common, pos, np.atleast_1d(rot), A)
+    return MapAccuracy(common, pos, np.atleast_1d(rot), A)

@@ -5,12 +5,12 @@ drive together (``room_loop``: the camera looks ahead, the markers of one
 end of a wall are seen only at the end of the drive).  The loop of
 co-visible markers then does not close, and the bundle adjustment can slide
 whole groups of markers along their walls without moving a single corner.
-The robot knows how it moved: lidar (ICP) odometry is locally accurate to
-millimetres, wheel odometry + gyro to a few per cent.  That motion, carried
-through the static ``base_link → camera`` mount, is a *relative-pose* prior
-between consecutive keyframes (:mod:`.relpose`), with standard deviations
-that grow with the distance and the angle travelled (:class:`MotionNoise`)
-— a drift-free sensor over short stretches, never trusted globally.
+The robot knows how it moved (lidar ICP odometry, or wheel odometry +
+gyro).  That motion, carried through the static ``base_link → camera``
+mount, is a *relative-pose* prior between consecutive keyframes
+(:mod:`.relpose`), with standard deviations that grow with the distance and
+the angle travelled (:class:`MotionNoise`) — a drift-free sensor over short
+stretches, never trusted globally.
 """
 
 from __future__ import annotations
@@ -63,13 +63,13 @@ class MotionNoise:
         return W / self.sigmas(d, theta)[:, None]
 
 
-#: wheel odometry alone (nominal geometry): ~1 % of the distance; the track width error bends every turn.
-#: Measured on ``room_loop`` against the ground truth: 0.3 mm and 0.2° per 3 cm step, 1.3 mm and 0.65° per 12 cm
+#: wheel odometry alone (nominal geometry): the track width error bends every turn.
+#: How each preset compares with the ground truth: ``docs/benchmarks/marker_slam.md``.
 WHEELS = MotionNoise()
-#: wheel odometry with the gyro's heading: the heading error stays ~0.3–0.4° (gyro resolution 1°)
+#: wheel odometry with the gyro's heading: the heading error stays small (gyro resolution 1°)
 WHEELS_GYRO = MotionNoise(rot=0.006, rot_per_m=0.005, rot_per_rad=0.01)
-#: lidar (ICP) odometry: globally better than the wheels, but scan-to-map registration jitters by
-#: ~1–2 cm and ~0.4–1° from scan to scan (measured on ``room_loop``), hardly growing with the distance
+#: lidar (ICP) odometry: globally better than the wheels, but scan-to-map registration jitters
+#: from scan to scan, by an amount that hardly grows with the distance
 LIDAR = MotionNoise(
     trans=0.015, trans_per_m=0.02, trans_per_rad=0.01, rot=0.007, rot_per_m=0.01, rot_per_rad=0.02
 )
@@ -107,7 +107,7 @@ def motion_priors(
     """Relative-pose terms between consecutive ``frames`` (sorted indices) with a known pose.
 
     Returns ``(frame_a, frame_b, T_ab (4, 4), W (6, 6))`` tuples for
-    :class:`.bundle.BundleOptions` ``relative_poses``: ``T_ab = inv(T_a) · T_b``
+    :class:`.bundle.BundleConfig` ``relative_poses``: ``T_ab = inv(T_a) · T_b``
     (camera b in camera a), ``W`` from :meth:`MotionNoise.sqrt_information` of
     the ``base_link`` motion (``T_base_cam``: the static mount, identity if not given).
     """

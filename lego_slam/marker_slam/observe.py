@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from ..aruco import MarkerDetector, estimate_pose
+from ..aruco import MarkerDetector, camera_mount, estimate_pose
 from ..camera import CameraModel
-from ..core.errors import MarkerError
+from ..core.errors import MarkerError, RecordingError
 
 
 @dataclass
@@ -136,7 +136,6 @@ def observe_frames(
     *,
     source: str = "frames",
     T_base_cam: np.ndarray | None = None,
-    ids: Iterable[int] | None = None,
 ) -> Observations:
     """Detect the markers of every ``(stamp, image)`` and estimate each one's pose.
 
@@ -146,17 +145,15 @@ def observe_frames(
     camera : CameraModel of the raw images
     size : float, metres — side of every marker
     detector : MarkerDetector, default ``MarkerDetector("DICT_4X4_100")``
-    ids : iterable of int, optional — keep only these ids (others are stray detections)
+    source : str — where the frames came from, for messages
+    T_base_cam : (4, 4) float, optional — static ``base_link → optical`` mount (default identity)
     """
     detector = detector or MarkerDetector("DICT_4X4_100")
-    keep_ids = None if ids is None else set(int(i) for i in ids)
     stamps, fr, mid, cor, T, err, amb = [], [], [], [], [], [], []
     for f, (stamp, image) in enumerate(frames):
         stamps.append(float(stamp))
         det = detector.detect(image)
         for i, c in zip(det.ids.tolist(), det.corners):
-            if keep_ids is not None and i not in keep_ids:
-                continue
             p = estimate_pose(c, size, camera, marker_id=i)
             fr.append(f)
             mid.append(i)
@@ -195,9 +192,6 @@ def observe_recording(
     The camera model comes from the recording's ``camera_info``, the mount
     ``T_base_cam`` from its static TF (identity when it has none).
     """
-    from ..aruco import camera_mount
-    from ..core.errors import RecordingError
-
     stream = recording.image(topic)
     camera = CameraModel.from_camera_info(recording.camera())
     try:
@@ -206,7 +200,7 @@ def observe_recording(
         mount = None
     frames = stream.frames(range(0, len(stream), max(1, int(step))))
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # optional progress bar: slow to import
 
         frames = tqdm(frames, total=len(range(0, len(stream), max(1, int(step)))), desc="markers")
     detector = MarkerDetector(dictionary)

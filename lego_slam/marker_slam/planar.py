@@ -16,13 +16,50 @@ floor: its height, roll and pitch in the map are constants.  So
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..core.errors import MarkerError
-from ..core.geometry import invert_transform, make_transform, se2_from_transform, transform_from_se2
+from ..core.geometry import (
+    invert_transform,
+    make_transform,
+    se2_from_transform,
+    transform_from_se2,
+    wrap_angle,
+)
 from .localize import Localization, _project
 from .markermap import MarkerMap
 from .observe import Observations
+
+
+@dataclass(frozen=True)
+class PlanarConfig:
+    """Settings of :func:`localize_planar`.
+
+    Attributes
+    ----------
+    iterations : int
+        Gauss–Newton iterations per frame.
+    threshold : float
+        Marker inlier threshold, pixels (all visible markers are re-tested).
+    motion_sigma : (σx, σy, σyaw) or None
+        Metres, metres, radians.  Tracking: the constant-velocity prediction from
+        the previous frames enters as a prior worth one pixel per σ (it only matters
+        where few markers are seen, e.g. one face-on marker, whose image hardly
+        changes as the camera orbits it); None: frames are independent.
+    max_gap : int
+        Frames after which the prediction is dropped; σ grows with the frames elapsed.
+    gate : float
+        A solution more than ``gate`` σ from the prediction (the robot turned or
+        braked, or the previous pose was wrong) is solved again without it.
+    """
+
+    iterations: int = 8
+    threshold: float = 3.0
+    motion_sigma: tuple[float, float, float] | None = (0.02, 0.02, 0.02)
+    max_gap: int = 3
+    gate: float = 5.0
 
 
 def floor_frame(loc: Localization, *, min_markers: int = 3) -> np.ndarray:
@@ -47,11 +84,7 @@ def localize_planar(
     loc: Localization,
     *,
     floor: np.ndarray | None = None,
-    iterations: int = 8,
-    threshold: float = 3.0,
-    motion_sigma: tuple[float, float, float] | None = (0.02, 0.02, 0.02),
-    max_gap: int = 3,
-    gate: float = 5.0,
+    config: PlanarConfig | None = None,
 ) -> Localization:
     """Re-solve every located frame of ``loc`` for the robot's ``(x, y, yaw)`` on the floor.
 
@@ -59,16 +92,9 @@ def localize_planar(
     ----------
     loc : Localization from :func:`.localize.localize` (its inliers and starting poses)
     floor : (4, 4) ``T_map_floor``; default :func:`floor_frame` of ``loc``
-    iterations : int — Gauss–Newton iterations per frame
-    threshold : float, pixels — marker inlier threshold (all visible markers are re-tested)
-    motion_sigma : (σx, σy, σyaw) metres, metres, radians — tracking: the constant-velocity
-        prediction from the previous frames enters as a prior worth one pixel per σ (it only
-        matters where few markers are seen, e.g. one face-on marker, whose image hardly changes
-        as the camera orbits it); ``None``: frames are independent
-    max_gap : int — frames after which the prediction is dropped; σ grows with the frames elapsed
-    gate : float — a solution more than ``gate`` σ from the prediction (the robot turned or
-        braked, or the previous pose was wrong) is solved again without it
+    config : PlanarConfig — iterations, inlier threshold, motion prior (default ``PlanarConfig()``)
     """
+    config = config or PlanarConfig()
     F = floor_frame(loc) if floor is None else np.asarray(floor, float)
     Finv = invert_transform(F)
     mc = marker_map.corners()
@@ -81,13 +107,13 @@ def localize_planar(
     starts = np.searchsorted(obs.frame, np.arange(obs.n_frames + 1))
     eps = 1e-6
 
-    sig = None if motion_sigma is None else np.asarray(motion_sigma, float)
+    sig = None if config.motion_sigma is None else np.asarray(config.motion_sigma, float)
     pred = None  # constant-velocity prediction of this frame's (x, y, yaw)
     gap = 1
 
     def prior_chi(p):
         d = p - pred
-        d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
+        d[2] = wrap_angle(d[2])
         return d / (sig * gap)
 
     def residual(p, obj, img, with_prior=True):
@@ -100,12 +126,12 @@ def localize_planar(
     def solve(p, obj, img):
         p_in = p
         p = _gauss_newton(p, obj, img, True)
-        if pred is not None and sig is not None and np.abs(prior_chi(p)).max() > gate:
+        if pred is not None and sig is not None and np.abs(prior_chi(p)).max() > config.gate:
             p = _gauss_newton(p_in, obj, img, False)  # the corners contradict the prediction
         return p
 
     def _gauss_newton(p, obj, img, with_prior):
-        for _ in range(iterations):
+        for _ in range(config.iterations):
             r = residual(p, obj, img, with_prior)
             with np.errstate(invalid="ignore"):  # a corner behind the camera: inf − inf
                 J = np.column_stack(
@@ -128,7 +154,7 @@ def localize_planar(
     prev, prev2, fprev = None, None, -10
     for f in np.flatnonzero(loc.located):
         gap = f - fprev
-        if prev is not None and gap <= max_gap:
+        if prev is not None and gap <= config.max_gap:
             step = (prev - prev2) * gap if prev2 is not None else np.zeros(3)
             pred = prev + step
         else:
@@ -151,13 +177,13 @@ def localize_planar(
                 sel = np.repeat(inl, 4)
                 p0 = solve(p0, obj_all[sel], img_all[sel])
                 e = marker_errors(p0, obj_all, img_all)
-                new = e < threshold
+                new = e < config.threshold
                 if not new.any() or np.array_equal(new, inl):
                     break
                 inl = new
-            key = (int((e < threshold).sum()), -float(np.sum(np.minimum(e, threshold))))
+            key = (int((e < config.threshold).sum()), -float(np.sum(np.minimum(e, config.threshold))))
             if best is None or key > best[0]:
-                best = (key, p0, e < threshold, e)
+                best = (key, p0, e < config.threshold, e)
         _, p, inl, e = best
         T_out[f] = F @ transform_from_se2(p) @ Tbc
         rms[f] = float(np.sqrt(np.mean(e[inl] ** 2))) if inl.any() else np.nan

@@ -4,7 +4,7 @@ The relative-pose (motion) prior lives in :mod:`.relpose`.
 
 A mixin of :class:`.bundle._Problem`: each prior adds rows to the residual
 vector and their analytic Jacobian entries (see :mod:`.bundle` for the
-formulas and :class:`.bundle.BundleOptions` for the settings).
+formulas and :class:`.bundle.BundleConfig` for the settings).
 """
 
 from __future__ import annotations

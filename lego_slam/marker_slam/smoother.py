@@ -28,6 +28,8 @@ sparse direct solve of the normal equations (block-banded, 6 × frames).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.sparse import coo_matrix, diags
 from scipy.sparse.linalg import spsolve
@@ -38,6 +40,32 @@ from .lie import skew as _skew
 from .localize import Localization
 from .markermap import MarkerMap
 from .observe import Observations
+
+
+@dataclass(frozen=True)
+class SmootherConfig:
+    """Settings of :func:`smooth_localization`.
+
+    Attributes
+    ----------
+    sigma_velocity : float or (3,) float
+        How fast the camera's velocity may change, m/s per √s, per axis of the map frame.
+    sigma_rate : float or (3,) float
+        How fast its angular velocity may change, rad/s per √s, per axis of the optical
+        frame (x: pitch, y: pan, z: roll).
+    max_gap : float
+        No prior across a longer interval (frames not located between), seconds.
+    huber : float
+        Corner residuals beyond this are down-weighted (Huber), pixels.
+    iterations : int
+        Gauss–Newton iterations.
+    """
+
+    sigma_velocity: float | tuple[float, float, float] = 0.1
+    sigma_rate: float | tuple[float, float, float] = 0.1
+    max_gap: float = 1.0
+    huber: float = 1.0
+    iterations: int = 15
 
 
 def _jr(phi):
@@ -139,36 +167,27 @@ def smooth_localization(
     obs: Observations,
     marker_map: MarkerMap,
     loc: Localization,
-    *,
-    sigma_velocity: float | tuple[float, float, float] = 0.1,
-    sigma_rate: float | tuple[float, float, float] = 0.1,
-    max_gap: float = 1.0,
-    huber: float = 1.0,
-    iterations: int = 15,
+    config: SmootherConfig | None = None,
 ) -> Localization:
     """Jointly refine every located frame of ``loc`` (see the module docstring).
 
     Parameters
     ----------
     loc : Localization from :func:`.localize.localize` (start poses, inlier sightings)
-    sigma_velocity : float or (3,), m/s per √s — how fast the camera's velocity may change,
-        per axis of the map frame
-    sigma_rate : float or (3,), rad/s per √s — how fast its angular velocity may change, per
-        axis of the optical frame (x: pitch, y: pan, z: roll)
-    max_gap : float, seconds — no prior across a longer interval (frames not located between)
-    huber : float, pixels — corner residuals beyond this are down-weighted (Huber)
-    iterations : int — Gauss–Newton iterations
+    config : SmootherConfig — motion prior, Huber threshold, iterations (default ``SmootherConfig()``)
 
     Returns
     -------
     Localization with the smoothed poses (same located frames, inliers and marker counts)
     """
-    sv = np.broadcast_to(np.asarray(sigma_velocity, float), (3,))
-    sr = np.broadcast_to(np.asarray(sigma_rate, float), (3,))
+    config = config or SmootherConfig()
+    sv = np.broadcast_to(np.asarray(config.sigma_velocity, float), (3,))
+    sr = np.broadcast_to(np.asarray(config.sigma_rate, float), (3,))
     if loc.located.sum() < 3:
         return loc
-    prob = _Smoother(obs, marker_map, loc, sv, sr, max_gap)
+    prob = _Smoother(obs, marker_map, loc, sv, sr, config.max_gap)
     n_c = 8 * len(prob.sc)
+    huber = config.huber
 
     def cost(r):
         a = np.abs(r[:n_c])
@@ -178,7 +197,7 @@ def smooth_localization(
     x = np.zeros(6 * prob.C)
     r, J = prob.linearize(x)
     f0, lam = cost(r), 1e-3
-    for _ in range(iterations):
+    for _ in range(config.iterations):
         a = np.abs(r)
         w = np.ones_like(r)
         w[:n_c] = np.where(a[:n_c] <= huber, 1.0, huber / np.maximum(a[:n_c], 1e-12))

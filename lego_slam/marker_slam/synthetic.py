@@ -8,6 +8,8 @@ each sighting's IPPE pose exactly as for real images.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -18,26 +20,43 @@ from .markermap import MarkerMap
 from .observe import Observations
 
 
+@dataclass(frozen=True)
+class SyntheticConfig:
+    """The simulated detector of :func:`synthetic_observations`.
+
+    Attributes
+    ----------
+    noise_px : float
+        Standard deviation of the corner noise, pixels.
+    max_angle_deg : float
+        Markers seen more obliquely than this are not detected, degrees.
+    max_distance : float
+        Nor farther ones, metres.
+    """
+
+    noise_px: float = 0.2
+    max_angle_deg: float = 60.0
+    max_distance: float = 4.0
+
+
 def synthetic_observations(
     layout: MarkerMap,
     T_map_cam: np.ndarray,
     camera: CameraModel,
     *,
-    noise_px: float = 0.2,
     rng: np.random.Generator | None = None,
     stamps: np.ndarray | None = None,
-    max_angle_deg: float = 60.0,
-    max_distance: float = 4.0,
+    config: SyntheticConfig | None = None,
 ) -> Observations:
     """Sightings of ``layout`` from cameras ``T_map_cam`` (F, 4, 4) (optical frames in the map).
 
     Parameters
     ----------
-    noise_px : float — standard deviation of the corner noise, pixels
     rng : numpy Generator — required for reproducible noise (default seed 0)
-    max_angle_deg : float — markers seen more obliquely than this are not detected
-    max_distance : float, metres — nor farther ones
+    stamps : (F,) float, seconds — default ``0, 1, 2, ...``
+    config : SyntheticConfig — corner noise, detection limits (default ``SyntheticConfig()``)
     """
+    config = config or SyntheticConfig()
     rng = rng if rng is not None else np.random.default_rng(0)
     T_map_cam = np.asarray(T_map_cam, dtype=float).reshape(-1, 4, 4)
     F = len(T_map_cam)
@@ -53,10 +72,10 @@ def synthetic_observations(
         for i, Tcm in zip(layout.ids, Tcm_all):
             t = Tcm[:3, 3]
             d = np.linalg.norm(t)
-            if t[2] <= 0.1 or d > max_distance:
+            if t[2] <= 0.1 or d > config.max_distance:
                 continue
             normal = Tcm[:3, 2]  # marker z, out of its face
-            if -normal @ t / d < np.cos(np.radians(max_angle_deg)):
+            if -normal @ t / d < np.cos(np.radians(config.max_angle_deg)):
                 continue
             pts = obj @ Tcm[:3, :3].T + t
             if np.any(pts[:, 2] <= 0.05):
@@ -66,7 +85,7 @@ def synthetic_observations(
             if np.any(np.abs(xn) > half_fov):
                 continue
             uv, _ = cv2.projectPoints(obj, cv2.Rodrigues(Tcm[:3, :3])[0], t, camera.K, camera.D)
-            uv = uv.reshape(4, 2) + rng.normal(0.0, noise_px, (4, 2))
+            uv = uv.reshape(4, 2) + rng.normal(0.0, config.noise_px, (4, 2))
             if np.any(uv < 1) or np.any(uv[:, 0] > camera.width - 2) or np.any(uv[:, 1] > camera.height - 2):
                 continue
             p = estimate_pose(uv, layout.size, camera, marker_id=int(i))

@@ -7,7 +7,7 @@ plane.  From a first optimised map, :func:`fit_walls` groups markers whose
 is then fitted to the centres (a line through them in the horizontal plane,
 so the wall's direction comes from the *positions* — metres of baseline —
 rather than from the single markers' poorly observed tilts).  The planes go
-back into the bundle adjustment as priors (:class:`.bundle.BundleOptions`).
+back into the bundle adjustment as priors (:class:`.bundle.BundleConfig`).
 """
 
 from __future__ import annotations

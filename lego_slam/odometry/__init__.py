@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from .covariance import WheelNoise, propagate, sample_wheel_noise
 from .diffdrive import (
+    WheelReadings,
     body_increments,
     compare_integrators,
     integrate,
@@ -36,6 +37,7 @@ __all__ = [
     "DiffDriveParams",
     "OdometryAlphas",
     "WheelNoise",
+    "WheelReadings",
     "body_increments",
     "compare_integrators",
     "decompose",

@@ -5,7 +5,7 @@ what the data sheet says: the two wheel radii (tyres squash under load,
 differ by a fraction of a millimetre) and the track width (the contact
 points are not where the ruler measured).  Given a reference trajectory —
 ground truth in simulation, or later a scan-matching trajectory — over the
-same time as the wheel readings, :func:`calibrate` finds ``r_L``, ``r_R``
+same time as the wheel readings, :func:`calibrate_wheels` finds ``r_L``, ``r_R``
 and ``b`` by least squares:
 
 1. the run is cut into windows (``window`` seconds); for each the reference
@@ -32,12 +32,12 @@ import numpy as np
 from ..core import geometry as geo
 from ..core.errors import CalibrationError
 from ..core.trajectory import Trajectory
-from .diffdrive import body_increments, integrate, wheel_increments
+from .diffdrive import WheelReadings, body_increments, integrate, wheel_increments
 from .params import DiffDriveParams
 
 
 @dataclass(frozen=True)
-class CalibrationResult:
+class WheelCalibration:
     """Calibrated geometry and how well it explains the reference.
 
     Attributes
@@ -170,23 +170,20 @@ def linear_calibration(
     return DiffDriveParams(cl * b, cr * b, b, nominal.ticks_per_rev)
 
 
-def calibrate(
-    stamps: np.ndarray,
-    wheel_angles: np.ndarray,
+def calibrate_wheels(
+    wheels: WheelReadings,
     reference: Trajectory,
     nominal: DiffDriveParams | None = None,
     *,
     window: float = 2.0,
     heading_weight: float = 0.5,
-    units: str = "rad",
-) -> CalibrationResult:
+) -> WheelCalibration:
     """Least-squares wheel radii and track width from wheel readings and a reference trajectory.
 
     Parameters
     ----------
-    stamps : (N,) float, seconds
-    wheel_angles : (N, 2) float
-        Cumulative ``[left, right]`` wheel positions (radians, or ticks with ``units="ticks"``).
+    wheels : WheelReadings
+        Stamps (seconds) and cumulative ``[left, right]`` wheel positions (radians or ticks).
     reference : Trajectory
         Poses of ``base_link`` (any fixed frame) covering the run.
     nominal : DiffDriveParams
@@ -201,13 +198,13 @@ def calibrate(
     CalibrationError
         No overlap in time, too few windows, or a run without both turns and straight motion.
     """
-    from scipy.optimize import least_squares
+    from scipy.optimize import least_squares  # scipy: slow to import
 
     nominal = nominal or DiffDriveParams()
-    ang = np.asarray(wheel_angles, dtype=float)
-    if units == "ticks":
+    ang = np.asarray(wheels.positions, dtype=float)
+    if wheels.units == "ticks":
         ang = np.concatenate([[np.zeros(2)], np.cumsum(wheel_increments(ang, nominal, units="ticks"), 0)])
-    dphi, delta = window_data(stamps, ang, reference, window=window)
+    dphi, delta = window_data(wheels.stamps, ang, reference, window=window)
     if np.ptp(delta[:, 2]) < 1e-3 or np.abs(delta[:, 0]).max() < 1e-3:
         raise CalibrationError("reference run has no turning or no translation: geometry unobservable")
     lin = linear_calibration(dphi, delta, nominal)
@@ -226,7 +223,7 @@ def calibrate(
         std = dict(zip(("wheel_radius_left", "wheel_radius_right", "track_width"), np.sqrt(np.diag(cov))))
     except np.linalg.LinAlgError:
         std = {k: float("nan") for k in ("wheel_radius_left", "wheel_radius_right", "track_width")}
-    return CalibrationResult(
+    return WheelCalibration(
         params,
         nominal,
         lin,

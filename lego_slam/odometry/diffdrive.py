@@ -34,6 +34,39 @@ from .params import DiffDriveParams
 METHODS = ("exact", "midpoint", "euler")
 
 
+@dataclass(frozen=True)
+class WheelReadings:
+    """The wheel encoder readings of a run: the input of the wheel odometry.
+
+    Attributes
+    ----------
+    stamps : (N,) float
+        Seconds.
+    positions : (N, 2) float
+        Cumulative ``[left, right]`` wheel positions: radians, or encoder
+        ticks with ``units="ticks"``.
+    units : {"rad", "ticks"}
+        Units of ``positions``.
+
+    Examples
+    --------
+    >>> wheels = WheelReadings(np.array([0.0, 0.1]), np.array([[0.0, 0.0], [1.0, 1.0]]))
+    >>> odometry_from_wheels(wheels).se2[-1].round(3).tolist()
+    [0.028, 0.0, 0.0]
+    """
+
+    stamps: np.ndarray
+    positions: np.ndarray
+    units: str = "rad"
+
+    @classmethod
+    def from_joints(
+        cls, joints, left: str = "left_wheel_joint", right: str = "right_wheel_joint"
+    ) -> WheelReadings:
+        """The two wheel columns of a :class:`~lego_slam.io.types.JointStateStream` (see :func:`wheel_positions`)."""
+        return cls(joints.stamps, wheel_positions(joints, left, right), joints.units)
+
+
 def ticks_to_radians(ticks: np.ndarray, ticks_per_rev: float) -> np.ndarray:
     """Encoder counts → wheel angle in radians (``2π·ticks/ticks_per_rev``)."""
     return 2.0 * np.pi * np.asarray(ticks, dtype=float) / float(ticks_per_rev)
@@ -188,11 +221,9 @@ def compare_integrators(ds: np.ndarray, dth: np.ndarray) -> IntegratorComparison
 
 
 def odometry_from_wheels(
-    stamps: np.ndarray,
-    positions: np.ndarray,
+    wheels: WheelReadings,
     params: DiffDriveParams | None = None,
     *,
-    units: str = "rad",
     method: str = "exact",
     pose0: np.ndarray | None = None,
     name: str = "wheel odometry",
@@ -201,11 +232,14 @@ def odometry_from_wheels(
 
     Parameters
     ----------
-    stamps : (N,) float, seconds
-    positions : (N, 2) float
-        ``[left, right]`` wheel positions (radians, or ticks with ``units="ticks"``).
+    wheels : WheelReadings
+        Stamps (seconds) and ``[left, right]`` wheel positions (radians or ticks).
     params : DiffDriveParams
         Default: the EV3 nominal geometry.
+    method : {"exact", "midpoint", "euler"}
+        Integration of each step (see the module docstring).
+    pose0 : (3,) float, optional
+        Start pose ``[x, y, yaw]`` (default the origin).
 
     Returns
     -------
@@ -213,9 +247,9 @@ def odometry_from_wheels(
         Frame ``odom``, child ``base_link``; the parameters in ``meta``.
     """
     params = params or DiffDriveParams()
-    ds, dth = body_increments(wheel_increments(positions, params, units=units), params)
+    ds, dth = body_increments(wheel_increments(wheels.positions, params, units=wheels.units), params)
     poses = integrate(ds, dth, pose0=pose0, method=method)
-    traj = Trajectory.from_se2(stamps, poses, frame_id="odom", child_frame_id="base_link", name=name)
+    traj = Trajectory.from_se2(wheels.stamps, poses, frame_id="odom", child_frame_id="base_link", name=name)
     traj.meta.update(params=params.to_dict(), method=method)
     return traj
 
@@ -245,8 +279,8 @@ def odometry_from_joints(
     name: str = "wheel odometry",
 ) -> Trajectory:
     """Wheel odometry from a joint-state stream (radians or ticks, per its ``units``)."""
-    pos = wheel_positions(joints, left, right)
-    return odometry_from_wheels(joints.stamps, pos, params, units=joints.units, method=method, name=name)
+    wheels = WheelReadings.from_joints(joints, left, right)
+    return odometry_from_wheels(wheels, params, method=method, name=name)
 
 
 def wrap_heading(poses: np.ndarray) -> np.ndarray:

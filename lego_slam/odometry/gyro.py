@@ -34,7 +34,7 @@ import numpy as np
 from ..core import geometry as geo
 from ..core.errors import RecordingError
 from ..core.trajectory import Trajectory
-from .diffdrive import body_increments, wheel_increments
+from .diffdrive import WheelReadings, body_increments, wheel_increments
 from .params import DiffDriveParams
 
 DEG = np.pi / 180.0
@@ -62,6 +62,25 @@ class GyroFusionConfig:
     wheel_sigma0_deg: float = 0.05
     wheel_turn_frac: float = 1.0
     wheel_curv_deg_per_m: float = 50.0
+
+
+@dataclass(frozen=True)
+class GyroReadings:
+    """The yaw gyro's readings over a run (e.g. from :func:`imu_yaw`).
+
+    Attributes
+    ----------
+    stamps : (G,) float
+        Seconds.
+    angle : (G,) float or None
+        The gyro's integrated angle output, radians.
+    rate : (G,) float or None
+        Yaw rate, rad/s; used when no angle is given.
+    """
+
+    stamps: np.ndarray
+    angle: np.ndarray | None = None
+    rate: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -119,27 +138,26 @@ def _windows(stamps: np.ndarray, window: float) -> np.ndarray:
 
 
 def fuse_heading(
-    wheel_stamps: np.ndarray,
-    wheel_angles: np.ndarray,
+    wheels: WheelReadings,
     params: DiffDriveParams,
-    gyro_stamps: np.ndarray,
+    gyro: GyroReadings,
     *,
-    gyro_angle: np.ndarray | None = None,
-    gyro_rate: np.ndarray | None = None,
     config: GyroFusionConfig | None = None,
-    units: str = "rad",
     name: str = "wheel + gyro odometry",
 ) -> HeadingFusion:
     """Fuse wheel odometry with a yaw gyro.
 
     Parameters
     ----------
-    wheel_stamps : (N,) float, seconds
-    wheel_angles : (N, 2) float — cumulative ``[left, right]`` wheel positions (rad or ticks)
+    wheels : WheelReadings
+        Stamps (seconds) and cumulative ``[left, right]`` wheel positions (rad or ticks).
     params : DiffDriveParams
-    gyro_stamps : (G,) float, seconds
-    gyro_angle : (G,) float, rad, optional — the gyro's integrated angle output
-    gyro_rate : (G,) float, rad/s, optional — used when no angle is given
+    gyro : GyroReadings
+        Stamps (seconds) and the integrated angle (rad) or the rate (rad/s).
+    config : GyroFusionConfig, optional
+        The filter's noise model (default :class:`GyroFusionConfig`).
+    name : str
+        Name of the fused trajectory.
 
     Raises
     ------
@@ -147,9 +165,9 @@ def fuse_heading(
         Gyro and wheels do not overlap in time, or no gyro data.
     """
     cfg = config or GyroFusionConfig()
-    ts = np.asarray(wheel_stamps, dtype=float)
-    g_at = _gyro_at(ts, gyro_stamps, gyro_angle, gyro_rate)
-    ds, dth_w = body_increments(wheel_increments(wheel_angles, params, units=units), params)
+    ts = np.asarray(wheels.stamps, dtype=float)
+    g_at = _gyro_at(ts, gyro)
+    ds, dth_w = body_increments(wheel_increments(wheels.positions, params, units=wheels.units), params)
     cum_w = np.concatenate([[0.0], np.cumsum(dth_w)])
     cum_s = np.concatenate([[0.0], np.cumsum(np.abs(ds))])
     win = _windows(ts, cfg.window)
@@ -205,33 +223,29 @@ def fuse_heading(
 
 
 def gyro_only_odometry(
-    wheel_stamps: np.ndarray,
-    wheel_angles: np.ndarray,
+    wheels: WheelReadings,
     params: DiffDriveParams,
-    gyro_stamps: np.ndarray,
+    gyro: GyroReadings,
     *,
-    gyro_angle: np.ndarray | None = None,
-    gyro_rate: np.ndarray | None = None,
-    units: str = "rad",
     name: str = "wheels + raw gyro heading",
 ) -> Trajectory:
     """The baseline: wheel arc lengths along the raw gyro heading (no bias estimation).
 
     Inputs as in :func:`fuse_heading`; raises :class:`RecordingError` like it.
     """
-    ts = np.asarray(wheel_stamps, dtype=float)
-    h = _gyro_at(ts, gyro_stamps, gyro_angle, gyro_rate)
-    ds, _ = body_increments(wheel_increments(wheel_angles, params, units=units), params)
+    ts = np.asarray(wheels.stamps, dtype=float)
+    h = _gyro_at(ts, gyro)
+    ds, _ = body_increments(wheel_increments(wheels.positions, params, units=wheels.units), params)
     return _along_heading(ts, ds, h - h[0], name)
 
 
-def _gyro_at(ts: np.ndarray, gyro_stamps, angle, rate) -> np.ndarray:
+def _gyro_at(ts: np.ndarray, gyro: GyroReadings) -> np.ndarray:
     """The gyro's continuous angle (rad) at the wheel stamps ``ts`` (N,), held outside its span.
 
     Raises :class:`RecordingError` when gyro and wheels do not overlap in time.
     """
-    gs = np.asarray(gyro_stamps, dtype=float)
-    g = gyro_angle_track(gs, angle=angle, rate=rate)
+    gs = np.asarray(gyro.stamps, dtype=float)
+    g = gyro_angle_track(gs, angle=gyro.angle, rate=gyro.rate)
     if len(gs) < 2 or gs[-1] <= ts[0] or gs[0] >= ts[-1]:
         raise RecordingError(
             f"gyro ({gs[0] if len(gs) else float('nan'):.3f}.. s) and wheel readings "
@@ -248,7 +262,10 @@ def _along_heading(ts: np.ndarray, ds: np.ndarray, heading: np.ndarray, name: st
 
 
 def imu_yaw(imu) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
-    """``(stamps, angle or None, rate)`` of the yaw axis of an :class:`~lego_slam.io.types.ImuStream`."""
+    """``(stamps, angle or None, rate)`` of the yaw axis of an :class:`~lego_slam.io.types.ImuStream`.
+
+    ``GyroReadings(*imu_yaw(imu))`` is the input :func:`fuse_heading` takes.
+    """
     q = np.asarray(imu.orientations, dtype=float)
     angle = None
     if q.size and np.all(np.isfinite(q)) and np.all(np.linalg.norm(q, axis=1) > 0.5):

@@ -26,7 +26,9 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import yaml
 
+from ..core.atomic import write_text
 from ..core.errors import CalibrationError
 
 _FIELDS = ("wheel_radius_left", "wheel_radius_right", "track_width", "ticks_per_rev")
@@ -84,10 +86,6 @@ class DiffDriveParams:
 
     def to_yaml(self, path: str | os.PathLike[str]) -> Path:
         """Write the flat YAML form, atomically."""
-        import yaml
-
-        from ..core.atomic import write_text
-
         d = {k: float(v) for k, v in asdict(self).items()}
         return write_text(path, yaml.safe_dump(d, sort_keys=False))
 
@@ -136,8 +134,6 @@ class DiffDriveParams:
         CalibrationError
             Missing file, invalid YAML or missing/invalid parameters (the message names the file).
         """
-        import yaml
-
         path = Path(path)
         if not path.is_file():
             raise CalibrationError(f"{path}: no such robot parameter file")

@@ -65,13 +65,13 @@ def simulate_square(
     *,
     rng: np.random.Generator | None = None,
     slip_std: float = 0.0,
-    n_sub: int = 40,
 ) -> np.ndarray:
     """Final true pose ``[x, y, yaw]`` after one UMBmark square (start at the origin, heading +x).
 
+    The wheels follow :func:`square_wheel_program` (its default steps per leg and per turn).
     ``slip_std``: relative random error of each wheel's travel per step (non-systematic errors).
     """
-    dphi = square_wheel_program(side, direction, nominal, n_sub)
+    dphi = square_wheel_program(side, direction, nominal)
     if slip_std > 0:
         if rng is None:
             raise CalibrationError("simulate_square: pass rng when slip_std > 0")

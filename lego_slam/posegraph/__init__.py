@@ -16,8 +16,8 @@ Examples
 --------
 >>> import numpy as np
 >>> from lego_slam.posegraph import optimize
->>> from lego_slam.posegraph.synthetic import manhattan_graph
->>> graph, truth = manhattan_graph(100, np.random.default_rng(0), grid=4)
+>>> from lego_slam.posegraph.synthetic import ManhattanConfig, manhattan_graph
+>>> graph, truth = manhattan_graph(100, np.random.default_rng(0), ManhattanConfig(grid=4))
 >>> result = optimize(graph, kernel="dcs")
 >>> def worst(poses):  # largest position error against the truth, metres
 ...     return float(np.abs(poses[:, :2] - truth[:, :2]).max())
@@ -30,15 +30,25 @@ from .graph import Edge, PoseGraph, PoseGraphError, information_from_covariance
 from .kernels import KERNELS, kernel_cost, kernel_weight
 from .keyframes import chain_graph, select_keyframes
 from .linearize import linearize
-from .loop_closure import LoopClosure, add_loop_closures, icp_matcher, proximity_candidates, verify_candidates
-from .optimize import OptimizationResult, OptimizerParams, optimize
+from .loop_closure import (
+    LoopClosure,
+    LoopMatchConfig,
+    LoopSearchConfig,
+    add_loop_closures,
+    icp_matcher,
+    proximity_candidates,
+    verify_candidates,
+)
+from .optimize import OptimizationResult, OptimizerConfig, optimize
 
 __all__ = [
     "KERNELS",
     "Edge",
     "LoopClosure",
+    "LoopMatchConfig",
+    "LoopSearchConfig",
     "OptimizationResult",
-    "OptimizerParams",
+    "OptimizerConfig",
     "PoseGraph",
     "PoseGraphError",
     "add_loop_closures",

@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from lego_slam.core.errors import PoseGraphError
 from lego_slam.core.geometry import compose, relative, wrap_angle
+from lego_slam.core.trajectory import Trajectory
 
 __all__ = [
     "EDGE_KINDS",
@@ -97,6 +98,15 @@ def _check_information(info: ArrayLike) -> FloatArray:
     if np.linalg.eigvalsh(om)[0] < -1e-9 * max(1.0, np.abs(om).max()):
         raise PoseGraphError(f"information matrix is not positive semi-definite: {om.tolist()}")
     return om
+
+
+def _information(information: ArrayLike | None, covariance: ArrayLike | None) -> ArrayLike | None:
+    """The information matrix of an edge given by its information, its covariance or neither."""
+    if information is not None and covariance is not None:
+        raise PoseGraphError("give either information or covariance, not both")
+    if covariance is not None:
+        return information_from_covariance(covariance)
+    return information
 
 
 @dataclass
@@ -271,12 +281,10 @@ class PoseGraph:
         z: ArrayLike,
         information: ArrayLike | None = None,
         *,
-        covariance: ArrayLike | None = None,
         kind: str = "odometry",
         robust: bool | None = None,
-        enabled: bool = True,
     ) -> int:
-        """Append an edge and return its index.
+        """Append an (enabled) edge and return its index.
 
         Parameters
         ----------
@@ -285,13 +293,14 @@ class PoseGraph:
         z : (3,) float
             Relative pose ``[dx, dy, dyaw]`` of ``j`` in the frame of ``i``.
         information : (3, 3) float, optional
-            Information matrix; give this or ``covariance`` (identity if neither).
-        covariance : (3, 3) float, optional
-            Covariance, turned into information by :func:`information_from_covariance`.
+            Information matrix (identity if not given).  From a covariance:
+            :func:`information_from_covariance`, or the ``covariance`` argument of
+            :meth:`add_odometry_edge` and :meth:`add_loop_edge`.
         kind : {"odometry", "loop"}
         robust : bool, optional
             Whether a robust kernel applies; default ``kind == "loop"``.
-        enabled : bool
+
+        Disable an edge later with ``graph.edges[k].enabled = False``.
         """
         self._check_node(i)
         self._check_node(j)
@@ -302,30 +311,31 @@ class PoseGraph:
         zz = np.asarray(z, dtype=float).reshape(-1)
         if zz.shape != (3,) or not np.all(np.isfinite(zz)):
             raise PoseGraphError(f"edge measurement must be 3 finite numbers, got {zz.tolist()}")
-        if information is not None and covariance is not None:
-            raise PoseGraphError("give either information or covariance, not both")
-        if covariance is not None:
-            om = information_from_covariance(covariance)
-        elif information is not None:
-            om = _check_information(information)
-        else:
-            om = np.eye(3)
+        om = np.eye(3) if information is None else _check_information(information)
         zz = zz.copy()
         zz[2] = wrap_angle(zz[2])
-        self.edges.append(
-            Edge(int(i), int(j), zz, om, kind, bool(kind == "loop" if robust is None else robust), enabled)
-        )
+        robust = kind == "loop" if robust is None else robust
+        self.edges.append(Edge(int(i), int(j), zz, om, kind, bool(robust)))
         return len(self.edges) - 1
 
     def add_odometry_edge(self, i: int, j: int, z: ArrayLike, information=None, *, covariance=None) -> int:
-        """Append a sequential (odometry / scan-matching) edge; no robust kernel."""
-        return self.add_edge(i, j, z, information, covariance=covariance, kind="odometry", robust=False)
+        """Append a sequential (odometry / scan-matching) edge; no robust kernel.
+
+        Give ``information`` or ``covariance`` (turned into information by
+        :func:`information_from_covariance`), or neither (identity).
+        """
+        om = _information(information, covariance)
+        return self.add_edge(i, j, z, om, kind="odometry", robust=False)
 
     def add_loop_edge(
         self, i: int, j: int, z: ArrayLike, information=None, *, covariance=None, robust: bool = True
     ) -> int:
-        """Append a loop-closure edge; robust kernels apply to it by default."""
-        return self.add_edge(i, j, z, information, covariance=covariance, kind="loop", robust=robust)
+        """Append a loop-closure edge; robust kernels apply to it by default.
+
+        ``information`` / ``covariance`` as in :meth:`add_odometry_edge`.
+        """
+        om = _information(information, covariance)
+        return self.add_edge(i, j, z, om, kind="loop", robust=robust)
 
     def edge_arrays(self, *, include_disabled: bool = False) -> EdgeArrays:
         """Stack the enabled (or all) edges into arrays for vectorised evaluation."""
@@ -368,8 +378,6 @@ class PoseGraph:
         PoseGraphError
             A node has no stamp.
         """
-        from lego_slam.core.trajectory import Trajectory
-
         t = self.stamps
         if len(t) == 0 or not np.all(np.isfinite(t)):
             raise PoseGraphError("every node needs a stamp to make a trajectory (add_node(..., stamp=t))")

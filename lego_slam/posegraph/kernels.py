@@ -34,7 +34,7 @@ KERNELS = ("none", "huber", "cauchy", "dcs")
 CHI2_3DOF_95 = 7.814727903251178
 #: Default widths: every kernel leaves a correct edge (``s`` up to :data:`CHI2_3DOF_95`) almost
 #: untouched.  Agarwal et al. suggest DCS Φ = 1; on simulated Manhattan graphs that also
-#: down-weights many correct loop closures and IRLS then needs ~10× more iterations.
+#: down-weights many correct loop closures and IRLS then needs many more iterations.
 DEFAULT_WIDTH = {
     "none": 1.0,
     "huber": float(np.sqrt(CHI2_3DOF_95)),

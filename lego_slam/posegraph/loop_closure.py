@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -30,8 +31,13 @@ from lego_slam.core.geometry import matrix_to_se2, relative, wrap_angle
 
 from .graph import PoseGraph, PoseGraphError, information_from_covariance
 
+if TYPE_CHECKING:
+    from lego_slam.icp import ICPConfig
+
 __all__ = [
     "LoopClosure",
+    "LoopMatchConfig",
+    "LoopSearchConfig",
     "Matcher",
     "add_loop_closures",
     "icp_matcher",
@@ -45,24 +51,12 @@ FloatArray = NDArray[np.float64]
 Matcher = Callable[[int, int, FloatArray], tuple[ArrayLike, ArrayLike, bool]]
 
 
-def proximity_candidates(
-    poses: ArrayLike,
-    *,
-    max_distance: float = 2.0,
-    min_index_gap: int = 20,
-    max_yaw_difference: float | None = None,
-    max_per_node: int | None = None,
-    nodes: ArrayLike | None = None,
-    exclude: set[tuple[int, int]] | None = None,
-    path_growth: float = 0.0,
-    max_radius: float | None = None,
-) -> NDArray[np.int64]:
-    """Pairs of keyframes close in space but distant in time.
+@dataclass(frozen=True)
+class LoopSearchConfig:
+    """Which keyframe pairs :func:`proximity_candidates` proposes (metres, radians).
 
-    Parameters
+    Attributes
     ----------
-    poses : (N, 3) float
-        Current keyframe pose estimates ``[x, y, yaw]`` (metres, radians, map frame).
     max_distance : float
         Largest distance between the two positions, metres.
     min_index_gap : int
@@ -72,17 +66,42 @@ def proximity_candidates(
         with a narrow field of view).
     max_per_node : int, optional
         Keep only the nearest ``max_per_node`` candidates of each later keyframe ``j``.
-    nodes : (K,) int, optional
-        Only pairs whose later keyframe ``j`` is one of these (e.g. the newest keyframe).
-    exclude : set of (i, j), optional
-        Pairs to leave out (already linked).
     path_growth : float
         Widen the radius for pairs far apart along the trajectory, as odometry
         drift grows with distance travelled: the radius of pair ``(i, j)`` is
         ``max_distance + path_growth × (path length from i to j)``...
     max_radius : float, optional
-        ...but at most this (default ``max_distance`` when ``path_growth`` is 0,
-        else ``max_distance + path_growth × total path length``).
+        ...but at most this, metres (default ``max_distance`` when ``path_growth``
+        is 0, else ``max_distance + path_growth × total path length``).
+    """
+
+    max_distance: float = 2.0
+    min_index_gap: int = 20
+    max_yaw_difference: float | None = None
+    max_per_node: int | None = None
+    path_growth: float = 0.0
+    max_radius: float | None = None
+
+
+def proximity_candidates(
+    poses: ArrayLike,
+    config: LoopSearchConfig | None = None,
+    *,
+    nodes: ArrayLike | None = None,
+    exclude: set[tuple[int, int]] | None = None,
+) -> NDArray[np.int64]:
+    """Pairs of keyframes close in space but distant in time.
+
+    Parameters
+    ----------
+    poses : (N, 3) float
+        Current keyframe pose estimates ``[x, y, yaw]`` (metres, radians, map frame).
+    config : LoopSearchConfig, optional
+        Search radius, index gap and limits (default :class:`LoopSearchConfig`).
+    nodes : (K,) int, optional
+        Only pairs whose later keyframe ``j`` is one of these (e.g. the newest keyframe).
+    exclude : set of (i, j), optional
+        Pairs to leave out (already linked).
 
     Returns
     -------
@@ -92,18 +111,23 @@ def proximity_candidates(
     Examples
     --------
     >>> p = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [0.2, 0.1, 0]])
-    >>> proximity_candidates(p, max_distance=0.5, min_index_gap=2).tolist()
+    >>> proximity_candidates(p, LoopSearchConfig(max_distance=0.5, min_index_gap=2)).tolist()
     [[0, 3]]
     """
+    cfg = config or LoopSearchConfig()
+    max_distance, path_growth = cfg.max_distance, cfg.path_growth
     p = np.asarray(poses, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3:
         raise PoseGraphError(f"poses must have shape (N, 3), got {p.shape}")
-    if max_distance <= 0 or min_index_gap < 1:
+    if max_distance <= 0 or cfg.min_index_gap < 1:
         raise PoseGraphError("max_distance must be positive and min_index_gap at least 1")
     if len(p) < 2:
         return np.zeros((0, 2), dtype=np.int64)
     path = np.r_[0.0, np.cumsum(np.hypot(*np.diff(p[:, :2], axis=0).T))]
-    cap = max_distance + path_growth * path[-1] if max_radius is None else max(max_radius, max_distance)
+    if cfg.max_radius is None:
+        cap = max_distance + path_growth * path[-1]
+    else:
+        cap = max(cfg.max_radius, max_distance)
     tree = cKDTree(p[:, :2])
     if nodes is None:
         pairs = tree.query_pairs(cap, output_type="ndarray").astype(np.int64)
@@ -112,22 +136,22 @@ def proximity_candidates(
         hits = tree.query_ball_point(p[js, :2], cap)
         pairs = np.array([(i, j) for j, h in zip(js, hits) for i in h], dtype=np.int64).reshape(-1, 2)
     pairs = np.sort(pairs, axis=1)
-    keep = pairs[:, 1] - pairs[:, 0] >= min_index_gap
+    keep = pairs[:, 1] - pairs[:, 0] >= cfg.min_index_gap
     dist = np.hypot(*(p[pairs[:, 1], :2] - p[pairs[:, 0], :2]).T)
     radius = np.minimum(max_distance + path_growth * (path[pairs[:, 1]] - path[pairs[:, 0]]), cap)
     keep &= dist <= radius
-    if max_yaw_difference is not None:
+    if cfg.max_yaw_difference is not None:
         dyaw = np.abs(wrap_angle(p[pairs[:, 1], 2] - p[pairs[:, 0], 2]))
-        keep &= dyaw <= max_yaw_difference
+        keep &= dyaw <= cfg.max_yaw_difference
     if exclude:
         keep &= np.array([(int(a), int(b)) not in exclude for a, b in pairs], dtype=bool)
     pairs, dist = pairs[keep], dist[keep]
     order = np.lexsort((dist, pairs[:, 1]))
     pairs, dist = pairs[order], dist[order]
-    if max_per_node is not None and len(pairs):
+    if cfg.max_per_node is not None and len(pairs):
         first = np.r_[0, np.flatnonzero(np.diff(pairs[:, 1])) + 1]
         rank = np.arange(len(pairs)) - np.repeat(first, np.diff(np.r_[first, len(pairs)]))
-        pairs = pairs[rank < max_per_node]
+        pairs = pairs[rank < cfg.max_per_node]
     return pairs
 
 
@@ -226,23 +250,13 @@ def add_loop_closures(
     return closures
 
 
-def icp_matcher(
-    points: Sequence[ArrayLike],
-    *,
-    config=None,
-    max_rmse: float | None = None,
-    min_inlier_fraction: float = 0.5,
-    min_variance: float = 1e-8,
-    covariance_floor: ArrayLike | None = None,
-    icp: Callable | None = None,
-) -> Matcher:
-    """A :data:`Matcher` that registers keyframe scans with ICP.
+@dataclass(frozen=True)
+class LoopMatchConfig:
+    """How :func:`icp_matcher` registers two keyframes and tests and weighs the match.
 
-    Parameters
+    Attributes
     ----------
-    points : sequence of (M_k, 2) float
-        Each keyframe's scan points in its own (robot or laser) frame, metres.
-    config : ICPConfig, optional
+    icp : ICPConfig, optional
         Passed to the ICP.
     max_rmse : float, optional
         Fitness test: largest accepted inlier RMSE, metres.
@@ -252,9 +266,32 @@ def icp_matcher(
         Floor on the ICP covariance eigenvalues before inversion (see
         :func:`lego_slam.posegraph.information_from_covariance`).
     covariance_floor : (3, 3) float, optional
-        Added to every ICP covariance before inversion: residual-based ICP
-        covariances are optimistic (sub-millimetre on a good match), and a floor
-        keeps loop edges from overruling the odometry.
+        Added to every ICP covariance before inversion (m², m·rad, rad²):
+        residual-based ICP covariances are optimistic (sub-millimetre on a good
+        match), and a floor keeps loop edges from overruling the odometry.
+    """
+
+    icp: ICPConfig | None = None
+    max_rmse: float | None = None
+    min_inlier_fraction: float = 0.5
+    min_variance: float = 1e-8
+    covariance_floor: ArrayLike | None = None
+
+
+def icp_matcher(
+    points: Sequence[ArrayLike],
+    config: LoopMatchConfig | None = None,
+    *,
+    icp: Callable | None = None,
+) -> Matcher:
+    """A :data:`Matcher` that registers keyframe scans with ICP.
+
+    Parameters
+    ----------
+    points : sequence of (M_k, 2) float
+        Each keyframe's scan points in its own (robot or laser) frame, metres.
+    config : LoopMatchConfig, optional
+        ICP settings, fitness test and covariance floor (default :class:`LoopMatchConfig`).
     icp : callable, optional
         ``icp(source, target, init=..., config=...)`` returning a result with the
         transform ``.T`` ((3, 3), mapping source into target), ``.covariance``,
@@ -270,22 +307,25 @@ def icp_matcher(
         is the pose of ``j`` in the frame of ``i``.
     """
     if icp is None:
-        from lego_slam.icp import icp
-    floor = np.zeros((3, 3)) if covariance_floor is None else np.asarray(covariance_floor, dtype=float)
+        from lego_slam.icp import icp  # the ICP stage loads scipy; only needed when no icp is given
+    cfg = config or LoopMatchConfig()
+    floor = (
+        np.zeros((3, 3)) if cfg.covariance_floor is None else np.asarray(cfg.covariance_floor, dtype=float)
+    )
     if floor.shape != (3, 3):
         raise PoseGraphError(f"covariance_floor must be 3x3, got shape {floor.shape}")
 
     def match(i: int, j: int, guess: FloatArray):
-        res = icp(points[j], points[i], init=guess, config=config)
+        res = icp(points[j], points[i], init=guess, config=cfg.icp)
         T = getattr(res, "T", None)
         T = res.transform if T is None else T
         ok = bool(getattr(res, "converged", True)) and not bool(getattr(res, "degenerate", False))
         ok &= not getattr(res, "reason", "")
-        if max_rmse is not None:
-            ok &= float(res.rmse) <= max_rmse
-        ok &= float(getattr(res, "inlier_fraction", 1.0)) >= min_inlier_fraction
+        if cfg.max_rmse is not None:
+            ok &= float(res.rmse) <= cfg.max_rmse
+        ok &= float(getattr(res, "inlier_fraction", 1.0)) >= cfg.min_inlier_fraction
         cov = np.asarray(res.covariance, dtype=float) + floor
-        info = information_from_covariance(cov, min_variance=min_variance)
+        info = information_from_covariance(cov, min_variance=cfg.min_variance)
         return matrix_to_se2(np.asarray(T, dtype=float)), info, ok
 
     return match

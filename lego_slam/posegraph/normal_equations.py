@@ -61,7 +61,7 @@ class NormalEquations:
 
 def check_connected(n_nodes: int, fixed: set[int], i: NDArray, j: NDArray) -> None:
     """Raise unless every node is linked through enabled edges to a fixed node."""
-    from scipy.sparse.csgraph import connected_components
+    from scipy.sparse.csgraph import connected_components  # scipy.sparse.csgraph: slow to import
 
     adj = sp.coo_matrix((np.ones(len(i)), (i, j)), shape=(n_nodes, n_nodes))
     _, label = connected_components(adj, directed=False)

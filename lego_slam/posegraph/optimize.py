@@ -25,13 +25,13 @@ from .kernels import DEFAULT_WIDTH, KERNELS, kernel_cost, kernel_weight
 from .linearize import errors, linearize
 from .normal_equations import NormalEquations, check_connected, solve_spd
 
-__all__ = ["OptimizationResult", "OptimizerParams", "optimize"]
+__all__ = ["OptimizationResult", "OptimizerConfig", "optimize"]
 
 FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class OptimizerParams:
+class OptimizerConfig:
     """Settings of :func:`optimize`.
 
     Attributes
@@ -119,7 +119,7 @@ class OptimizationResult:
         Final ``eᵀΩe`` of every edge.
     weights : (E,) float
         Final robust weights in ``[0, 1]`` (1 without a kernel, 0 for disabled edges).
-    params : OptimizerParams
+    params : OptimizerConfig
     """
 
     poses: FloatArray
@@ -132,7 +132,7 @@ class OptimizationResult:
     errors: FloatArray
     edge_chi2: FloatArray
     weights: FloatArray
-    params: OptimizerParams = field(default_factory=OptimizerParams)
+    params: OptimizerConfig = field(default_factory=OptimizerConfig)
 
     @property
     def final_chi2(self) -> float:
@@ -154,18 +154,18 @@ def _dogleg(h_gn: FloatArray, h_sd: FloatArray, radius: float) -> FloatArray:
 
 
 def optimize(
-    graph: PoseGraph, params: OptimizerParams | None = None, *, initial: ArrayLike | None = None, **overrides
+    graph: PoseGraph, params: OptimizerConfig | None = None, *, initial: ArrayLike | None = None, **overrides
 ) -> OptimizationResult:
     """Optimise the node poses of ``graph`` (the graph itself is left unchanged).
 
     Parameters
     ----------
     graph : PoseGraph
-    params : OptimizerParams, optional
+    params : OptimizerConfig, optional
     initial : (N, 3) float, optional
         Initial guess (default: the graph's node poses).
     **overrides
-        Fields of :class:`OptimizerParams` to change, e.g. ``kernel="dcs"``.
+        Fields of :class:`OptimizerConfig` to change, e.g. ``kernel="dcs"``.
 
     Returns
     -------
@@ -176,7 +176,7 @@ def optimize(
     PoseGraphError
         Empty graph, or a singular system (a node not connected to a fixed one).
     """
-    p = replace(params or OptimizerParams(), **overrides)
+    p = replace(params or OptimizerConfig(), **overrides)
     if p.method not in ("dogleg", "lm", "gn"):
         raise PoseGraphError(f"method must be 'dogleg', 'lm' or 'gn', got {p.method!r}")
     if p.kernel not in KERNELS:

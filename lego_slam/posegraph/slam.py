@@ -32,8 +32,16 @@ from lego_slam.core.geometry import compose, matrix_to_se2, relative
 
 from .graph import PoseGraph, PoseGraphError
 from .keyframes import select_keyframes
-from .loop_closure import LoopClosure, Matcher, add_loop_closures, icp_matcher, proximity_candidates
-from .optimize import OptimizationResult, OptimizerParams, optimize
+from .loop_closure import (
+    LoopClosure,
+    LoopMatchConfig,
+    LoopSearchConfig,
+    Matcher,
+    add_loop_closures,
+    icp_matcher,
+    proximity_candidates,
+)
+from .optimize import OptimizationResult, OptimizerConfig, optimize
 
 if TYPE_CHECKING:
     from lego_slam.icp import ICPConfig
@@ -82,7 +90,7 @@ class SlamConfig:
     loop_icp : ICPConfig or None
         ...and for loop closures (default: ``icp``); a wider correspondence
         distance lets ICP converge from a guess that has drifted further.
-    optimizer : OptimizerParams
+    optimizer : OptimizerConfig
         Final and intermediate optimisation (DCS on loop edges by default).
     """
 
@@ -103,7 +111,7 @@ class SlamConfig:
     optimize_every: int = 10
     icp: ICPConfig | None = None
     loop_icp: ICPConfig | None = None
-    optimizer: OptimizerParams = field(default_factory=lambda: OptimizerParams(kernel="dcs"))
+    optimizer: OptimizerConfig = field(default_factory=lambda: OptimizerConfig(kernel="dcs"))
 
 
 @dataclass
@@ -189,7 +197,7 @@ def posegraph_slam(
     -------
     SlamResult
     """
-    from lego_slam.icp import icp
+    from lego_slam.icp import icp  # the ICP stage loads scipy; the pose graph alone does not need it
 
     cfg = config or SlamConfig()
     if cfg.odometry_edges not in ("icp", "odometry"):
@@ -206,10 +214,19 @@ def posegraph_slam(
     odo_cov = np.diag(np.square(cfg.odometry_sigma))
     matcher = match or icp_matcher(
         kf_points,
-        config=cfg.loop_icp or cfg.icp,
-        max_rmse=cfg.loop_max_rmse,
-        min_inlier_fraction=cfg.loop_min_inlier_fraction,
-        covariance_floor=np.diag(np.square(cfg.loop_sigma_floor)),
+        LoopMatchConfig(
+            icp=cfg.loop_icp or cfg.icp,
+            max_rmse=cfg.loop_max_rmse,
+            min_inlier_fraction=cfg.loop_min_inlier_fraction,
+            covariance_floor=np.diag(np.square(cfg.loop_sigma_floor)),
+        ),
+    )
+    search = LoopSearchConfig(
+        max_distance=cfg.loop_max_distance,
+        min_index_gap=cfg.loop_min_gap,
+        max_per_node=cfg.loop_max_per_node,
+        path_growth=cfg.loop_path_growth,
+        max_radius=cfg.loop_max_radius,
     )
     graph = PoseGraph()
     graph.add_node(p[keys[0]], stamp=t[keys[0]], scan_index=int(keys[0]), fixed=True)
@@ -221,7 +238,7 @@ def posegraph_slam(
     result = None
     steps = range(1, len(keys))
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # tqdm: slow to import, progress bars only
 
         steps = tqdm(steps, desc="pose graph", unit="keyframe")
     for k in steps:
@@ -244,16 +261,7 @@ def posegraph_slam(
         if k - last_search >= cfg.optimize_every or k == len(keys) - 1:
             new = np.arange(last_search + 1, k + 1)
             last_search = k
-            cand = proximity_candidates(
-                graph.poses,
-                max_distance=cfg.loop_max_distance,
-                min_index_gap=cfg.loop_min_gap,
-                max_per_node=cfg.loop_max_per_node,
-                nodes=new,
-                exclude=linked,
-                path_growth=cfg.loop_path_growth,
-                max_radius=cfg.loop_max_radius,
-            )
+            cand = proximity_candidates(graph.poses, search, nodes=new, exclude=linked)
             if len(cand):
                 linked |= set(map(tuple, cand.tolist()))
                 found = add_loop_closures(graph, cand, matcher, max_correction=cfg.loop_max_correction)

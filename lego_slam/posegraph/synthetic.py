@@ -9,6 +9,8 @@ drawn from their stated covariances, so the information matrices are exact.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -16,7 +18,7 @@ from lego_slam.core.geometry import compose, relative
 
 from .graph import PoseGraph, information_from_covariance
 
-__all__ = ["add_false_loops", "manhattan_graph"]
+__all__ = ["FalseLoopConfig", "ManhattanConfig", "add_false_loops", "manhattan_graph"]
 
 FloatArray = NDArray[np.float64]
 
@@ -25,18 +27,55 @@ def _noisy(z: FloatArray, cov: FloatArray, rng: np.random.Generator) -> FloatArr
     return compose(z, rng.multivariate_normal(np.zeros(3), cov))
 
 
+@dataclass(frozen=True)
+class ManhattanConfig:
+    """The simulated world and sensors of :func:`manhattan_graph`.
+
+    Attributes
+    ----------
+    grid : int
+        The walk stays on ``grid × grid`` points spaced ``step`` metres apart.
+    step : float
+        Metres between grid points.
+    turn_probability : float
+        Chance of turning left or right (half each) at a grid point.
+    odometry_sigma, loop_sigma : (3,) float
+        Standard deviations of ``[dx, dy, dyaw]`` noise (metres, radians).
+    loop_probability : float
+        Chance that a revisit of an earlier node's grid point (at least
+        ``min_index_gap`` nodes back) yields a loop edge, at most
+        ``max_loops_per_node`` per node.
+    max_loops_per_node, min_index_gap : int
+    """
+
+    grid: int = 10
+    step: float = 1.0
+    turn_probability: float = 0.3
+    odometry_sigma: tuple[float, float, float] = (0.05, 0.02, 0.01)
+    loop_sigma: tuple[float, float, float] = (0.05, 0.05, 0.01)
+    loop_probability: float = 0.5
+    max_loops_per_node: int = 2
+    min_index_gap: int = 10
+
+
+@dataclass(frozen=True)
+class FalseLoopConfig:
+    """The wrong loop closures of :func:`add_false_loops`.
+
+    Attributes
+    ----------
+    min_index_gap : int
+        Smallest ``j - i`` of a false pair.
+    max_offset : float
+        The claimed translation lies within ``±max_offset`` metres in x and y.
+    """
+
+    min_index_gap: int = 50
+    max_offset: float = 2.0
+
+
 def manhattan_graph(
-    n_nodes: int,
-    rng: np.random.Generator,
-    *,
-    grid: int = 10,
-    step: float = 1.0,
-    turn_probability: float = 0.3,
-    odometry_sigma: tuple[float, float, float] = (0.05, 0.02, 0.01),
-    loop_sigma: tuple[float, float, float] = (0.05, 0.05, 0.01),
-    loop_probability: float = 0.5,
-    max_loops_per_node: int = 2,
-    min_index_gap: int = 10,
+    n_nodes: int, rng: np.random.Generator, config: ManhattanConfig | None = None
 ) -> tuple[PoseGraph, FloatArray]:
     """A Manhattan-world pose graph and its true poses.
 
@@ -46,16 +85,8 @@ def manhattan_graph(
         Number of poses.
     rng : numpy.random.Generator
         Source of every random choice (walk, loop selection, noise).
-    grid : int
-        The walk stays on ``grid × grid`` points spaced ``step`` metres apart.
-    turn_probability : float
-        Chance of turning left or right (half each) at a grid point.
-    odometry_sigma, loop_sigma : (3,) float
-        Standard deviations of ``[dx, dy, dyaw]`` noise (metres, radians).
-    loop_probability : float
-        Chance that a revisit of an earlier node's grid point (at least
-        ``min_index_gap`` nodes back) yields a loop edge, at most
-        ``max_loops_per_node`` per node.
+    config : ManhattanConfig, optional
+        Grid, turns, noise and loop closures (default :class:`ManhattanConfig`).
 
     Returns
     -------
@@ -66,6 +97,8 @@ def manhattan_graph(
     truth : (N, 3) float
         True poses ``[x, y, yaw]``.
     """
+    cfg = config or ManhattanConfig()
+    grid, step, turn_probability = cfg.grid, cfg.step, cfg.turn_probability
     truth = np.zeros((n_nodes, 3))
     cell = np.zeros(2, dtype=int)
     heading = 0  # multiples of 90 degrees
@@ -83,8 +116,8 @@ def manhattan_graph(
             heading += 1
         cell = nxt
         truth[k] = [cell[0] * step, cell[1] * step, np.arctan2(*moves[heading % 4][::-1])]
-    cov_o = np.diag(np.square(odometry_sigma))
-    cov_l = np.diag(np.square(loop_sigma))
+    cov_o = np.diag(np.square(cfg.odometry_sigma))
+    cov_l = np.diag(np.square(cfg.loop_sigma))
     info_o, info_l = information_from_covariance(cov_o), information_from_covariance(cov_l)
     g = PoseGraph()
     g.add_node(truth[0], fixed=True)
@@ -95,8 +128,8 @@ def manhattan_graph(
             z = _noisy(relative(truth[k - 1], truth[k]), cov_o, rng)
             g.add_node(compose(g.poses_list[k - 1], z))
             g.add_odometry_edge(k - 1, k, z, info_o)
-            earlier = [i for i in visits.get(key, []) if k - i >= min_index_gap]
-            chosen = [i for i in earlier if rng.random() < loop_probability][-max_loops_per_node:]
+            earlier = [i for i in visits.get(key, []) if k - i >= cfg.min_index_gap]
+            chosen = [i for i in earlier if rng.random() < cfg.loop_probability][-cfg.max_loops_per_node :]
             for i in chosen:
                 g.add_loop_edge(i, k, _noisy(relative(truth[i], truth[k]), cov_l, rng), info_l)
         visits.setdefault(key, []).append(k)
@@ -109,26 +142,28 @@ def add_false_loops(
     rng: np.random.Generator,
     *,
     truth: FloatArray | None = None,
-    min_index_gap: int = 50,
-    max_offset: float = 2.0,
     information: FloatArray | None = None,
+    config: FalseLoopConfig | None = None,
 ) -> list[int]:
     """Add ``n`` wrong loop closures between random distant nodes; return their edge indices.
 
     Each false edge claims a random relative pose (translation within
-    ``±max_offset`` metres, any heading) with the information of a good loop
+    ``±config.max_offset`` metres, any heading) between nodes at least
+    ``config.min_index_gap`` apart, with the information of a good loop
     closure (``information``, default that of the graph's first loop edge), the
     way a scan matcher fooled by a repetitive corridor reports one.  With
     ``truth`` given, pairs whose true relative pose happens to lie within 0.5 m
     of the claim are redrawn, so every added edge is genuinely wrong.
     """
+    cfg = config or FalseLoopConfig()
+    max_offset = cfg.max_offset
     if information is None:
         loops = [e for e in graph.edges if e.kind == "loop"]
         information = loops[0].information if loops else np.diag([400.0, 400.0, 1e4])
     added: list[int] = []
     while len(added) < n:
         i, j = sorted(rng.choice(graph.n_nodes, 2, replace=False).tolist())
-        if j - i < min_index_gap:
+        if j - i < cfg.min_index_gap:
             continue
         z = np.array([*rng.uniform(-max_offset, max_offset, 2), rng.uniform(-np.pi, np.pi)])
         if truth is not None and np.hypot(*(relative(truth[i], truth[j])[:2] - z[:2])) < 0.5:

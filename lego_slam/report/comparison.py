@@ -35,7 +35,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.errors import RecordingError
 from ..core.trajectory import Trajectory
+from ..evaluation import compare
+from ..grid import GridSpec, MappingConfig, build_map, scan_poses, score_map, visible_truth, world_map
+from ..odometry import DiffDriveParams, odometry_from_joints
 
 __all__ = ["MethodRun", "MethodComparison", "compare_methods", "map_score"]
 
@@ -133,12 +137,12 @@ class MethodComparison:
 
 def map_score(rec, traj: Trajectory, spec, truth, *, model=None):
     """Occupancy grid of ``rec``'s scans at ``traj`` (world frame) and its score against ``truth``."""
-    from ..grid import build_map, scan_poses, score_map
-    from ..slam.pipeline import laser_mount
+    from ..slam.pipeline import laser_mount  # scipy: slow to import
 
     scans = rec.scan()
     start, end = scan_poses(traj, scans, laser_mount(rec, scans))
-    occ = build_map(scans, start, poses_end=end, spec=spec, model=model).grid.to_occupancy()
+    config = MappingConfig(spec=spec, model=model)
+    occ = build_map(scans, start, poses_end=end, config=config).grid.to_occupancy()
     return occ, score_map(occ, truth)
 
 
@@ -158,7 +162,7 @@ def compare_methods(
     rec : Recording — with ``/ground_truth``, ``/joint_states``, ``/imu``, ``/scan`` (and images for ArUco)
     world : World — the simulated world (true map, surveyed markers)
     slam_config : PipelineConfig, optional
-    aruco : bool — include the ArUco localisation (decodes every image: the slowest row)
+    aruco : bool — include the ArUco localisation (it decodes every image)
     progress : bool — tqdm bars
 
     Raises
@@ -166,11 +170,7 @@ def compare_methods(
     RecordingError
         No ground truth (or a missing stream).
     """
-    from ..core.errors import RecordingError
-    from ..evaluation import compare
-    from ..grid import GridSpec, visible_truth, world_map
-    from ..odometry import DiffDriveParams, odometry_from_joints
-    from ..slam.pipeline import run_slam, wheel_gyro_odometry
+    from ..slam.pipeline import laser_mount, run_slam, wheel_gyro_odometry  # scipy: slow to import
 
     gt = rec.ground_truth
     if gt is None:
@@ -188,7 +188,7 @@ def compare_methods(
     if slam.lidar is not None:
         lidar, t = slam.lidar, slam.elapsed["odometry"]
     else:
-        from ..icp.odometry import odometry_from_recording
+        from ..icp.odometry import odometry_from_recording  # scipy: slow to import
 
         lidar, t = _timed(
             lambda: odometry_from_recording(rec, config=slam.config.odometry, progress=progress)
@@ -196,7 +196,12 @@ def compare_methods(
     runs[METHODS[2]] = MethodRun(METHODS[2], lidar.trajectory.with_name(METHODS[2]), t, n_scans)
     runs[METHODS[3]] = MethodRun(METHODS[3], slam.trajectory.with_name(METHODS[3]), slam.wall_time, n_scans)
     if aruco:
-        from ..marker_slam import localize, observe_recording, smooth_localization, true_map
+        from ..marker_slam import (  # cv2 + scipy: slow to import
+            localize,
+            observe_recording,
+            smooth_localization,
+            true_map,
+        )
 
         surveyed = true_map(world)
 
@@ -214,9 +219,6 @@ def compare_methods(
     # maps: one grid over the world, the truth the lidar could see from the true poses
     spec = GridSpec.covering(np.array(world.bounds()).reshape(-1, 2), 0.05, margin=0.5)
     scans = rec.scan()
-    from ..grid import scan_poses
-    from ..slam.pipeline import laser_mount
-
     gt_start, _ = scan_poses(gt, scans, laser_mount(rec, scans))
     ok = np.isfinite(gt_start).all(axis=1)
     truth = visible_truth(world_map(world, spec), spec, gt_start[ok][::5], scans.range_max)

@@ -33,6 +33,17 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core import data
+from ..core import geometry as geo
+from ..core.atomic import atomic_path, write_text
+from ..grid import GridSpec, anchor_start, scan_poses, threshold_map
+from ..io import open_recording
+from ..sim.world import load_world
+from ..viz.grid import plot_maps, plot_occupancy
+from ..viz.markers import plot_marker_maps
+from ..viz.trajectories import plot_errors_over_time, plot_trajectories
+from .comparison import compare_methods
+
 __all__ = ["FIGURES", "FigureSpec", "make_figures"]
 
 ROOM = (-0.3, 5.3, -0.3, 4.3)  # zoom box of the room pictures, metres
@@ -55,57 +66,45 @@ class _Context:
 
     @cached_property
     def world(self):
-        from ..core import data
-        from ..sim.world import load_world
-
         return load_world(data.path("worlds/room.yaml"))
 
     @cached_property
     def loop(self):
-        from ..core import data
-        from ..io import open_recording
-
         return open_recording(data.path("bags/room_loop"))
 
     @cached_property
     def spin(self):
-        from ..core import data
-        from ..io import open_recording
-
         return open_recording(data.path("bags/room_spin"))
 
     @cached_property
     def truth_markers(self):
-        from ..marker_slam import true_map
+        from ..marker_slam import true_map  # cv2 + scipy: slow to import
 
         return true_map(self.world)
 
     @cached_property
     def spin_obs(self):
-        from ..marker_slam import observe_recording
+        from ..marker_slam import observe_recording  # cv2 + scipy: slow to import
 
         t = self.truth_markers
         return observe_recording(self.spin, t.size, t.dictionary, progress=self.progress)
 
     @cached_property
     def loop_obs(self):
-        from ..marker_slam import observe_recording
+        from ..marker_slam import observe_recording  # cv2 + scipy: slow to import
 
         t = self.truth_markers
         return observe_recording(self.loop, t.size, t.dictionary, progress=self.progress)
 
     @cached_property
     def comparison(self):
-        from .comparison import compare_methods
-
         return compare_methods(self.loop, self.world, progress=self.progress)
 
 
 def _icp_gif(ctx):
-    from ..core import geometry as geo
-    from ..icp import ICPConfig, icp
-    from ..icp.synthetic import room_scan
-    from ..viz.icp import animate_icp
+    from ..icp import ICPConfig, icp  # scipy: slow to import
+    from ..icp.synthetic import room_scan  # scipy: lego_slam.icp's __init__ imports it
+    from ..viz.icp import animate_icp  # scipy: slow to import
 
     truth = np.array([1.0, 2.0, np.deg2rad(30.0)])
     src = room_scan([0.0, 0.0, 0.0], n_beams=360)
@@ -118,21 +117,17 @@ def _icp_gif(ctx):
 
 
 def _first_map(ctx):
-    from ..grid import GridSpec, threshold_map
-    from ..icp import ICPConfig
-    from ..icp.odometry import OdometryConfig, odometry_from_recording
-    from ..slam.pipeline import laser_mount
-    from ..viz.grid import plot_occupancy
+    from ..icp import ICPConfig  # scipy: slow to import
+    from ..icp.odometry import LidarOdometryConfig, odometry_from_recording  # scipy: slow to import
+    from ..slam.pipeline import laser_mount  # scipy: slow to import
 
     rec = ctx.loop
-    cfg = OdometryConfig(
+    cfg = LidarOdometryConfig(
         mode="scan2scan", prior="none", voxel=0.0,
         icp=ICPConfig(method="p2p", correspondence="nn", max_distance=0.5, max_iterations=30),
     )  # fmt: skip
     lo = odometry_from_recording(rec, config=cfg, use_odometry=False, progress=ctx.progress)
     scans = rec.scan()
-    from ..grid import anchor_start, scan_poses
-
     traj = anchor_start(lo.trajectory, rec.ground_truth)
     start, _ = scan_poses(traj, scans, laser_mount(rec, scans))
     spec = GridSpec.centred((20.0, 20.0), 0.05)
@@ -145,8 +140,6 @@ def _first_map(ctx):
 
 
 def _final_map(ctx):
-    from ..viz.grid import plot_occupancy
-
     c = ctx.comparison
     name = "pose-graph SLAM"
     s = c.scores[name]
@@ -157,12 +150,12 @@ def _final_map(ctx):
 
 
 def _aruco(ctx):
-    import cv2
-    import matplotlib.pyplot as plt
+    import cv2  # cv2: slow to import
+    import matplotlib.pyplot as plt  # matplotlib: slow to import
 
-    from ..aruco import MarkerDetector, estimate_poses
-    from ..camera import CameraModel
-    from ..viz.camera import draw_markers
+    from ..aruco import MarkerDetector, estimate_poses  # cv2: slow to import
+    from ..camera import CameraModel  # cv2: slow to import
+    from ..viz.camera import draw_markers  # cv2: slow to import
 
     rec = ctx.spin
     images = rec.image()
@@ -182,15 +175,14 @@ def _aruco(ctx):
 
 
 def _aligned(mm, truth):
-    from ..marker_slam import map_error
+    from ..marker_slam import map_error  # cv2 + scipy: slow to import
 
     e = map_error(mm, truth)
     return mm.transformed(e.T_true_est, "map"), e
 
 
 def _marker_positions(ctx):
-    from ..marker_slam import baseline_map
-    from ..viz.markers import plot_marker_maps
+    from ..marker_slam import baseline_map  # cv2 + scipy: slow to import
 
     base, e = _aligned(baseline_map(ctx.spin_obs).map, ctx.truth_markers)
     fig = plot_marker_maps({"truth": ctx.truth_markers, "report's updateMap": base}, ctx.world)
@@ -199,8 +191,7 @@ def _marker_positions(ctx):
 
 
 def _first_marker_map(ctx):
-    from ..marker_slam import baseline_map
-    from ..viz.markers import plot_marker_maps
+    from ..marker_slam import baseline_map  # cv2 + scipy: slow to import
 
     base, e = _aligned(baseline_map(ctx.loop_obs).map, ctx.truth_markers)
     fig = plot_marker_maps({"truth": ctx.truth_markers, "updateMap while driving": base}, ctx.world)
@@ -213,12 +204,19 @@ def _first_marker_map(ctx):
 
 
 def _localisation(ctx):
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib: slow to import
 
-    from ..marker_slam import BundleOptions, build_map, localize, map_error
+    from ..marker_slam import (  # cv2 + scipy: slow to import
+        BundleConfig,
+        MapperConfig,
+        build_marker_map,
+        localize,
+        map_error,
+    )
 
     obs, rec = ctx.spin_obs, ctx.spin
-    mm = build_map(obs, BundleOptions(common_height=True, vertical=True), walls=True).map
+    room = MapperConfig(bundle=BundleConfig(common_height=True, vertical=True), walls=True)
+    mm = build_marker_map(obs, room).map
     loc = localize(obs, mm)
     A = map_error(mm, ctx.truth_markers).T_true_est
     ok = loc.located
@@ -226,8 +224,6 @@ def _localisation(ctx):
     gt = rec.ground_truth.interpolate(obs.stamps[ok]).matrices
     d = np.linalg.norm(est[:, :2, 3] - gt[:, :2, 3], axis=1)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [1, 1.4]})
-    from ..viz.markers import plot_marker_maps
-
     plot_marker_maps({"optimised marker map": mm.transformed(A, "map")}, ctx.world, ax=a1, normals=0.1)
     a1.plot(gt[:, 0, 3], gt[:, 1, 3], "k-", lw=2, label="truth")
     a1.plot(est[:, 0, 3], est[:, 1, 3], "r.", ms=2, label="localised base_link")
@@ -244,8 +240,6 @@ def _localisation(ctx):
 
 
 def _cmp_trajectories(ctx):
-    from ..viz.trajectories import plot_trajectories
-
     c = ctx.comparison
     ref = c.reference.with_name("ground truth")
     fig = plot_trajectories(list(c.aligned.values()), ref, align=None, title="room_loop, ATE-aligned")
@@ -255,8 +249,6 @@ def _cmp_trajectories(ctx):
 
 
 def _cmp_errors(ctx):
-    from ..viz.trajectories import plot_errors_over_time
-
     c = ctx.comparison
     res = [c.table.results[n]["ate"] for n in c.runs]
     fig = plot_errors_over_time(res)
@@ -266,8 +258,6 @@ def _cmp_errors(ctx):
 
 
 def _cmp_maps(ctx):
-    from ..viz.grid import plot_maps
-
     c = ctx.comparison
     names = ["wheel odometry", "ICP odometry", "pose-graph SLAM", "ground-truth poses"]
     fig = plot_maps({n: c.maps[n] for n in names}, c.spec, scores=c.scores, box=ROOM, ncols=4, panel_size=3.2)
@@ -290,13 +280,11 @@ FIGURES: tuple[FigureSpec, ...] = (
 
 def _save(obj, path: Path, dpi: int) -> None:
     """Save a figure (PNG) or an animation (GIF) atomically, then close it."""
-    import matplotlib.pyplot as plt
-
-    from ..core.atomic import atomic_path
+    import matplotlib.pyplot as plt  # matplotlib: slow to import
 
     with atomic_path(path) as tmp:
         if path.suffix == ".gif":
-            from ..viz.icp import save_gif
+            from ..viz.icp import save_gif  # scipy: slow to import
 
             save_gif(obj, tmp, fps=3, dpi=60)
             fig = obj._fig
@@ -317,8 +305,6 @@ def make_figures(
 
     Returns the paths written (the index last).  Raises ``ValueError`` for an unknown name.
     """
-    from ..core.atomic import write_text
-
     wanted = list(FIGURES)
     if only:
         known = {f.filename: f for f in FIGURES} | {Path(f.filename).stem: f for f in FIGURES}
@@ -335,7 +321,7 @@ def make_figures(
     )
     steps = wanted
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # tqdm: progress bars only
 
         steps = tqdm(wanted, desc="figures", unit="figure")
     for spec in steps:

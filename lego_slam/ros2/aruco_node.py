@@ -6,7 +6,7 @@ with ``image_type: raw``; sensor-data QoS) and their ``camera_info``.  Every
 image's markers are detected and posed as offline
 (:class:`~lego_slam.ros2.live_markers.ObservationLog`); every
 ``map_period`` seconds, when new frames came, the marker map is rebuilt with
-:func:`lego_slam.marker_slam.build_map` over all observations so far (in a
+:func:`lego_slam.marker_slam.build_marker_map` over all observations so far (in a
 thread of its own, so images keep being detected meanwhile) and published as
 a ``visualization_msgs/MarkerArray`` on ``/aruco/markers``.  Each image is
 then localised against the current map: ``geometry_msgs/PoseStamped`` of the
@@ -32,6 +32,7 @@ from .convert import camera_info_from_ros, image_from_msg, marker_array_msg, pos
 from .params import declared
 from .qos import qos_profile
 from .runtime import Node, require_rclpy
+from .tf import StaticTransforms
 
 __all__ = ["ArucoSlamNode", "ARUCO_DEFAULTS"]
 
@@ -63,12 +64,11 @@ class ArucoSlamNode(Node):
 
     def __init__(self, name: str = "aruco_slam", **kwargs) -> None:
         require_rclpy("the aruco_slam node")
-        from geometry_msgs.msg import PoseStamped
-        from sensor_msgs.msg import CameraInfo, CompressedImage, Image
-        from visualization_msgs.msg import MarkerArray
+        from geometry_msgs.msg import PoseStamped  # optional ROS 2 extra
+        from sensor_msgs.msg import CameraInfo, CompressedImage, Image  # optional ROS 2 extra
+        from visualization_msgs.msg import MarkerArray  # optional ROS 2 extra
 
-        from ..marker_slam import BundleOptions
-        from .tf import StaticTransforms
+        from ..marker_slam import BundleConfig  # cv2 + scipy: slow to import
 
         super().__init__(name, **kwargs)
         p = self.p = declared(self, ARUCO_DEFAULTS)
@@ -76,7 +76,7 @@ class ArucoSlamNode(Node):
             raise ValueError(f"aruco_slam: image_type must be 'compressed' or 'raw', got {p['image_type']!r}")
         if not p["size"] > 0:
             raise MarkerError(f"aruco_slam: marker size must be positive, got {p['size']}")
-        self.options = BundleOptions(common_height=p["constrain"], vertical=p["constrain"])
+        self.options = BundleConfig(common_height=p["constrain"], vertical=p["constrain"])
         self.info = None
         self.log = None  # ObservationLog, once camera_info (and the mount) are known
         self.pending: deque = deque(maxlen=300)
@@ -137,8 +137,8 @@ class ArucoSlamNode(Node):
 
     # ------------------------------------------------------------ the work
     def _start(self, optical_frame: str, waited: float) -> bool:
-        from ..camera import CameraModel
-        from .live_markers import ObservationLog
+        from ..camera import CameraModel  # cv2: slow to import
+        from .live_markers import ObservationLog  # cv2 + scipy: slow to import
 
         T = self.static_tf.lookup(self.p["base_frame"], optical_frame)
         if T is None and waited < self.p["mount_wait"]:
@@ -171,7 +171,7 @@ class ArucoSlamNode(Node):
                 self.pub_pose.publish(pose_stamped_msg(msg.header.stamp, T_base, frame))
 
     def _map(self) -> None:
-        from ..marker_slam import build_map
+        from ..marker_slam import MapperConfig, build_marker_map  # cv2 + scipy: slow to import
 
         with self._lock:
             if self.log is None or self.log.n_frames == self.mapped_frames:
@@ -180,13 +180,13 @@ class ArucoSlamNode(Node):
             obs = self.log.observations(n)
         t0 = time.perf_counter()
         try:
-            res = build_map(
-                obs,
-                self.options,
+            config = MapperConfig(
+                bundle=self.options,
                 keyframe_step=int(self.p["keyframe_step"]) or None,
                 on_inconsistent="drop" if self.p["drop_inconsistent"] else "raise",
                 walls=self.p["constrain"],
             )
+            res = build_marker_map(obs, config)
         except MarkerError as exc:
             self.get_logger().info(f"no marker map yet from {n} frames: {exc}")
             self.mapped_frames = n

@@ -24,9 +24,12 @@ import time
 from pathlib import Path
 
 from ..core.errors import RecordingError
+from ..io.ros1 import Ros1ScanSource
+from .convert import from_rosbags, to_stamp, transform_from_msg
 from .params import declared
 from .qos import qos_profile
 from .runtime import Node, require_rclpy
+from .tf import TransformSink, static_qos
 
 __all__ = ["BagPlayer", "PLAYER_DEFAULTS", "SENSOR_TYPES", "message_class"]
 
@@ -82,8 +85,6 @@ class BagPlayer(Node):
 
     def _qos(self, topic: str, msgtype: str):
         if topic.endswith("tf_static"):
-            from .tf import static_qos
-
             return static_qos()
         if self.p["reliable"]:
             return qos_profile("reliable", max(int(self.p["qos_depth"]), 1000))
@@ -92,8 +93,8 @@ class BagPlayer(Node):
         return qos_profile("reliable", int(self.p["qos_depth"]))
 
     def _open(self):
-        from rosbags.highlevel import AnyReader
-        from rosbags.typesys import Stores, get_typestore
+        from rosbags.highlevel import AnyReader  # rosbags: slow to import
+        from rosbags.typesys import Stores, get_typestore  # rosbags: slow to import
 
         ros1 = self.path.is_file() and self.path.suffix == ".bag"
         try:
@@ -103,8 +104,6 @@ class BagPlayer(Node):
             if not ros1:
                 raise RecordingError(f"bag_player: cannot open {self.path} as a ROS bag: {exc}") from None
             # a ROS 1 bag with a broken index: the kit's reader scans its records one by one
-            from ..io.ros1 import Ros1ScanSource
-
             reader = Ros1ScanSource(self.path)
             self.get_logger().warning(
                 f"{self.path.name}: rosbags cannot read its index; records scanned instead"
@@ -125,14 +124,12 @@ class BagPlayer(Node):
                 continue
             if cls is None:
                 if self._fallback_tf is None:
-                    from .tf import TransformSink
-
                     self._fallback_tf = TransformSink(self, use_tf2=False)
             elif c.topic not in self._pubs:
                 self._pubs[c.topic] = self.create_publisher(cls, c.topic, self._qos(c.topic, c.msgtype))
             conns.append(c)
         if self.p["clock"] and message_class("rosgraph_msgs/msg/Clock") is not None:
-            from rosgraph_msgs.msg import Clock
+            from rosgraph_msgs.msg import Clock  # optional ROS 2 extra
 
             self.clock_pub = self.create_publisher(Clock, "/clock", 10)
         return conns
@@ -157,14 +154,11 @@ class BagPlayer(Node):
                 return bytes(reader.typestore.ros1_to_cdr(raw, conn.msgtype))
             except Exception:  # e.g. a 2010 bag whose header is roslib/Header: convert field by field
                 self._no_cdr.add(conn.topic)
-        from .convert import from_rosbags
 
         return from_rosbags(reader.deserialize(raw, conn.msgtype), message_class(conn.msgtype))
 
     def play(self) -> dict[str, int]:
         """Publish the recording (blocking); returns the number of messages published per topic."""
-        from .convert import transform_from_msg
-
         reader, ros1 = self._open()
         try:
             conns = self._setup(reader)
@@ -196,9 +190,7 @@ class BagPlayer(Node):
                     if delay > 0:
                         time.sleep(delay)
                 if self.clock_pub is not None:
-                    from rosgraph_msgs.msg import Clock
-
-                    from .convert import to_stamp
+                    from rosgraph_msgs.msg import Clock  # optional ROS 2 extra
 
                     self.clock_pub.publish(Clock(clock=to_stamp(t_ns * 1e-9)))
                 if conn.topic in self._pubs:
@@ -226,7 +218,7 @@ class BagPlayer(Node):
         waits, which would freeze every other thread of the process (the
         nodes of a test, a simulated brick) for the whole wait.
         """
-        from rclpy.duration import Duration
+        from rclpy.duration import Duration  # optional ROS 2 extra
 
         deadline = time.monotonic() + float(self.p["wait_timeout"])
         for topic, pub in self._pubs.items():

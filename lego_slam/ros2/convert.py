@@ -15,12 +15,15 @@ Examples
 
 from __future__ import annotations
 
+import importlib
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..core import geometry as geo
+from ..io.convert import camera_info_from_msg
+from ..io.decode import decode_image
 
 __all__ = [
     "LaserScanData",
@@ -82,7 +85,7 @@ def sec_to_time_fields(t: float) -> tuple[int, int]:
 
 def to_stamp(t):
     """Float seconds (or a ``Time`` message, returned as is) → ``builtin_interfaces/Time``."""
-    from builtin_interfaces.msg import Time
+    from builtin_interfaces.msg import Time  # optional ROS 2 extra
 
     if isinstance(t, Time):
         return t
@@ -114,7 +117,7 @@ def odom_pose_from_msg(msg) -> tuple[float, np.ndarray]:
 
 def pose_msg(pose_or_T):
     """``geometry_msgs/Pose`` from a planar pose ``[x, y, yaw]`` or a 4×4 transform."""
-    from geometry_msgs.msg import Pose
+    from geometry_msgs.msg import Pose  # optional ROS 2 extra
 
     a = np.asarray(pose_or_T, dtype=float)
     if a.shape == (3,):  # as Trajectory.from_se2 (a TUM file of the pose has the same quaternion)
@@ -129,7 +132,7 @@ def pose_msg(pose_or_T):
 
 def odometry_msg(stamp, pose, frame_id: str, child_frame_id: str, velocity=None):
     """``nav_msgs/Odometry`` of ``pose = [x, y, yaw]`` (and ``velocity = [vx, vy, wz]``, child frame)."""
-    from nav_msgs.msg import Odometry
+    from nav_msgs.msg import Odometry  # optional ROS 2 extra
 
     m = Odometry()
     m.header.stamp = to_stamp(stamp)
@@ -144,7 +147,7 @@ def odometry_msg(stamp, pose, frame_id: str, child_frame_id: str, velocity=None)
 
 def pose_stamped_msg(stamp, pose_or_T, frame_id: str):
     """``geometry_msgs/PoseStamped`` from ``[x, y, yaw]`` or a 4×4 transform."""
-    from geometry_msgs.msg import PoseStamped
+    from geometry_msgs.msg import PoseStamped  # optional ROS 2 extra
 
     m = PoseStamped()
     m.header.stamp = to_stamp(stamp)
@@ -155,7 +158,7 @@ def pose_stamped_msg(stamp, pose_or_T, frame_id: str):
 
 def occupancy_grid_msg(stamp, occupancy: np.ndarray, spec):
     """``nav_msgs/OccupancyGrid`` from ``(H, W)`` int8 −1/0/100 (row 0 at the origin) and a ``GridSpec``."""
-    from nav_msgs.msg import OccupancyGrid
+    from nav_msgs.msg import OccupancyGrid  # optional ROS 2 extra
 
     occ = np.asarray(occupancy, dtype=np.int8)
     if occ.shape != (spec.height, spec.width):
@@ -181,7 +184,7 @@ def occupancy_from_msg(msg) -> tuple[np.ndarray, float, np.ndarray]:
 
 def transform_stamped_msg(stamp, parent: str, child: str, T: np.ndarray):
     """``geometry_msgs/TransformStamped`` carrying ``T_parent_child`` (4×4)."""
-    from geometry_msgs.msg import TransformStamped
+    from geometry_msgs.msg import TransformStamped  # optional ROS 2 extra
 
     pos, quat = geo.pos_quat_from_transform(np.asarray(T, dtype=float))
     m = TransformStamped()
@@ -210,7 +213,7 @@ def marker_array_msg(stamp, marker_map, frame_id: str, *, ns: str = "aruco", thi
     The cube is ``size × size × thickness`` metres at ``T_map_m`` (z out of
     the wall); it starts with a DELETEALL so markers that left the map vanish.
     """
-    from visualization_msgs.msg import Marker, MarkerArray
+    from visualization_msgs.msg import Marker, MarkerArray  # optional ROS 2 extra
 
     arr = MarkerArray()
     clear = Marker()
@@ -245,22 +248,16 @@ def marker_array_msg(stamp, marker_map, frame_id: str, *, ns: str = "aruco", thi
 
 def image_from_msg(msg) -> np.ndarray:
     """``sensor_msgs/CompressedImage`` or ``Image`` → ``(H, W, 3)`` uint8 BGR (the reader's decoder)."""
-    from ..io.decode import decode_image
-
     return decode_image(msg)
 
 
 def camera_info_from_ros(msg, topic: str = "/camera/camera/color/camera_info"):
     """``sensor_msgs/CameraInfo`` → :class:`lego_slam.io.types.CameraInfo` (the reader's conversion)."""
-    from ..io.convert import camera_info_from_msg
-
     return camera_info_from_msg(msg, topic)
 
 
 def _element_class(slot):
     """The rclpy class of a nested-message slot (or of its sequence elements); None for basic types."""
-    import importlib
-
     t = getattr(slot, "value_type", slot)
     if not hasattr(t, "namespaces"):
         return None

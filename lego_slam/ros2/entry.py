@@ -18,8 +18,9 @@ import importlib
 import os
 import signal
 
+import yaml
+
 from ..core.errors import LegoSlamError
-from .runtime import loopback_env, require_rclpy
 
 __all__ = ["NODES", "node_class", "node_defaults", "parse_param", "run_node"]
 
@@ -55,17 +56,15 @@ def node_defaults(kind: str) -> dict:
     for name in ("NODE_DEFAULTS", "PLAYER_DEFAULTS", "GRID_DEFAULTS", "ARUCO_DEFAULTS"):
         out.update(getattr(mod, name, {}))
     if kind == "icp":
-        from ..icp.odometry import OdometryConfig
-        from .params import odometry_defaults
+        from ..icp.odometry import LidarOdometryConfig  # scipy: slow to import
+        from .params import odometry_defaults  # scipy: slow to import
 
-        out.update(odometry_defaults(OdometryConfig()))
+        out.update(odometry_defaults(LidarOdometryConfig()))
     return out
 
 
 def parse_param(text: str, defaults: dict) -> tuple[str, object]:
     """``"name:=value"`` → ``(name, value)`` typed like ``defaults[name]``; raises LegoSlamError."""
-    import yaml
-
     name, sep, raw = text.partition(":=")
     if not sep:
         name, sep, raw = text.partition("=")
@@ -98,12 +97,15 @@ def parse_param(text: str, defaults: dict) -> tuple[str, object]:
 
 def run_node(kind: str, params: dict, *, domain_id: int | None = None, localhost: bool = False) -> int:
     """Create node ``kind`` with ``params`` and spin it until Ctrl-C (the player plays, then returns)."""
+    # optional ROS 2 extra: the runtime imports rclpy when it is there (``lego-slam --help`` must not)
+    from .runtime import loopback_env, require_rclpy
+
     require_rclpy(f"lego-slam ros {kind}")
     if localhost or domain_id is not None:
         os.environ.update(loopback_env(domain_id) if localhost else {"ROS_DOMAIN_ID": str(domain_id)})
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.parameter import Parameter
+    import rclpy  # optional ROS 2 extra
+    from rclpy.executors import ExternalShutdownException  # optional ROS 2 extra
+    from rclpy.parameter import Parameter  # optional ROS 2 extra
 
     rclpy.init()
     node = None

@@ -31,14 +31,19 @@ from __future__ import annotations
 
 import threading
 import time
+from dataclasses import replace
 
 import numpy as np
 
+from ..core.geometry import transform_from_se2
+from ..grid import GridSpec, SensorModel
 from .convert import occupancy_grid_msg, scan_from_msg, stamp_to_sec
+from .live_grid import LiveGridMapper, PoseHistory
 from .params import declared
 from .qos import qos_profile
 from .runtime import Node, require_rclpy
 from .scan_queue import ScanQueue
+from .tf import StaticTransforms
 
 __all__ = ["GridMapperNode", "GRID_DEFAULTS"]
 
@@ -72,15 +77,9 @@ class GridMapperNode(Node):
 
     def __init__(self, name: str = "grid_mapper", **kwargs) -> None:
         require_rclpy("the grid_mapper node")
-        from dataclasses import replace
-
-        from geometry_msgs.msg import PoseStamped
-        from nav_msgs.msg import OccupancyGrid, Odometry
-        from sensor_msgs.msg import LaserScan
-
-        from ..grid import SensorModel
-        from .live_grid import PoseHistory
-        from .tf import StaticTransforms
+        from geometry_msgs.msg import PoseStamped  # optional ROS 2 extra
+        from nav_msgs.msg import OccupancyGrid, Odometry  # optional ROS 2 extra
+        from sensor_msgs.msg import LaserScan  # optional ROS 2 extra
 
         super().__init__(name, **kwargs)
         p = self.p = declared(self, GRID_DEFAULTS)
@@ -125,9 +124,6 @@ class GridMapperNode(Node):
         super().destroy_node()
 
     def _make_mapper(self, frame: str):
-        from ..grid import GridSpec
-        from .live_grid import LiveGridMapper
-
         p = self.p
         spec = GridSpec.centred(
             tuple(p["size"]), p["resolution"], tuple(p["centre"]), frame_id=p["frame_id"] or frame
@@ -177,8 +173,6 @@ class GridMapperNode(Node):
     def _laser_mount(self, frame: str, waited: float):
         lm = list(self.p["laser_mount"])
         if len(lm) == 3:
-            from ..core.geometry import transform_from_se2
-
             return transform_from_se2(np.asarray(lm, dtype=float))
         T = self.static_tf.lookup(self.p["base_frame"], frame)
         if T is not None or waited < self.p["mount_wait"]:

@@ -58,9 +58,9 @@ class LiveSession:
         self._saved_env: dict = {}
 
     def __enter__(self) -> LiveSession:
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+        import rclpy  # optional ROS 2 extra
+        from rclpy.context import Context  # optional ROS 2 extra
+        from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor  # optional ROS 2 extra
 
         keys = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID", "ROS_LOCALHOST_ONLY")
         self._saved_env = {k: os.environ.get(k) for k in keys}
@@ -83,7 +83,7 @@ class LiveSession:
         return self
 
     def _spin(self) -> None:
-        from rclpy.executors import ExternalShutdownException
+        from rclpy.executors import ExternalShutdownException  # optional ROS 2 extra
 
         try:
             self.executor.spin()
@@ -92,7 +92,7 @@ class LiveSession:
 
     def node(self, cls, name: str | None = None, spin: bool = True, **params):
         """Create ``cls(name, context=..., parameter_overrides=params)``; spun unless ``spin=False``."""
-        from rclpy.parameter import Parameter
+        from rclpy.parameter import Parameter  # optional ROS 2 extra
 
         kwargs = {
             "context": self.context,
@@ -106,9 +106,9 @@ class LiveSession:
 
     def collect(self, topic: str, msg_type, qos=None, convert: Callable | None = None) -> list:
         """Subscribe ``topic`` from a fresh node; returns the list the messages (or ``convert(msg)``) land in."""
-        from rclpy.node import Node
+        from rclpy.node import Node  # optional ROS 2 extra
 
-        from .qos import qos_profile
+        from .qos import qos_profile  # optional ROS 2 extra
 
         self._n += 1
         node = Node(f"collector_{self._n}", context=self.context)
@@ -134,7 +134,7 @@ class LiveSession:
         return bool(condition())
 
     def __exit__(self, *exc) -> None:
-        import rclpy
+        import rclpy  # optional ROS 2 extra
 
         try:
             if self.executor is not None:

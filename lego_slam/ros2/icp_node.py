@@ -21,7 +21,7 @@ publication sequence numbers).
 Waiting instead of crashing:
 
 * a scan is held until a wheel-odometry message at or after its stamp has
-  arrived (the offline prior interpolates between the two around it), at
+  arrived (the offline prior interpolates between the two around it), as
   long as odometry keeps arriving; when none came for ``odom_wait`` seconds
   the newest odometry is held (like the offline ends), or, if no odometry
   ever came, the constant-velocity prior is used;
@@ -38,13 +38,14 @@ import time
 import numpy as np
 
 from ..core import geometry as geo
-from ..icp.odometry import LidarOdometry, OdometryConfig
+from ..icp.odometry import LidarOdometry, LidarOdometryConfig
 from .convert import odom_pose_from_msg, odometry_msg, pose_stamped_msg, scan_from_msg, stamp_to_sec
 from .live_icp import OdomBuffer
 from .params import declared, odometry_config, odometry_defaults
 from .qos import qos_profile
 from .runtime import Node, require_rclpy
 from .scan_queue import ScanQueue
+from .tf import StaticTransforms, TransformSink
 
 __all__ = ["IcpOdometryNode", "NODE_DEFAULTS"]
 
@@ -74,14 +75,12 @@ class IcpOdometryNode(Node):
 
     def __init__(self, name: str = "icp_odometry", **kwargs) -> None:
         require_rclpy("the icp_odometry node")
-        from nav_msgs.msg import Odometry, Path
-        from sensor_msgs.msg import LaserScan
-
-        from .tf import StaticTransforms, TransformSink
+        from nav_msgs.msg import Odometry, Path  # optional ROS 2 extra
+        from sensor_msgs.msg import LaserScan  # optional ROS 2 extra
 
         super().__init__(name, **kwargs)
         self.p = p = declared(self, NODE_DEFAULTS)
-        self.config = odometry_config(declared(self, odometry_defaults(OdometryConfig())))
+        self.config = odometry_config(declared(self, odometry_defaults(LidarOdometryConfig())))
         self.use_odom = self.config.prior in ("auto", "odom")
         depth = int(p["qos_depth"])
         self.create_subscription(LaserScan, p["scan_topic"], self._on_scan, qos_profile(p["scan_qos"], depth))

@@ -5,7 +5,7 @@
 and the per-marker IPPE pose depend on that frame only) and concatenates the
 results into one :class:`~lego_slam.marker_slam.Observations`, equal to what
 :func:`~lego_slam.marker_slam.observe_recording` gives offline on the same
-frames.  The mapper (:func:`lego_slam.marker_slam.build_map`) then runs on
+frames.  The mapper (:func:`lego_slam.marker_slam.build_marker_map`) then runs on
 it unchanged, and :meth:`ObservationLog.locate_last` localises the newest
 frame against the current map.
 

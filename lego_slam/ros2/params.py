@@ -1,16 +1,16 @@
 """ROS parameters from the library's dataclass defaults, and back.
 
 Every node declares its parameters with the library's defaults
-(:class:`~lego_slam.icp.odometry.OdometryConfig`, ...), so ``ros2 param
+(:class:`~lego_slam.icp.odometry.LidarOdometryConfig`, ...), so ``ros2 param
 list`` shows the same numbers as ``lego-slam icp --save-config``; the nodes
 (``icp_odometry``, ``grid_mapper``, ``aruco_slam``, ``bag_player``,
 ``lego_driver``) all read theirs with :func:`declared`.
 
 Examples
 --------
->>> from lego_slam.icp.odometry import OdometryConfig
->>> flat = odometry_defaults(OdometryConfig())
->>> flat["mode"], flat["method"], flat["voxel"] == OdometryConfig().voxel
+>>> from lego_slam.icp.odometry import LidarOdometryConfig
+>>> flat = odometry_defaults(LidarOdometryConfig())
+>>> flat["mode"], flat["method"], flat["voxel"] == LidarOdometryConfig().voxel
 ('scan2map', 'p2l', True)
 >>> odometry_config(dict(flat, method="p2p")).icp.method
 'p2p'
@@ -21,7 +21,7 @@ from __future__ import annotations
 from dataclasses import fields, replace
 
 from ..icp.config import ICPConfig
-from ..icp.odometry import OdometryConfig
+from ..icp.odometry import LidarOdometryConfig
 
 __all__ = ["ICP_KEYS", "odometry_defaults", "odometry_config", "declare", "values", "declared"]
 
@@ -37,7 +37,7 @@ ICP_KEYS = (
 )
 
 
-def odometry_defaults(cfg: OdometryConfig) -> dict:
+def odometry_defaults(cfg: LidarOdometryConfig) -> dict:
     """Flat parameter dict: the scalar fields of ``cfg`` and :data:`ICP_KEYS` of ``cfg.icp``.
 
     Fields whose default is None (e.g. ``prior_sigma``) are left out: a ROS
@@ -52,9 +52,9 @@ def odometry_defaults(cfg: OdometryConfig) -> dict:
     return out
 
 
-def odometry_config(flat: dict, base: OdometryConfig | None = None) -> OdometryConfig:
-    """An :class:`OdometryConfig` from a flat parameter dict (unknown keys ignored; validated)."""
-    base = base or OdometryConfig()
+def odometry_config(flat: dict, base: LidarOdometryConfig | None = None) -> LidarOdometryConfig:
+    """An :class:`LidarOdometryConfig` from a flat parameter dict (unknown keys ignored; validated)."""
+    base = base or LidarOdometryConfig()
     own = {f.name for f in fields(base)} - {"icp"}
     icp_changes = {k: flat[k] for k in ICP_KEYS if k in flat}
     icp: ICPConfig = base.icp.with_(**icp_changes)

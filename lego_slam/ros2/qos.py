@@ -27,6 +27,7 @@ QOS_NAMES = ("sensor_data", "reliable", "latched")
 def qos_profile(name: str, depth: int = 5):
     """An ``rclpy.qos.QoSProfile`` for ``name`` (one of :data:`QOS_NAMES`) with history ``depth``."""
     require_rclpy("QoS profiles")
+    # optional ROS 2 extra
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     if name not in QOS_NAMES:

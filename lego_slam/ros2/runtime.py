@@ -53,11 +53,11 @@ class ROSUnavailableError(LegoSlamError, ImportError):
 def rclpy_available() -> bool:
     """True when ``rclpy`` and the message packages the nodes use import."""
     try:
-        import geometry_msgs.msg  # noqa: F401
-        import nav_msgs.msg  # noqa: F401
-        import rclpy  # noqa: F401
-        import sensor_msgs.msg  # noqa: F401
-        import visualization_msgs.msg  # noqa: F401
+        import geometry_msgs.msg  # optional ROS 2 extra (probe)  # noqa: F401
+        import nav_msgs.msg  # optional ROS 2 extra (probe)  # noqa: F401
+        import rclpy  # optional ROS 2 extra (probe)  # noqa: F401
+        import sensor_msgs.msg  # optional ROS 2 extra (probe)  # noqa: F401
+        import visualization_msgs.msg  # optional ROS 2 extra (probe)  # noqa: F401
     except ImportError:
         return False
     return True
@@ -106,7 +106,7 @@ class DomainReservation:
     """
 
     def __init__(self, seed: int | None = None) -> None:
-        import fcntl
+        import fcntl  # POSIX only
 
         start = domain_id_for(os.getpid() if seed is None else seed) - 1
         folder = Path(tempfile.gettempdir())

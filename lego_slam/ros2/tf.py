@@ -38,8 +38,8 @@ FALLBACK_TF_STATIC = "/lego_slam/tf_static"
 def tf2_available() -> bool:
     """True when ``tf2_msgs`` and ``tf2_ros`` import (a native ROS 2 install)."""
     try:
-        import tf2_msgs.msg  # noqa: F401
-        import tf2_ros  # noqa: F401
+        import tf2_msgs.msg  # optional ROS 2 extra (probe)  # noqa: F401
+        import tf2_ros  # optional ROS 2 extra (probe)  # noqa: F401
     except ImportError:
         return False
     return True
@@ -47,7 +47,7 @@ def tf2_available() -> bool:
 
 def static_qos():
     """Reliable, transient local, depth 100: every static transform reaches late subscribers."""
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # optional ROS 2 extra
 
     return QoSProfile(
         depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
@@ -73,11 +73,11 @@ class StaticTransforms:
         self._lock = threading.Lock()
         self.use_tf2 = tf2_available() if use_tf2 is None else use_tf2
         if self.use_tf2:
-            from tf2_msgs.msg import TFMessage
+            from tf2_msgs.msg import TFMessage  # optional ROS 2 extra
 
             self.sub = node.create_subscription(TFMessage, "/tf_static", self._on_tf_message, static_qos())
         else:
-            from geometry_msgs.msg import TransformStamped
+            from geometry_msgs.msg import TransformStamped  # optional ROS 2 extra
 
             self.sub = node.create_subscription(
                 TransformStamped, FALLBACK_TF_STATIC, self._on_transform, static_qos()
@@ -112,12 +112,12 @@ class TransformSink:
     def __init__(self, node, use_tf2: bool | None = None) -> None:
         self.use_tf2 = tf2_available() if use_tf2 is None else use_tf2
         if self.use_tf2:
-            import tf2_ros
+            import tf2_ros  # optional ROS 2 extra
 
             self.dynamic = tf2_ros.TransformBroadcaster(node)
             self.static = tf2_ros.StaticTransformBroadcaster(node)
         else:
-            from geometry_msgs.msg import TransformStamped
+            from geometry_msgs.msg import TransformStamped  # optional ROS 2 extra
 
             self.dynamic = node.create_publisher(TransformStamped, FALLBACK_TF, 100)
             self.static = node.create_publisher(TransformStamped, FALLBACK_TF_STATIC, static_qos())

@@ -2,7 +2,8 @@
 
 Submodules (import them directly; this package imports nothing heavy):
 
-- :mod:`lego_slam.sim.world` — worlds: walls, obstacles, ArUco markers (:mod:`~lego_slam.sim.worldfile` parses the YAML).
+- :mod:`lego_slam.sim.world` — worlds: walls, obstacles, ArUco markers (:func:`~lego_slam.sim.world.load_world`;
+  :mod:`~lego_slam.sim.worldfile` parses the YAML into the classes of :mod:`~lego_slam.sim.worldtypes`).
 - :mod:`lego_slam.sim.params` — robot, gyro and lidar parameter dataclasses, robot YAML files.
 - :mod:`lego_slam.sim.robot` — differential drive, wheel encoders, EV3 gyro, driver odometry.
 - :mod:`lego_slam.sim.teleop` — a person driving with ``teleop_twist_keyboard``.

@@ -36,7 +36,7 @@ from lego_slam.core.atomic import atomic_path
 from lego_slam.core.errors import CalibrationError
 from lego_slam.core.geometry import make_transform, rpy_to_matrix
 from lego_slam.sim import raster
-from lego_slam.sim.calibration_truth import check_calibration_set, readme_text, truth_dict
+from lego_slam.sim.calibration_truth import calibration_truth_dict, check_calibration_set, readme_text
 from lego_slam.sim.camera import Blur, CameraParams, finish, optics
 
 MARGIN = 1.0  # white margin around the printed pattern, squares
@@ -306,7 +306,7 @@ def write_calibration_set(out_dir: str | os.PathLike[str], params: CameraParams 
                 dist = float(np.linalg.norm(T[:3, :3] @ (x0 + w / 2, y0 + h / 2, 0.0) + T[:3, 3]))
                 views.append({"file": fname, "board": name, "distance": round(dist, 4),
                               "tilt_deg": round(tilt, 2), "T_camera_board": np.round(T, 9).tolist()})  # fmt: skip
-        truth = truth_dict(params, boards, views)
+        truth = calibration_truth_dict(params, boards, views)
         truth["seed"] = seed
         truth["check"] = check_calibration_set(tmp, boards, params)
         (tmp / "truth.yaml").write_text(yaml.safe_dump(truth, sort_keys=False, default_flow_style=None))

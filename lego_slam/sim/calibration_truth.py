@@ -147,7 +147,7 @@ def readme_text(truth: dict, boards: dict, quality: int) -> str:
 _POSE_KEYS = ("distances", "min_square_px", "min_inside", "quarter_turns")
 
 
-def truth_dict(params, boards: dict, views: list) -> dict:
+def calibration_truth_dict(params, boards: dict, views: list) -> dict:
     """``truth.yaml`` contents: a ROS ``camera_calibration`` file plus board specs, camera and views."""
 
     def mat(a, rows, cols):

@@ -22,7 +22,7 @@ real robot.  A frame is built in five steps:
    resolution with blotchy chroma noise (as demosaicing and JPEG 4:2:0 leave it).
 5. **Compression** - :func:`encode_jpeg`, called by the recorder.
 
-About 25 ms of CPU per 640×480 frame (``tests/benchmarks/bench_sim_camera.py``).
+Time per frame: ``docs/benchmarks/sim_camera.md`` (from ``tests/benchmarks/bench_sim_camera.py``).
 The renderer needs only ``world.markers`` and ``world.segments()`` (and, if the
 world has it, ``world.segment_heights()``).
 

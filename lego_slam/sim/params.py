@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
+import yaml
 
 from ..core.errors import WorldError
 
@@ -288,8 +289,6 @@ def _check_positive(obj: Any, names: list[str], source: str, section: str) -> No
 
 def read_yaml_mapping(path: str | os.PathLike[str]) -> dict:
     """Read a YAML file that must hold a mapping; :class:`WorldError` otherwise."""
-    import yaml
-
     p = Path(path)
     try:
         text = p.read_text()

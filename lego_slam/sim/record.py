@@ -31,9 +31,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from ..core import geometry as geo
+from ..core.atomic import write_text
+from ..core.errors import LegoSlamError
+from ..io.writer import BagWriter
 from .lidar import URG_TIME_INCREMENT
+from .params import to_mapping
 from .simulation import BAG_START, Simulation, gyro_error, odometry_error, simulate
 from .world import World
 
@@ -82,8 +87,6 @@ def static_transforms(world: World) -> list[tuple[str, str, np.ndarray]]:
 
 def write_bag(sim: Simulation, out: str | os.PathLike[str], *, storage: str = "mcap") -> Path:
     """Write ``sim`` as a ROS 2 bag folder ``out`` (atomically); messages in time order."""
-    from ..io.writer import BagWriter
-
     world, robot, lidar = sim.world, sim.world.robot, sim.world.lidar
     deg = np.pi / 180
     events: list[tuple[float, int, str, int]] = []  # (stamp, priority, kind, index)
@@ -150,8 +153,6 @@ def check_replaceable(out: str | os.PathLike[str], signature: tuple[str, ...]) -
     Outputs are folders written atomically, i.e. an existing ``out`` is
     replaced as a whole; this guards against ``--out .`` or ``--out ~``.
     """
-    from ..core.errors import LegoSlamError
-
     p = Path(out)
     if p.exists() and not p.is_dir():
         raise LegoSlamError(f"{p}: exists and is not a folder; choose a new output folder")
@@ -164,8 +165,6 @@ def check_replaceable(out: str | os.PathLike[str], signature: tuple[str, ...]) -
 
 def truth_dict(sim: Simulation, *, command: str = "") -> dict[str, Any]:
     """The ``truth.yaml`` content: true and nominal parameters, seed, command, frames, summary."""
-    from .params import to_mapping
-
     r = sim.world.robot
     cam = sim.world.camera
     world_path = sim.world.path
@@ -236,10 +235,6 @@ def record(
     LegoSlamError
         ``out`` exists and is not a bag folder (it would be replaced as a whole).
     """
-    import yaml
-
-    from ..core.atomic import write_text
-
     check_replaceable(out, ("metadata.yaml",))
     sim = simulate(world, scenario, seed, camera=camera, camera_fps=camera_fps, progress=progress)
     out = Path(out)

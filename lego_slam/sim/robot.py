@@ -199,7 +199,7 @@ def driver_odometry(
 
 
 @dataclass
-class GyroReadings:
+class GyroOutput:
     """What the EV3 gyro reports (yaw axis), ROS sign convention.
 
     Attributes
@@ -221,7 +221,7 @@ class GyroReadings:
 
 def simulate_gyro(
     log: DriveLog, stamps: np.ndarray, gyro: GyroParams, rng: np.random.Generator
-) -> GyroReadings:
+) -> GyroOutput:
     """EV3 gyro readings at ``stamps`` from the true yaw in ``log``.
 
     The sensor integrates its own (unquantised) rate internally and reports
@@ -241,7 +241,7 @@ def simulate_gyro(
     internal = np.cumsum(measured * dt)
     internal -= internal[0]
     q_rate, q_angle = gyro.rate_resolution_deg_s * deg, gyro.angle_resolution_deg * deg
-    return GyroReadings(
+    return GyroOutput(
         stamps=stamps,
         rate=np.round(measured / q_rate) * q_rate,
         angle=np.round(internal / q_angle) * q_angle,

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.errors import ConfigError, WorldError
-from .teleop import TeleopParams, loop_plan, spin_plan
+from .teleop import TeleopConfig, loop_plan, spin_plan
 from .world import World
 
 #: every scenario ``lego-slam simulate`` knows (``calibration`` writes images, not a bag)
@@ -82,7 +82,7 @@ def make_scenario(
     def fps(default: float) -> float:
         return default if camera_fps is None else float(camera_fps)
 
-    tp = TeleopParams.from_robot(world.robot)
+    tp = TeleopConfig.from_robot(world.robot)
     if name == "loop":
         if "loop" not in world.routes:
             raise WorldError(

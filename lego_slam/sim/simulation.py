@@ -17,7 +17,7 @@ from ..core import geometry as geo
 from .lidar import laser_height, simulate_scans
 from .robot import DriveLog, driver_odometry, encoder_ticks, sensor_stamps, simulate_drive, simulate_gyro
 from .scenarios import Scenario, make_scenario
-from .teleop import TeleopDriver, TeleopParams
+from .teleop import TeleopConfig, TeleopDriver
 from .world import World
 
 #: bag clock at the start of every simulated recording (2025-06-16 12:00 UTC, day 1 of the report)
@@ -111,7 +111,7 @@ def simulate(
     )
     sc = make_scenario(world, scenario, rngs["teleop"], camera_fps=camera_fps)
     robot = world.robot
-    teleop = TeleopDriver(sc.plan, TeleopParams.from_robot(robot))
+    teleop = TeleopDriver(sc.plan, TeleopConfig.from_robot(robot))
     drive = simulate_drive(robot, teleop, sc.start, rngs["drive"])
     t0 = BAG_START
     t1 = t0 + drive.duration
@@ -151,7 +151,7 @@ def simulate(
 def _render(
     sim: Simulation, rng: np.random.Generator, rng_exp: np.random.Generator, rs, *, progress: bool
 ) -> None:
-    from .camera import encode_jpeg, motion_blur, render_frame
+    from .camera import encode_jpeg, motion_blur, render_frame  # cv2: slow to import
 
     cam = sim.world.camera
     fps = sim.scenario.camera_fps
@@ -169,7 +169,7 @@ def _render(
     ahead = sim.drive.pose_at(stamps - sim.t0 + dt)
     iterator = range(len(stamps))
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # tqdm: progress bars only
 
         iterator = tqdm(iterator, desc=f"rendering {sim.scenario.name}", unit="frame")
     images = []

@@ -27,8 +27,8 @@ from .params import RobotParams
 
 
 @dataclass(frozen=True)
-class TeleopParams:
-    """How the person drives.
+class TeleopConfig:
+    """How the person drives (the driver's settings; the robot's own limits are :class:`RobotParams`).
 
     Attributes
     ----------
@@ -45,7 +45,7 @@ class TeleopParams:
     pause : (2,) float
         Range of the random stop between two legs, seconds.
     accel, turn_accel : float
-        The robot's ramps (to let go of a key early enough).
+        The robot's ramps, m/s² and rad/s² (to let go of a key early enough).
     """
 
     speed: float = 0.15
@@ -59,7 +59,7 @@ class TeleopParams:
     turn_accel: float = 2.0
 
     @classmethod
-    def from_robot(cls, robot: RobotParams, **kw) -> TeleopParams:
+    def from_robot(cls, robot: RobotParams, **kw) -> TeleopConfig:
         base = {
             "speed": robot.max_speed,
             "turn_rate": robot.max_turn_rate,
@@ -76,12 +76,12 @@ class TeleopDriver:
     ----------
     plan : list of tuples
         Actions (module docstring); the random parts (pause lengths) are in the plan.
-    params : TeleopParams
+    config : TeleopConfig
     """
 
-    def __init__(self, plan: list[tuple], params: TeleopParams) -> None:
+    def __init__(self, plan: list[tuple], config: TeleopConfig) -> None:
         self.plan = list(plan)
-        self.p = params
+        self.p = config
         self.i = 0  # current action
         self.phase = ""  # state within the action ("" = not started)
         self.t_next = 0.0  # next decision
@@ -193,13 +193,13 @@ class TeleopDriver:
 
 
 def loop_plan(
-    route: np.ndarray, start_yaw: float, rng: np.random.Generator, params: TeleopParams
+    route: np.ndarray, start_yaw: float, rng: np.random.Generator, config: TeleopConfig
 ) -> list[tuple]:
     """Drive through ``route`` (``(K, 2)``, starting where the robot stands) and face ``start_yaw`` again."""
     plan: list[tuple] = [("pause", 2.0)]
     for point in np.asarray(route, dtype=float)[1:]:
         plan.append(("goto", point))
-        plan.append(("pause", float(rng.uniform(*params.pause))))
+        plan.append(("pause", float(rng.uniform(*config.pause))))
     plan += [("turn_to", float(start_yaw)), ("pause", 2.0)]
     return plan
 

@@ -57,7 +57,7 @@ def visible_markers(
     max_angle_deg : float
         Markers seen more obliquely than this are not counted.
     """
-    import cv2
+    import cv2  # cv2: slow to import
 
     T_opt_map = invert_transform(np.asarray(T_map_optical, dtype=float))
     cam_pos = np.asarray(T_map_optical, dtype=float)[:3, 3]

@@ -3,9 +3,9 @@
 Walls and obstacles are vertical surfaces from the floor to their height, so the
 first surface along a ray depends only on the ray's azimuth and slope.
 :class:`WallScene` intersects the edges once per azimuth (a 1-D table of the
-nearest edges in half-pixel steps) and every pixel only looks its azimuth up:
-a dozen times faster than testing every pixel against every edge
-(``tests/benchmarks/bench_sim_camera.py``).  The same table gives the depth test
+nearest edges in half-pixel steps) and every pixel only looks its azimuth up
+instead of testing every edge (the two are timed in ``docs/benchmarks/sim_camera.md``,
+"Azimuth table against brute force").  The same table gives the depth test
 that hides markers behind obstacles (:meth:`WallScene.occluded`).
 
 Radiance is linear BGR (1 = white paper under the room light), float32.

@@ -13,8 +13,9 @@ from typing import Any
 import numpy as np
 
 from ..core.errors import WorldError
+from ..core.geometry import rot2
 from .params import lidar_from_mapping, load_robot_file, read_yaml_mapping, robot_from_mapping
-from .world import DICTIONARY_SIZES, MarkerSpec, World
+from .worldtypes import DICTIONARY_SIZES, MarkerSpec, World
 
 _TOP_KEYS = {
     "name",
@@ -79,8 +80,7 @@ def _box(spec: Any, where: str) -> np.ndarray:
     yaw = np.radians(_number(spec, "yaw", 0.0, where))
     hx, hy = size / 2
     local = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
-    R = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
-    return local @ R.T + c
+    return local @ rot2(yaw).T + c
 
 
 def _signed_area(poly: np.ndarray) -> float:
@@ -186,7 +186,7 @@ def make_camera_params(mapping: Any, *, source: str) -> Any:
     if not isinstance(mapping, dict):
         raise WorldError(f"{source}: 'camera' must be a mapping")
     try:
-        from .camera import CameraParams
+        from .camera import CameraParams  # cv2: slow to import; without it the raw mapping is kept
     except ImportError:
         return dict(mapping)
     return CameraParams.from_dict(mapping, source=source)

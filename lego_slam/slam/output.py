@@ -56,7 +56,7 @@ def write_slam_bag(
     path_every : int — scans between ``/path`` messages
     progress : bool — tqdm bar over the scans
     """
-    from .pipeline import laser_mount
+    from .pipeline import laser_mount  # the pipeline loads scipy (ICP, pose graph)
 
     scans = run.scans(rec, topic)
     traj = run.trajectory
@@ -70,7 +70,7 @@ def write_slam_bag(
     keys = run.slam.keyframes
     steps = range(n)
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # tqdm: slow to import, progress bars only
 
         steps = tqdm(steps, desc="bag", unit="scan")
     with BagWriter(path, latched_topics=LATCHED) as w:

@@ -13,17 +13,16 @@ comparison and the ACES benchmark use them:
    occupancy grid of the scans at those poses (:func:`lego_slam.grid.build_map`).
 
 :func:`default_config` picks the settings for a recording: the CARMEN preset is
-the one measured on ACES (``tests/benchmarks/bench_slam.py``); the bag preset
-suits the URG in a small room (a 240° scan of a 5 × 4 m room shares only
-30–40 % of its points with a scan 1.5 m away, so the loop-closure inlier test
-asks for 30 %).
+the one of the ACES benchmark (``tests/benchmarks/bench_slam.py``); the bag preset
+suits the URG in a small room (a 240° scan of a 5 × 4 m room shares only part
+of its points with a scan 1.5 m away, so the loop-closure inlier test asks for
+30 % of them).
 
 Which front end: ``front_end="auto"`` takes wheels + gyro when the recording has
 joint states and an IMU (the kit's EV3 bags), lidar odometry otherwise (CARMEN
-logs, the ROS 1 demo bag).  On ``room_loop`` the gyro-fused odometry is the
-better local estimate (RPE over 1 m: 1.3 cm against the lidar odometry's 4.0 cm,
-see :mod:`lego_slam.report.comparison`), and the pose graph closes its loops with the
-lidar: ATE 1.2 cm, against 2.7 cm with the lidar odometry as front end.
+logs, the ROS 1 demo bag).  On the kit's bags the gyro-fused odometry is the
+better local estimate, and the pose graph closes its loops with the lidar (the
+figures: ``docs/benchmarks/slam.md``, :mod:`lego_slam.report.comparison`).
 
 The SLAM trajectory is ``base_link`` in frame ``map``; ``map`` coincides with
 the lidar odometry's ``odom`` frame at the first scan, and ``map → odom`` at
@@ -37,11 +36,15 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from ..core.errors import RecordingError
 from ..core.geometry import compose, inverse
 from ..core.trajectory import Trajectory
+from ..grid import GridSpec, MappingConfig, SensorModel, build_map, scan_poses
 from ..icp import ICPConfig
-from ..icp.odometry import LidarOdometryResult, OdometryConfig, odometry_from_recording
+from ..icp.odometry import LidarOdometryConfig, LidarOdometryResult, odometry_from_recording
 from ..icp.scan import mount_pose, ranges_to_points, to_base, voxel_downsample
+from ..odometry import DiffDriveParams, WheelReadings
+from ..odometry.gyro import GyroReadings, fuse_heading, imu_yaw
 from ..posegraph.slam import SlamConfig, SlamResult, posegraph_slam
 
 FRONT_ENDS = ("auto", "lidar", "wheel+gyro")
@@ -59,7 +62,7 @@ __all__ = [
 ]
 
 #: lidar odometry of the ACES benchmark, spelled out so the figure does not move with the defaults
-CARMEN_ODOMETRY = OdometryConfig(
+CARMEN_ODOMETRY = LidarOdometryConfig(
     mode="scan2map",
     prior="auto",
     max_range=30.0,
@@ -106,8 +109,8 @@ CARMEN_SLAM = SlamConfig(
     loop_min_gap=10,
 )
 #: pose graph for the URG in a small room (the bundled bags): the gyro-fused odometry is trusted
-#: more in heading (0.2° per keyframe step) than a loop closure (floor 2 cm / 2°); on room_loop
-#: this keeps the map's heading the gyro's (map precision 0.85 -> 0.96, ATE 1.3 -> 1.2 cm)
+#: more in heading (0.2° per keyframe step) than a loop closure (floor 2 cm / 2°), which keeps
+#: the map's heading the gyro's (see docs/benchmarks/slam.md)
 BAG_SLAM = SlamConfig(
     keyframe_distance=0.3,
     keyframe_rotation=float(np.deg2rad(15.0)),
@@ -132,7 +135,7 @@ class PipelineConfig:
     ----------
     front_end : {"auto", "lidar", "wheel+gyro"}
         Source of the pose graph's odometry edges (see the module docstring).
-    odometry : OdometryConfig
+    odometry : LidarOdometryConfig
         Lidar odometry (``front_end="lidar"``).
     slam : SlamConfig
         Keyframe pose graph (back end).
@@ -143,7 +146,7 @@ class PipelineConfig:
     """
 
     front_end: str = "auto"
-    odometry: OdometryConfig = field(default_factory=OdometryConfig)
+    odometry: LidarOdometryConfig = field(default_factory=LidarOdometryConfig)
     slam: SlamConfig = BAG_SLAM
     voxel: float = 0.03
     max_range: float = 30.0
@@ -246,8 +249,6 @@ def keyframe_points(scans, mount, *, voxel: float, max_range: float) -> list[np.
 
 def laser_mount(rec, scans) -> np.ndarray | None:
     """``T_base_laser`` (4, 4) from the recording's TF, or None when it has no ``base_link``."""
-    from ..core.errors import RecordingError
-
     try:
         if scans.frame_id and "base_link" in rec.tf.frames() and scans.frame_id != "base_link":
             return rec.tf.lookup("base_link", scans.frame_id)
@@ -283,8 +284,6 @@ def run_slam(
     RecordingError
         No scans; PoseGraphError / RegistrationError from the stages.
     """
-    from ..core.errors import RecordingError
-
     cfg = config or default_config(rec)
     scans = rec.scan(topic)
     if len(scans) < 2:
@@ -337,15 +336,9 @@ def wheel_gyro_odometry(rec, stamps: np.ndarray | None = None, params=None) -> T
     RecordingError
         No joint states or no IMU.
     """
-    from ..odometry import DiffDriveParams, wheel_positions
-    from ..odometry.gyro import fuse_heading, imu_yaw
-
-    joints = rec.joints()
-    g_t, angle, rate = imu_yaw(rec.imu_stream())
-    fused = fuse_heading(
-        joints.stamps, wheel_positions(joints), params or DiffDriveParams(), g_t,
-        gyro_angle=angle, gyro_rate=rate, units=joints.units,
-    ).trajectory  # fmt: skip
+    wheels = WheelReadings.from_joints(rec.joints())
+    gyro = GyroReadings(*imu_yaw(rec.imu_stream()))
+    fused = fuse_heading(wheels, params or DiffDriveParams(), gyro).trajectory
     if stamps is None:
         return fused
     t = np.clip(np.asarray(stamps, dtype=float), fused.stamps[0], fused.stamps[-1])
@@ -381,11 +374,10 @@ def slam_map(
     The grid covers the trajectory plus the sensor's reach (at most 10 m); CARMEN
     logs use the SICK sensor model.  Returns the :class:`~lego_slam.grid.MapResult`.
     """
-    from ..grid import GridSpec, SensorModel, build_map, scan_poses
-
     scans = run.scans(rec, topic)
     model = SensorModel.sick_lms() if rec.format == "carmen" else SensorModel()
     start, end = scan_poses(run.trajectory, scans, laser_mount(rec, scans))
     reach = min(model.max_range or scans.range_max, scans.range_max, 10.0)
     spec = GridSpec.covering(start[:, :2], resolution, margin=reach, frame_id="map")
-    return build_map(scans, start, poses_end=end, spec=spec, model=model, progress=progress)
+    config = MappingConfig(spec=spec, model=model)
+    return build_map(scans, start, poses_end=end, config=config, progress=progress)

@@ -13,7 +13,7 @@ import numpy as np
 
 
 def _axes(ax, figsize=(6.4, 4.8)):
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib: slow to import
 
     if ax is None:
         fig, ax = plt.subplots(figsize=figsize)
@@ -34,7 +34,7 @@ def plot_coverage(views: Sequence, size: tuple[int, int], *, outliers: Sequence 
     grid : (columns, rows)
         Cells shaded when no corner fell in them.
     """
-    from ..calibration import coverage
+    from ..calibration import coverage  # cv2: slow to import
 
     fig, ax = _axes(ax)
     w, h = size
@@ -47,7 +47,7 @@ def plot_coverage(views: Sequence, size: tuple[int, int], *, outliers: Sequence 
             np.clip((p[:, 0] / w * gx).astype(int), 0, gx - 1),
         ] = True
     ax.imshow(~hit, extent=(0, w, h, 0), cmap="Reds", vmin=0, vmax=3, alpha=0.6, interpolation="nearest")
-    import matplotlib
+    import matplotlib  # matplotlib: slow to import
 
     cmap = matplotlib.colormaps["viridis"]
     for k, v in enumerate(views):
@@ -125,7 +125,7 @@ def plot_pose_errors(table: dict, *, ax_pos=None, ax_ang=None):
     table : dict
         ``{"distance": (N,), "angle": (N,), "position_error": (N,) m, "angle_error": (N,) deg}``.
     """
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib: slow to import
 
     if ax_pos is None or ax_ang is None:
         fig, (ax_pos, ax_ang) = plt.subplots(1, 2, figsize=(10, 3.6))

@@ -16,7 +16,7 @@ from ..grid.grid import GridSpec
 
 
 def _figure(figsize):
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # matplotlib: slow to import
 
     return Figure(figsize=figsize, layout="constrained")
 
@@ -106,8 +106,8 @@ def plot_map_errors(
     figsize=(6.0, 5.0),
 ):
     """Where a map is right and wrong: walls found (green), spurious (red), missed (blue)."""
-    from matplotlib.patches import Patch
-    from scipy import ndimage
+    from matplotlib.patches import Patch  # matplotlib: slow to import
+    from scipy import ndimage  # scipy: slow to import
 
     est, tru = np.asarray(estimate), np.asarray(truth)
     e_occ, t_occ = est == 100, tru == 100
@@ -185,8 +185,8 @@ def map_slider(
         widget is still built and draws its last snapshot once.
     """
     try:
-        import ipywidgets as widgets
-        from IPython.display import display
+        import ipywidgets as widgets  # notebooks only
+        from IPython.display import display  # notebooks only
     except ImportError:
         return plot_history(history, spec, box=box)
     if not history:

@@ -56,7 +56,7 @@ def plot_registration(
     -------
     matplotlib.figure.Figure
     """
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib: slow to import
 
     if ax is None:
         fig, ax = plt.subplots(figsize=(6, 6))
@@ -120,9 +120,9 @@ def animate_icp(
     matplotlib.animation.FuncAnimation
         Its figure is ``anim._fig``; save with :func:`save_gif`.
     """
-    import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation
-    from matplotlib.collections import LineCollection
+    import matplotlib.pyplot as plt  # matplotlib: slow to import
+    from matplotlib.animation import FuncAnimation  # matplotlib: slow to import
+    from matplotlib.collections import LineCollection  # matplotlib: slow to import
 
     if not result.history:
         raise ValueError("animate_icp needs a result computed with icp(..., history=True)")
@@ -178,7 +178,7 @@ def animate_icp(
 
 def save_gif(anim, path: str | os.PathLike[str], *, fps: int = 3, dpi: int = 60) -> Path:
     """Write an animation as a GIF with Pillow, atomically; returns the path."""
-    from matplotlib.animation import PillowWriter
+    from matplotlib.animation import PillowWriter  # matplotlib: slow to import
 
     path = Path(path)
     with atomic_path(path) as tmp:
@@ -228,7 +228,7 @@ def icp_explorer(
         redraws (used by tests).  The figure is not registered with pyplot,
         so a notebook shows it once, as a cell's value or with ``display``.
     """
-    from ..icp import ICPConfig, ICPTarget, icp
+    from ..icp import ICPConfig, ICPTarget, icp  # scipy: slow to import
 
     if len(scans) <= gap:
         raise ValueError(f"icp_explorer needs more than {gap} scans, got {len(scans)}")
@@ -239,12 +239,12 @@ def icp_explorer(
     register = register or default_register
     defaults = {"method": "p2l", "correspondence": "unique", "max_distance": 0.3, "max_iterations": 30}
     try:
-        import ipywidgets as w
+        import ipywidgets as w  # notebooks only
     except ImportError:
         return _static_registration(
             scans[gap], scans[0], register(scans[gap], scans[0], ICPConfig(**defaults))
         )
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib: slow to import
 
     index = w.IntSlider(value=gap, min=gap, max=len(scans) - 1, description="scan")
     method = w.ToggleButtons(options=["p2p", "p2l"], value=defaults["method"], description="method")
@@ -273,7 +273,7 @@ def icp_explorer(
         with out:
             fig = plot_registration(src, dst, res)
             try:
-                from IPython.display import display
+                from IPython.display import display  # notebooks only
 
                 display(fig)
             except ImportError:  # pragma: no cover
@@ -289,7 +289,7 @@ def icp_explorer(
 
 def _static_registration(source: np.ndarray, target: np.ndarray, result: ICPResult):
     """:func:`plot_registration` on a figure pyplot does not track, carrying ``.last_result``."""
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # matplotlib: slow to import
 
     fig = Figure(figsize=(6, 6), layout="constrained")
     plot_registration(source, target, result, ax=fig.add_subplot(1, 1, 1))

@@ -13,7 +13,7 @@ import numpy as np
 
 
 def _axes(ax, figsize=(6.4, 5.2)):
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib: slow to import
 
     if ax is None:
         fig, ax = plt.subplots(figsize=figsize)
@@ -55,10 +55,10 @@ def plot_marker_maps(maps: Mapping, world=None, *, ax=None, normals: float = 0.1
     return fig
 
 
-def plot_map_errors(errors: Mapping, *, ax=None, rotation: bool = False):
+def plot_marker_map_errors(errors: Mapping, *, ax=None, rotation: bool = False):
     """Per-marker error of several maps (bars per marker id, log scale).
 
-    ``errors``: name → :class:`~lego_slam.marker_slam.MapError`; ``rotation``
+    ``errors``: name → :class:`~lego_slam.marker_slam.MapAccuracy`; ``rotation``
     plots the orientation error (degrees) instead of the position error (metres).
     """
     fig, ax = _axes(ax, (7.5, 3.6))

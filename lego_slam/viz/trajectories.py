@@ -10,13 +10,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..core import geometry as geo
 from ..core.trajectory import Trajectory
+from ..evaluation.alignment import fit_alignment
+from ..evaluation.association import associate
 
 
 def _axes(ax=None, figsize=(6.0, 5.0)):
     if ax is not None:
         return ax.figure, ax
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # matplotlib: slow to import
 
     fig = Figure(figsize=figsize, layout="constrained")
     return fig, fig.add_subplot(1, 1, 1)
@@ -39,9 +42,6 @@ def plot_trajectories(
         Drawn in black; with ``align`` each estimate is aligned to it first
         (see :func:`lego_slam.evaluation.ate`); ``align=None`` draws as given.
     """
-    from ..evaluation.alignment import fit_alignment
-    from ..evaluation.association import associate
-
     fig, ax = _axes(ax)
     if reference is not None:
         ax.plot(*reference.positions[:, :2].T, "k-", lw=2, label=reference.name or "reference")
@@ -131,10 +131,6 @@ def plot_uncertainty(
 
 def plot_heading_errors(estimates: Sequence[Trajectory], reference: Trajectory, *, ax=None):
     """Heading error (degrees, estimate − reference, wrapped) over time after aligning the first poses."""
-    from ..core import geometry as geo
-    from ..evaluation.alignment import fit_alignment
-    from ..evaluation.association import associate
-
     fig, ax = _axes(ax, (7.0, 3.5))
     for k, est in enumerate(estimates):
         a = associate(est, reference)

@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 
 from lego_slam.aruco import MarkerDetector, estimate_pose, marker_object_points
-from lego_slam.aruco.accuracy import accuracy_sweep, pose_error, tilt_floor, viewpoint
+from lego_slam.aruco.accuracy import SweepConfig, accuracy_sweep, pose_error, tilt_floor, viewpoint
 from lego_slam.camera import CameraModel
 from lego_slam.core import data
 from lego_slam.core.geometry import invert_transform, make_transform
@@ -45,22 +45,20 @@ def _world():
 
 def _sweep_table(world, params, jpeg=None, repeats=10):
     cam = CameraModel.from_camera_info(params.to_camera_info())
+    sweep = SweepConfig(distances=DISTANCES, angles=ANGLES, repeats=repeats, jpeg_quality=jpeg)
     res = {
         m: accuracy_sweep(
             world,
             params,
             MARKER,
-            DISTANCES,
-            ANGLES,
+            sweep,
             np.random.default_rng(5),
-            repeats=repeats,
             detector=MarkerDetector(
                 "DICT_4X4_100",
                 refinement="lines" if m == "lines" else "edges",
                 camera=cam,
                 edge_offsets=m == "offsets",
             ),
-            jpeg_quality=jpeg,
         )
         for m in ("lines", "edges", "offsets")
     }

@@ -14,7 +14,7 @@ import pytest
 from timing import best_of
 
 from lego_slam.core import geometry as geo
-from lego_slam.evaluation import Trajectory, ate, read_tum, rpe, write_tum
+from lego_slam.evaluation import AssociationConfig, Trajectory, ate, read_tum, rpe, write_tum
 
 
 @pytest.fixture(scope="module")
@@ -61,8 +61,9 @@ def _evo(pr, pe):
 
 def _kit(pr, pe):
     r, e = read_tum(pr), read_tum(pe)
-    a = ate(e, r, align="se3", method="nearest", max_dt=0.01)
-    p = rpe(e, r, delta=1.0, unit="m", all_pairs=True, method="nearest", max_dt=0.01)
+    nearest = AssociationConfig(method="nearest", max_dt=0.01)
+    a = ate(e, r, align="se3", association=nearest)
+    p = rpe(e, r, delta=1.0, unit="m", all_pairs=True, association=nearest)
     return a.rmse, p.errors
 
 

@@ -15,8 +15,9 @@ from lego_slam.core.trajectory import Trajectory
 from lego_slam.evaluation import ate
 from lego_slam.io import open_recording
 from lego_slam.marker_slam import (
-    BundleOptions,
-    build_map,
+    BundleConfig,
+    MapperConfig,
+    build_marker_map,
     localize,
     map_error,
     observe_recording,
@@ -32,9 +33,8 @@ def _pipeline(max_keyframes):
     t0 = time.perf_counter()
     obs = observe_recording(rec, 0.12, "DICT_4X4_100")
     t1 = time.perf_counter()
-    res = build_map(
-        obs, BundleOptions(common_height=True, vertical=True), walls=True, max_keyframes=max_keyframes
-    )
+    room = BundleConfig(common_height=True, vertical=True)
+    res = build_marker_map(obs, MapperConfig(bundle=room, walls=True, max_keyframes=max_keyframes))
     t2 = time.perf_counter()
     loc = smooth_localization(obs, res.map, localize(obs, res.map))  # per frame, then all frames
     t3 = time.perf_counter()
@@ -57,7 +57,7 @@ def test_pipeline_room_spin_frames_per_second():
             f"→ {fps:.1f} frames/s; map {1000 * e.position_rmse:.1f} mm / {e.rotation_rmse:.2f}°; "
             f"{int(loc.located.sum())} frames located, camera ATE {100 * a_cam:.2f} cm"
         )
-    default = rows[0]  # build_map's default (max_keyframes=150); 50 keyframes: faster, ~1 cm
+    default = rows[0]  # build_marker_map's default (max_keyframes=150); 50 keyframes: faster, ~1 cm
     assert default[2] < 0.01 and default[3] < 1.0 and default[4] <= 0.02
     assert default[1] >= 30.0, f"{default[1]:.1f} frames/s"
 
@@ -77,7 +77,7 @@ def test_bundle_cost_as_markers_and_frames_grow():
             P.append(look_at(pos, pos + np.array([np.cos(t + 0.3), np.sin(t + 0.3), 0.0])))
         obs = synthetic_observations(truth, np.array(P), cam, rng=np.random.default_rng(n))
         t0 = time.perf_counter()
-        res = build_map(obs, keyframe_step=1)
+        res = build_marker_map(obs, MapperConfig(keyframe_step=1))
         secs = time.perf_counter() - t0
         b = res.bundle
         per_eval.append(1000 * b.seconds / b.nfev)

@@ -64,9 +64,9 @@ def test_bench_aces_pipeline(shared_data):
 
 def test_bench_intel_against_gmapping(shared_data):
     from lego_slam.core.trajectory import Trajectory
-    from lego_slam.evaluation import ate, relations_error
+    from lego_slam.evaluation import AssociationConfig, ate, relations_error
     from lego_slam.evaluation.reference_log import match_scans, reference_relations
-    from lego_slam.grid import GridSpec, SensorModel, build_map, score_map
+    from lego_slam.grid import GridSpec, MappingConfig, SensorModel, build_map, score_map
     from lego_slam.io import open_recording
     from lego_slam.slam.pipeline import run_slam
 
@@ -84,7 +84,7 @@ def test_bench_intel_against_gmapping(shared_data):
     idx = match_scans(ref_scans, scans)
     ok = idx >= 0
     gm = Trajectory.from_se2(scans.stamps[idx[ok]], ref_scans.poses[ok], name="GMapping")
-    fit = ate(run.trajectory, gm, align="se2", method="nearest", max_dt=1e-3)
+    fit = ate(run.trajectory, gm, align="se2", association=AssociationConfig(method="nearest", max_dt=1e-3))
     slam_in_gm = fit.alignment.apply(run.trajectory).se2
     model = SensorModel.sick_lms()
     spec = GridSpec.covering(slam_in_gm[:, :2], 0.05, margin=10.0)
@@ -92,8 +92,9 @@ def test_bench_intel_against_gmapping(shared_data):
     sub[idx[ok]] = True  # the same 910 scans for both maps
     gm_poses = np.full((len(scans), 3), np.nan)
     gm_poses[idx[ok]] = ref_scans.poses[ok]
-    m_gm = build_map(scans, gm_poses, spec=spec, model=model, indices=np.flatnonzero(sub)).occupancy
-    m_slam = build_map(scans, slam_in_gm, spec=spec, model=model, indices=np.flatnonzero(sub)).occupancy
+    config = MappingConfig(spec=spec, model=model)
+    m_gm = build_map(scans, gm_poses, config=config, indices=np.flatnonzero(sub)).occupancy
+    m_slam = build_map(scans, slam_in_gm, config=config, indices=np.flatnonzero(sub)).occupancy
     s = score_map(m_slam, m_gm, tolerance_cells=2.0)
     print(f"\nIntel: {len(scans)} scans ({len(rec.scan()) - len(scans)} out of order dropped), "
           f"{len(run.slam.keyframes)} keyframes, {run.slam.n_loops} loop closures, "

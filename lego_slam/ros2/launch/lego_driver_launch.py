@@ -33,10 +33,10 @@ RECORD_TOPICS = [
 
 
 def generate_launch_description():
-    from launch import LaunchDescription
-    from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction
-    from launch.conditions import IfCondition, UnlessCondition
-    from launch.substitutions import LaunchConfiguration, PythonExpression
+    from launch import LaunchDescription  # optional ROS 2 extra
+    from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction  # optional ROS 2 extra
+    from launch.conditions import IfCondition, UnlessCondition  # optional ROS 2 extra
+    from launch.substitutions import LaunchConfiguration, PythonExpression  # optional ROS 2 extra
 
     arg = LaunchConfiguration
 

@@ -16,10 +16,10 @@ file imports without ROS.
 
 
 def generate_launch_description():
-    from launch import LaunchDescription
-    from launch.actions import DeclareLaunchArgument, ExecuteProcess
-    from launch.conditions import IfCondition
-    from launch.substitutions import LaunchConfiguration, PythonExpression
+    from launch import LaunchDescription  # optional ROS 2 extra
+    from launch.actions import DeclareLaunchArgument, ExecuteProcess  # optional ROS 2 extra
+    from launch.conditions import IfCondition  # optional ROS 2 extra
+    from launch.substitutions import LaunchConfiguration, PythonExpression  # optional ROS 2 extra
 
     bag, rate = LaunchConfiguration("bag"), LaunchConfiguration("rate")
 
