@@ -43,6 +43,8 @@ def trace_slam(bag: str | Path, n_scans: int = N_SCANS) -> set[tuple[str, str]]:
         caller_frame = frame.f_back
         if caller_frame is None or not callee.startswith("lego_slam"):
             return
+        if caller_frame.f_code.co_name == "<module>":
+            return  # import-time code: depends on what was imported before, not on the run
         caller = caller_frame.f_globals.get("__name__", "")
         if caller.startswith("lego_slam") and caller != callee:
             edges.add((caller, callee))

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import re
+import subprocess
+import sys
+from pathlib import Path
 
-from callgraph import README, mermaid, readme_diagram, trace_slam
-
-from lego_slam.core import data
+from callgraph import README, readme_diagram
 
 PACKAGE = README.parent
 ROOT = PACKAGE.parent
@@ -45,9 +46,13 @@ def test_the_stage_table_names_every_numbered_notebook_but_the_setup():
 def test_the_diagram_is_what_lego_slam_slam_calls():
     """The README's diagram equals a fresh trace (refresh with ``python tests/callgraph.py --write``)."""
     diagram = readme_diagram(README.read_text())
-    assert diagram == mermaid(trace_slam(data.path("bags/room_loop"))), (
-        "run: python tests/callgraph.py --write"
+    # a fresh interpreter: what was imported before must not change the trace
+    script = Path(__file__).with_name("callgraph.py")
+    fresh = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, check=True, timeout=300
     )
+    traced = fresh.stdout[fresh.stdout.index("```mermaid") :].strip()
+    assert diagram == traced, "run: python tests/callgraph.py --write"
     modules = set(re.findall(r'\["([\w.]+)"\]', diagram))
     assert {"pipeline", "core", "slam", "optimize"} <= modules
 
