@@ -359,6 +359,7 @@ def test_tilt_floor_and_covariance_face_on():
     assert np.mean(errors <= 2 * sigmas) > 0.7
 
 
+@pytest.mark.slow
 def test_simulated_area_sampled_frames_with_edges_refinement():
     """Pixels that integrate light over their area (supersample 3): what the edges refinement reaches.
 

@@ -149,6 +149,7 @@ def test_synthetic_boards_recover_truth(synthetic_images):
     assert 0.6 < coverage(r.views, r.camera.size) <= 1.0
 
 
+@pytest.mark.slow
 def test_coverage_plot(synthetic_images):
     import matplotlib
 

@@ -16,6 +16,9 @@ from lego_slam.io import open_recording
 from lego_slam.report.comparison import METHODS, compare_methods
 from lego_slam.sim.world import load_world
 
+#: whole recordings or live ROS 2 processes: left out of ./kit test --quick
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def loop():

@@ -20,6 +20,7 @@ def test_files_lists_the_three_brick_files(capsys):
     assert all(p.is_file() for p in paths)
 
 
+@pytest.mark.slow
 def test_sim_brick_serves_a_client_for_its_duration(capsys):
     import socket
 

@@ -25,6 +25,9 @@ from lego_slam.ev3.sim_brick import SimBrick
 from lego_slam.sim.params import RobotParams
 from lego_slam.sim.robot import driver_odometry, simulate_drive
 
+#: whole recordings or live ROS 2 processes: left out of ./kit test --quick
+pytestmark = pytest.mark.slow
+
 require_ros()  # skip without rclpy; under CI=true a failure
 
 

@@ -91,6 +91,7 @@ def brick():
         b.stop()
 
 
+@pytest.mark.slow
 def test_client_drives_the_simulated_brick_and_its_odometry_is_the_simulators(brick, caplog_info):
     robot = RobotParams()
     client = EV3Client("127.0.0.1", brick.port, limits=Limits(accel=robot.accel, turn_accel=robot.turn_accel))

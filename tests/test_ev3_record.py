@@ -25,6 +25,7 @@ def recorded(tmp_path_factory):
     return path, drive, open_recording(path)
 
 
+@pytest.mark.slow
 def test_the_recording_has_the_layout_of_the_bundled_bags(recorded):
     _, _, rec = recorded
     bundled = open_recording(data.path("bags/room_loop"))
@@ -67,6 +68,7 @@ def test_odometry_in_the_bag_is_the_simulators_dead_reckoning_and_tracks_the_tru
     assert imu.frame_id == "imu_link" and abs(2 * np.arctan2(q[2], q[3]) - yaw_true) < np.radians(2.5)
 
 
+@pytest.mark.slow
 def test_recording_from_a_brick_without_the_simulator_has_only_the_robots_own_topics(tmp_path):
     with SimBrick(seed=9) as brick:
         path, drive = record_brick(tmp_path / "brick_bag", "127.0.0.1", brick.port, [Segment(0.6, 0.1, 0.0)])

@@ -292,6 +292,7 @@ def test_ate_matches_evo(tum_pair):
         np.testing.assert_allclose(mine.rot_errors, ape_r.error, atol=1e-6)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "delta,unit,all_pairs",
     [(1, "frames", False), (10, "frames", True), (1.0, "m", False), (2.0, "m", True)],

@@ -16,6 +16,9 @@ from PIL import Image
 
 from lego_slam.report.figures import FIGURES, make_figures
 
+#: whole recordings or live ROS 2 processes: left out of ./kit test --quick
+pytestmark = pytest.mark.slow
+
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "figures"
 SOME = ["fig02_icp_convergence", "fig05_aruco_detection", "fig06_marker_positions"]
 

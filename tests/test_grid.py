@@ -91,6 +91,7 @@ def test_bresenham_is_the_nearest_cell_rounding_when_there_is_no_tie():
     assert checked > 200
 
 
+@pytest.mark.slow
 def test_vectorised_equals_scalar_all_octants():
     rng = np.random.default_rng(1)
     for _ in range(30):
@@ -367,6 +368,7 @@ def test_beam_poses_interpolate_at_constant_velocity():
     np.testing.assert_allclose(np.unwrap(bp[:, 2]), 3.0 + d * np.arange(5), atol=1e-12)
 
 
+@pytest.mark.slow
 def test_deskewing_a_turning_scan_sharpens_the_walls():
     from lego_slam.core.trajectory import Trajectory
     from lego_slam.grid import score_map

@@ -40,6 +40,7 @@ def room():
     return rec, scans, mount, truth
 
 
+@pytest.mark.slow
 def test_room_loop_ground_truth_poses(room):
     rec, scans, mount, truth = room
     start, end = scan_poses(rec.ground_truth, scans, mount)
@@ -53,6 +54,7 @@ def test_room_loop_ground_truth_poses(room):
     assert smeared.occupied_precision < s.occupied_precision - 0.03
 
 
+@pytest.mark.slow
 def test_room_loop_icp_beats_wheel_odometry(room):
     from lego_slam.icp.odometry import lidar_odometry, odom_at
 
@@ -70,6 +72,7 @@ def test_room_loop_icp_beats_wheel_odometry(room):
     assert scores["odom"].occupied_precision < 0.6  # wheel odometry drifts: the walls come out doubled
 
 
+@pytest.mark.slow
 def test_room_loop_rebuild_loses_free_space(room):
     rec, scans, mount, truth = room
     start, end = scan_poses(rec.ground_truth, scans, mount)
@@ -85,6 +88,7 @@ def test_room_loop_rebuild_loses_free_space(room):
     assert unknown_acc[-1] < 0.02 and np.diff(unknown_acc).max() < 0.005  # (a cell next to a wall may flip)
 
 
+@pytest.mark.slow
 def test_intel_lab_corrected_poses(shared_data, tmp_path):
     rec = open_recording(shared_data("carmen/intel-corrected.log.gz"))
     scans = rec.scan("FLASER")
@@ -111,6 +115,7 @@ def test_intel_lab_corrected_poses(shared_data, tmp_path):
     assert frac2 == pytest.approx(frac, abs=0.01)
 
 
+@pytest.mark.slow
 def test_cli_map_ground_truth_with_score_and_bag(tmp_path, capsys):
     out = tmp_path / "maps" / "room.yaml"
     code = main(
@@ -148,6 +153,7 @@ def test_cli_map_ground_truth_with_score_and_bag(tmp_path, capsys):
     assert sorted(p.name for p in out.parent.iterdir()) == ["room.params.yaml", "room.pgm", "room.yaml"]
 
 
+@pytest.mark.slow
 def test_cli_map_tum_poses_and_errors(tmp_path, capsys):
     rec = open_recording(data.path("bags/room_loop"))
     gt = rec.ground_truth

@@ -20,6 +20,7 @@ def _run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "lego_slam", "icp", *args], capture_output=True, text=True)
 
 
+@pytest.mark.slow
 def test_cli_writes_trajectory_and_config(shared_data, tmp_path):
     bag = shared_data("rosbag1/laser_scan_matcher_demo.bag")
     out, cfg = tmp_path / "traj.tum", tmp_path / "cfg.json"
@@ -46,6 +47,7 @@ def test_cli_writes_trajectory_and_config(shared_data, tmp_path):
     assert np.all(np.diff(traj.stamps) > 0)
 
 
+@pytest.mark.slow
 def test_cli_bad_input_one_line_and_exit_2(tmp_path):
     p = _run(str(tmp_path / "missing.bag"), "--out", str(tmp_path / "t.tum"), "--quiet")
     assert p.returncode == 2
@@ -68,6 +70,7 @@ def test_cli_out_of_range_option_is_one_line_exit_2(tmp_path, capsys, option, va
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_cli_turns_a_plain_valueerror_of_the_config_into_one_line(tmp_path, capsys, monkeypatch):
     from lego_slam.icp.odometry import LidarOdometryConfig
 

@@ -129,6 +129,7 @@ def room_loop():
     return open_recording(data.path("bags/room_loop"))
 
 
+@pytest.mark.slow
 def test_room_loop_ate_a_third_of_wheel_odometry(room_loop):
     from lego_slam.core.trajectory import Trajectory
     from lego_slam.evaluation import ate
@@ -148,6 +149,7 @@ def test_room_loop_ate_a_third_of_wheel_odometry(room_loop):
     assert abs(_simple_ate(res.poses, ref) - ate_icp) < 0.01
 
 
+@pytest.mark.slow
 def test_demo_bag_without_odometry(shared_data):
     """The real ROS 1 bag has no odometry and no TF: constant-velocity prior, laser frame."""
     from lego_slam.io import open_recording
@@ -163,6 +165,7 @@ def test_demo_bag_without_odometry(shared_data):
     assert gap.max() < 0.1 * res.trajectory.path_length
 
 
+@pytest.mark.slow
 def test_aces_relations_scan_matching_only(shared_data):
     """ACES (real, CARMEN): scan matching with the FLASER odometry as prior, scored by the relations metric."""
     from lego_slam.core.trajectory import Trajectory

@@ -25,6 +25,7 @@ def case():
     return src, dst, res
 
 
+@pytest.mark.slow
 def test_animation_frames_follow_the_history(case, tmp_path):
     from PIL import Image
 

@@ -12,6 +12,7 @@ from lego_slam.core.errors import RecordingError
 from lego_slam.io import open_recording
 
 
+@pytest.mark.slow
 def test_intel_log_counts_layout(shared_data):
     rec = open_recording(shared_data("carmen/intel.clf.bz2"))
     assert rec.format == "carmen" and rec.storage is None

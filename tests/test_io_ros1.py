@@ -245,6 +245,7 @@ def test_ros1_camera_topics(tmp_path):
                 np.testing.assert_array_equal(img, frames[k])
 
 
+@pytest.mark.slow
 def test_ros1_bag_with_a_damaged_chunk(tmp_path):
     """Index intact, one compressed chunk overwritten: the other chunks are still read, with a note."""
     path = tmp_path / "w.bag"

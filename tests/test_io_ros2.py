@@ -92,6 +92,7 @@ def _write_all(path, storage, rng):
     return t, ranges, poses, bgr, info, T_base_laser
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 def test_round_trip_every_type(tmp_path, storage):
     rng = np.random.default_rng(1)
@@ -238,6 +239,7 @@ def test_latched_topics_need_names(tmp_path):
         BagWriter(tmp_path / "bad", latched_topics=["/map", None])
 
 
+@pytest.mark.slow
 def test_bare_mcap_and_db3_files(tmp_path):
     for storage, ext in (("mcap", ".mcap"), ("sqlite3", ".db3")):
         path = tmp_path / f"b_{storage}"
@@ -329,6 +331,7 @@ def test_zstd_compressed_bags(tmp_path, storage, mode):
     np.testing.assert_allclose(s.stamps, 5 + 0.1 * np.arange(10), atol=1e-9)
 
 
+@pytest.mark.slow
 def test_mcap_record_scan_reads_what_rosbags_reads(tmp_path):
     """With its footer damaged, a bag of every type read record by record equals the intact read."""
     import shutil

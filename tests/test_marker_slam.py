@@ -83,6 +83,7 @@ def test_update_map_is_listing3():
     assert update_map(m, {42: T0}) is None and 42 not in m
 
 
+@pytest.mark.slow
 def test_bundle_adjustment_beats_baseline(circle, truth):
     P, obs = circle
     base = map_error(baseline_map(obs).map, truth)
@@ -100,6 +101,7 @@ def test_bundle_adjustment_beats_baseline(circle, truth):
     assert ok.sum() > 100 and np.sqrt(np.mean(err**2)) < 0.02
 
 
+@pytest.mark.slow
 def test_priors_keep_markers_level(circle, truth):
     _, obs = circle
     res = build_marker_map(obs, MapperConfig(bundle=BundleConfig(common_height=True, vertical=True)))
@@ -148,6 +150,7 @@ def test_analytic_jacobian_matches_finite_differences(circle, truth):
         assert set(zip(*prob.sparsity().nonzero())) >= set(zip(*np.nonzero(np.abs(num) > 1e-9)))
 
 
+@pytest.mark.slow
 def test_duplicate_id_at_two_places_is_reported(truth):
     # marker 3 stuck a second time on the opposite wall, under id 3
     ids = truth.ids.copy()
@@ -175,6 +178,7 @@ def test_bad_input(truth):
         baseline_map(one)
 
 
+@pytest.mark.slow
 def test_files_round_trip(tmp_path, circle, truth):
     _, obs = circle
     mm = build_marker_map(obs).map
@@ -205,6 +209,7 @@ def test_files_round_trip(tmp_path, circle, truth):
     assert durability["/markers"] == 1 and durability["/tf_static"] == 1 and durability["/camera_pose"] == 2
 
 
+@pytest.mark.slow
 def test_same_id_twice_in_one_frame_is_reported(circle):
     _, obs = circle
     f = int(obs.frame[0])

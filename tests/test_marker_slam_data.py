@@ -27,6 +27,9 @@ from lego_slam.marker_slam.motion import WHEELS_GYRO, camera_motion
 from lego_slam.sim.world import load_world
 from lego_slam.slam.pipeline import wheel_gyro_odometry
 
+#: whole recordings or live ROS 2 processes: left out of ./kit test --quick
+pytestmark = pytest.mark.slow
+
 ROOM = BundleConfig(common_height=True, vertical=True)
 
 

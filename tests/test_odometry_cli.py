@@ -21,6 +21,7 @@ def bag():
         pytest.skip(f"bundled bag missing: {exc}")
 
 
+@pytest.mark.slow
 def test_odometry_cli_nominal_calibrated_and_gyro(bag, tmp_path, capsys):
     from lego_slam.io import open_recording
 
@@ -44,12 +45,14 @@ def test_odometry_cli_nominal_calibrated_and_gyro(bag, tmp_path, capsys):
     assert abs(cal.track_width / 0.128125 - 1) < 0.01
 
 
+@pytest.mark.slow
 def test_odometry_cli_json_summary(bag, tmp_path, capsys):
     assert main(["odometry", str(bag), "--out", str(tmp_path / "o.tum"), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["poses"] == len(read_tum(tmp_path / "o.tum")) and d["params"]["track_width"] == 0.125
 
 
+@pytest.mark.slow
 def test_odometry_cli_errors_are_one_line(tmp_path, capsys, shared_data):
     bad_robot = tmp_path / "robot.yaml"
     bad_robot.write_text("wheel_radius: 0.03\n")

@@ -44,6 +44,7 @@ def calibrated(room_loop):
     return calibrate_wheels(WheelReadings.from_joints(j), room_loop["gt"], room_loop["nominal"])
 
 
+@pytest.mark.slow
 def test_calibration_recovers_true_geometry(room_loop, calibrated):
     err = calibrated.params.relative_error(room_loop["true"])
     nominal_err = room_loop["nominal"].relative_error(room_loop["true"])

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from callgraph import README, readme_diagram
 
 PACKAGE = README.parent
@@ -43,6 +44,7 @@ def test_the_stage_table_names_every_numbered_notebook_but_the_setup():
     assert absent == []
 
 
+@pytest.mark.slow
 def test_the_diagram_is_what_lego_slam_slam_calls():
     """The README's diagram equals a fresh trace (refresh with ``python tests/callgraph.py --write``)."""
     diagram = readme_diagram(README.read_text())

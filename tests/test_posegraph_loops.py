@@ -35,6 +35,7 @@ def brute_force_pairs(p, r, gap, max_yaw=None, growth=0.0, cap=np.inf):
     return sorted(out)
 
 
+@pytest.mark.slow
 def test_candidates_match_brute_force():
     rng = np.random.default_rng(0)
     p = np.c_[rng.uniform(0, 10, (400, 2)), rng.uniform(-np.pi, np.pi, 400)]

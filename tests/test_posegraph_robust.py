@@ -90,6 +90,7 @@ def test_intel_converges_with_every_method(shared_data):
     assert np.all(res["dogleg"].weights == 1.0)
 
 
+@pytest.mark.slow
 def test_intel_matches_gtsam(shared_data):
     gtsam = pytest.importorskip(
         "gtsam", reason="GTSAM (pip install gtsam==4.3.0) is the reference solver for intel.g2o"
@@ -127,6 +128,7 @@ def test_intel_matches_gtsam(shared_data):
     assert np.abs(ref_poses[:, :2] - res.poses[:, :2]).max() < 1e-3
 
 
+@pytest.mark.slow
 def test_intel_false_loop_closures_are_rejected(shared_data):
     """Ten wrong loop closures, as confident as a typical good one, injected into the real graph."""
     graph = read_g2o(shared_data(INTEL))

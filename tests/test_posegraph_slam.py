@@ -24,6 +24,7 @@ def two_laps():
     return truth, scans, np.array(odo), np.arange(160) * 0.1
 
 
+@pytest.mark.slow
 def test_posegraph_slam_closes_the_loops(two_laps):
     truth, scans, odo, stamps = two_laps
     cfg = SlamConfig(keyframe_distance=0.15, loop_max_distance=0.8, loop_min_gap=10)
@@ -45,6 +46,7 @@ def test_posegraph_slam_closes_the_loops(two_laps):
     assert dense.shape == odo.shape and np.abs(dense[:, :2] - truth[:, :2]).max() < 0.03
 
 
+@pytest.mark.slow
 def test_posegraph_slam_on_odometry_edges(two_laps):
     """Edges from the given poses (a good lidar odometry's job): loop closures remove the drift."""
     truth, scans, odo, stamps = two_laps

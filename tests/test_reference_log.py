@@ -22,6 +22,7 @@ def intel(shared_data):
     return raw, ref
 
 
+@pytest.mark.slow
 def test_every_corrected_scan_is_found_once(intel):
     raw, ref = intel
     idx = match_scans(ref, raw)

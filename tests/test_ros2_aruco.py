@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from ros2_support import own_process, require_ros
 
 require_ros()
@@ -20,6 +21,9 @@ from lego_slam.ros2.bag_player import BagPlayer  # noqa: E402
 from lego_slam.ros2.harness import LiveSession  # noqa: E402
 from lego_slam.ros2.qos import qos_profile  # noqa: E402
 from lego_slam.sim.world import load_world  # noqa: E402
+
+#: whole recordings or live ROS 2 processes: left out of ./kit test --quick
+pytestmark = pytest.mark.slow
 
 BAG = data.path("bags/room_spin")
 TOPICS = ["/camera/camera/color/image_raw/compressed", "/camera/camera/color/camera_info", "/tf_static"]

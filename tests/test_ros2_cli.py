@@ -22,6 +22,9 @@ from lego_slam.io import open_recording  # noqa: E402
 from lego_slam.ros2.convert import odom_pose_from_msg  # noqa: E402
 from lego_slam.ros2.harness import LiveSession  # noqa: E402
 
+#: whole recordings or live ROS 2 processes: left out of ./kit test --quick
+pytestmark = pytest.mark.slow
+
 BAG = data.path("bags/room_loop")
 
 

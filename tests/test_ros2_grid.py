@@ -33,6 +33,9 @@ from lego_slam.ros2.harness import LiveSession  # noqa: E402
 from lego_slam.ros2.qos import qos_profile  # noqa: E402
 from lego_slam.sim.world import load_world  # noqa: E402
 
+#: whole recordings or live ROS 2 processes: left out of ./kit test --quick
+pytestmark = pytest.mark.slow
+
 BAG = data.path("bags/room_loop")
 SECONDS = 12.0
 

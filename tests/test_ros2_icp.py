@@ -24,6 +24,9 @@ from lego_slam.ros2.harness import LiveSession  # noqa: E402
 from lego_slam.ros2.icp_node import IcpOdometryNode  # noqa: E402
 from lego_slam.ros2.tf import FALLBACK_TF  # noqa: E402
 
+#: whole recordings or live ROS 2 processes: left out of ./kit test --quick
+pytestmark = pytest.mark.slow
+
 BAG = data.path("bags/room_loop")
 # reliable, deep queues, and scans wait long for odometry: a reliable DDS sample lost on
 # loopback is resent about a second later, and a scan must not give up on it before

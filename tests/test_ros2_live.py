@@ -18,6 +18,9 @@ from lego_slam.ros2.entry import node_defaults, parse_param
 from lego_slam.ros2.live_icp import OdomBuffer
 from lego_slam.ros2.params import odometry_config, odometry_defaults
 
+#: whole recordings or live ROS 2 processes: left out of ./kit test --quick
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def room_loop():

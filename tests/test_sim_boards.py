@@ -78,6 +78,7 @@ def test_charuco_texture_matches_opencv_board():
     assert np.linalg.norm(cc.reshape(-1, 2) - expected, axis=1).max() < 0.3
 
 
+@pytest.mark.slow
 def test_sampled_poses_are_hand_held_and_fit_the_image():
     p = CameraParams()
     rng = np.random.default_rng(4)

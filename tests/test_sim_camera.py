@@ -145,6 +145,7 @@ def detection_rate(dist, angle_deg, n=8, seed=0):
     return hits / n
 
 
+@pytest.mark.slow
 def test_detection_realism_distance_and_grazing_angle():
     """12 cm markers: always found at 1 m, mostly at 2 m and 20°, rarely at 5 m or at 80° (seeds 0-4 give
     far 0-0.5, grazing 0-0.4)."""

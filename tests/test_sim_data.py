@@ -40,6 +40,7 @@ def test_bundled_bag_opens_in_plain_rosbags(name):
     assert 0.02 <= abs(t["track_width"] / n["track_width"] - 1) <= 0.03
 
 
+@pytest.mark.slow
 def test_room_loop_is_a_drive_around_the_room_with_realistic_drift():
     from lego_slam.io import open_recording
 
@@ -63,6 +64,7 @@ def test_room_loop_is_a_drive_around_the_room_with_realistic_drift():
     assert np.allclose(rate_deg, np.round(rate_deg), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_room_spin_markers_mostly_detected_not_always(world):
     import cv2
 
@@ -120,6 +122,7 @@ def _same_values(a: list, b: list, atol: float) -> bool:
     return True
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["room_spin"])
 def test_bundled_bag_is_what_its_command_makes(world, tmp_path, name):
     """Same seed -> same messages: the bundled bag is reproducible by the current code.

@@ -38,6 +38,7 @@ def raw_messages(path: Path) -> dict[str, list[bytes]]:
     return out
 
 
+@pytest.mark.slow
 def test_plain_rosbags_sees_the_real_robots_topics_and_types(short_bag):
     from rosbags.highlevel import AnyReader
 
@@ -104,6 +105,7 @@ def test_kit_reader_sees_rates_frames_and_ground_truth(short_bag, world):
     assert truth["nominal"]["wheel_radius"] == world.robot.wheel_radius
 
 
+@pytest.mark.slow
 def test_same_seed_same_messages_different_seed_different_noise(world, tmp_path):
     a = write_bag(simulate(world, "short", 11, camera_fps=1.0), tmp_path / "a")
     b = write_bag(simulate(world, "short", 11, camera_fps=1.0), tmp_path / "b")
@@ -116,6 +118,7 @@ def test_same_seed_same_messages_different_seed_different_noise(world, tmp_path)
     assert TOPICS["image"] not in mc  # camera=False leaves the camera out
 
 
+@pytest.mark.slow
 def test_simulate_and_groundtruth_cli(tmp_path, capsys):
     from lego_slam.core.trajectory import read_tum
 

@@ -88,6 +88,7 @@ def loop():
     return _loop()
 
 
+@pytest.mark.slow
 def test_loop_scenario_is_a_realistic_teleop_drive(loop):
     world, sc, log = loop
     assert 90 <= log.duration <= 180  # 1.5-3 min

@@ -125,6 +125,7 @@ def test_missing_file(tmp_path):
         load_world(tmp_path / "nothing.yaml")
 
 
+@pytest.mark.slow
 def test_a_second_world_without_code_changes():
     from lego_slam.sim.geometry2d import point_segment_distance
     from lego_slam.sim.record import simulate

@@ -50,6 +50,7 @@ def loop_out(tmp_path_factory):
     return out, p.stdout
 
 
+@pytest.mark.slow
 def test_outputs_and_params(loop_out):
     out, stdout = loop_out
     assert {p.name for p in out.iterdir()} == {"trajectory.tum", "map.yaml", "map.pgm", "params.yaml", "slam"}
@@ -70,6 +71,7 @@ def test_outputs_and_params(loop_out):
     assert f"{params['summary']['keyframes']} keyframes" in stdout
 
 
+@pytest.mark.slow
 def test_trajectory_follows_ground_truth(loop_out):
     """The first 15 s of room_loop: SLAM within a few cm of the truth (full run: test_comparison)."""
     from lego_slam.evaluation import ate
@@ -80,6 +82,7 @@ def test_trajectory_follows_ground_truth(loop_out):
     assert a.translation.rmse < 0.03
 
 
+@pytest.mark.slow
 def test_bag_contents_with_plain_rosbags(loop_out):
     out, _ = loop_out
     bag = _read_bag(out / "slam")
@@ -136,6 +139,7 @@ def test_mcap_file_is_self_contained(loop_out):
     assert b"ros2msg" in raw and b"cdr" in raw and b"nav_msgs/msg/OccupancyGrid" in raw
 
 
+@pytest.mark.slow
 def test_carmen_and_ros1_sources(shared_data, tmp_path):
     """CARMEN (Intel, first 300 scans) and the ROS 1 demo bag (no odometry): lidar front end."""
     for name, src, n in (
@@ -164,6 +168,7 @@ def test_carmen_and_ros1_sources(shared_data, tmp_path):
     assert len(bag["msgs"]["/scan"]) == 360
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "args, message",
     [
