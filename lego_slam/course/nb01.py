@@ -8,7 +8,7 @@ from ..core import geometry as geo
 from .exercise import Exercise
 
 
-# --------------------------------------------------------------------------- 01.1 polar → Cartesian
+# --------------------------------------------------------------------------- 01.2 polar → Cartesian
 def _scan_case():
     rng = np.random.default_rng(1)
     angles = np.linspace(-2.09, 2.09, 681)
@@ -49,7 +49,7 @@ def _wrong_scan_swapped(ranges, angles):
     return np.column_stack([ranges[ok] * np.sin(angles[ok]), ranges[ok] * np.cos(angles[ok])])
 
 
-# --------------------------------------------------------------------------- 01.2 compose
+# --------------------------------------------------------------------------- 01.3 compose
 def solution_compose(a, b):
     x, y, th = a
     c, s = np.cos(th), np.sin(th)
@@ -90,7 +90,7 @@ def _wrong_compose_unrotated_heading(a, b):
     return np.array([x + c * b[0] - s * b[1], y + s * b[0] + c * b[1], b[2]])
 
 
-# --------------------------------------------------------------------------- 01.3 pose at a time
+# --------------------------------------------------------------------------- 01.1 pose at a time
 def _odom_case():
     t = np.arange(0.0, 10.0, 1 / 30)
     yaw = geo.wrap_angle(0.9 * t)  # turning: crosses ±π several times
@@ -133,7 +133,7 @@ def _wrong_pose_at_wrapped(stamps, poses, t):
 
 EXERCISES = [
     Exercise(
-        "01.1",
+        "01.2",
         "a scan's points in the laser frame",
         "implement",
         check_scan_to_points,
@@ -141,7 +141,7 @@ EXERCISES = [
         (_wrong_scan_keeps_inf, _wrong_scan_swapped),
     ),
     Exercise(
-        "01.2",
+        "01.3",
         "composing two poses",
         "implement",
         check_compose,
@@ -149,7 +149,7 @@ EXERCISES = [
         (_wrong_compose_added, _wrong_compose_unrotated_heading),
     ),
     Exercise(
-        "01.3",
+        "01.1",
         "the pose between two odometry samples",
         "implement",
         check_pose_at,
