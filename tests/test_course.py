@@ -82,3 +82,11 @@ def test_every_exercise_is_in_its_notebook_and_checked_there(nn):
 
 def test_the_registry_is_the_package():
     assert set(course.__all__) >= {"check", "exercises", "solution"}
+
+
+def test_a_predict_answer_is_read_as_one_letter():
+    from lego_slam.course.exercise import letter, letter_hint
+
+    assert letter(" b) ", {"A": 1, "B": 2}) == "B"
+    assert letter("D", ("A", "B", "C")) is None
+    assert "A, B, C" in letter_hint(("C", "A", "B"), "D") and "'D'" in letter_hint("ABC", "D")

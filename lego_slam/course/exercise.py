@@ -15,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["KINDS", "Exercise", "Feedback", "NotAttempted", "attempted"]
+__all__ = ["KINDS", "Exercise", "Feedback", "NotAttempted", "attempted", "letter", "letter_hint"]
 
 #: what an exercise asks of the student
 KINDS = ("implement", "predict", "find the bug")
@@ -118,3 +118,14 @@ def attempted(answer: Any) -> bool:
     if callable(answer) and not isinstance(answer, type) and inspect.isfunction(answer):
         return not _is_placeholder_function(answer)
     return True
+
+
+def letter(answer: Any, choices) -> str | None:
+    """The choice a predict answer names (``"b"``, ``" B) "`` → ``"B"``), or None when it names none of ``choices``."""
+    text = str(answer).strip().upper().rstrip(").:")
+    return text if text in choices else None
+
+
+def letter_hint(choices, answer: Any) -> str:
+    """The hint for an answer that is not one of the letters ``choices``."""
+    return f"answer with one letter, {', '.join(sorted(choices))}; yours is {answer!r}."

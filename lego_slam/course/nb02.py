@@ -20,7 +20,7 @@ import numpy as np
 
 from ..core import geometry as geo
 from ..odometry import DiffDriveParams, body_increments, integrate, local_increments, propagate_particles
-from .exercise import Exercise
+from .exercise import Exercise, letter, letter_hint
 
 
 # --------------------------------------------------------------------------- 02.1 the exact arc step
@@ -238,15 +238,10 @@ def _banana_truth() -> str:
     return "A" if grow_along > grow_across else "B"
 
 
-def _choice(answer, choices) -> str | None:
-    text = str(answer).strip().upper().rstrip(").:")
-    return text if text in choices else None
-
-
 def check_banana(answer):
-    choice = _choice(answer, BANANA_CHOICES)
+    choice = letter(answer, BANANA_CHOICES)
     if choice is None:
-        return False, f"answer with one letter: {', '.join(BANANA_CHOICES)}."
+        return False, letter_hint(BANANA_CHOICES, answer)
     if choice == _banana_truth():
         return True, (
             "rotation noise turns into sideways error that grows with the distance driven; "

@@ -25,7 +25,7 @@ import numpy as np
 from ..core import geometry as geo
 from ..icp import ICPConfig, best_fit_transform, icp
 from ..icp.synthetic import room_scan
-from .exercise import Exercise
+from .exercise import Exercise, letter, letter_hint
 
 #: the report's synthetic test: dst is src moved by dx = 1 m, dy = 2 m and turned 30° counter-clockwise
 REPORT_TRUTH = (1.0, 2.0, float(np.deg2rad(30.0)))
@@ -137,22 +137,17 @@ def _listing_truth() -> str:
     src, dst = report_pair()
     truth = np.array(REPORT_TRUTH)
     found = []
-    for letter in LISTING_CHOICES:
-        pose = iterate(lambda p, q, f=frozenset(letter): _listing1_with_fixes(p, q, f), src, dst)
+    for key in LISTING_CHOICES:
+        pose = iterate(lambda p, q, f=frozenset(key): _listing1_with_fixes(p, q, f), src, dst)
         if np.allclose(pose, truth, atol=1e-6):
-            found.append(letter)
+            found.append(key)
     return found[0] if len(found) == 1 else "?"
 
 
-def _choice(answer, choices) -> str | None:
-    text = str(answer).strip().upper().rstrip(").:")
-    return text if text in choices else None
-
-
 def check_listing_bug(answer):
-    choice = _choice(answer, LISTING_CHOICES)
+    choice = letter(answer, LISTING_CHOICES)
     if choice is None:
-        return False, f"answer with one letter: {', '.join(LISTING_CHOICES)}."
+        return False, letter_hint(LISTING_CHOICES, answer)
     if choice == _listing_truth():
         return True, (
             "with points as rows, outer(q, p) is the transpose of the matrix R = Vhᵀ Uᵀ expects, and the "
@@ -265,16 +260,16 @@ def _swap_truth() -> str:
         "B": geo.inverse(forward),
         "C": np.array([forward[0], forward[1], -forward[2]]),
     }
-    for letter, pose in candidates.items():
+    for key, pose in candidates.items():
         if np.allclose(pose[:2], back[:2], atol=1e-6) and abs(geo.wrap_angle(pose[2] - back[2])) < 1e-6:
-            return letter
+            return key
     return "?"
 
 
 def check_swap(answer):
-    choice = _choice(answer, SWAP_CHOICES)
+    choice = letter(answer, SWAP_CHOICES)
     if choice is None:
-        return False, f"answer with one letter: {', '.join(SWAP_CHOICES)}."
+        return False, letter_hint(SWAP_CHOICES, answer)
     if choice == _swap_truth():
         return True, "where the old scan is seen from the new one: the opposite motion."
     hints = {

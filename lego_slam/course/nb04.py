@@ -25,7 +25,7 @@ from ..icp import ICPConfig, ICPTarget, icp
 from ..icp.scan import scan_points
 from ..icp.synthetic import room_scan
 from ..io import open_recording
-from .exercise import Exercise
+from .exercise import Exercise, letter, letter_hint
 
 
 @lru_cache(maxsize=1)
@@ -44,11 +44,6 @@ def recorded_pair(gap: int = 5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     k = int(np.argmax(forward)) + gap
     dst, src = scan_points(scans, k - gap, mount=mount), scan_points(scans, k, mount=mount)
     return src, dst, geo.relative(gt_at[k - gap], gt_at[k])
-
-
-def _choice(answer, choices) -> str | None:
-    text = str(answer).strip().upper().rstrip(").:")
-    return text if text in choices else None
 
 
 # --------------------------------------------------------------------------- 04.1 a far initial guess
@@ -78,9 +73,9 @@ def _guess_truth() -> str:
 
 
 def check_guess(answer):
-    choice = _choice(answer, GUESS_CHOICES)
+    choice = letter(answer, GUESS_CHOICES)
     if choice is None:
-        return False, f"answer with one letter: {', '.join(GUESS_CHOICES)}."
+        return False, letter_hint(GUESS_CHOICES, answer)
     if choice == _guess_truth():
         return True, "each iteration re-matches the points, so ICP walks back from a far guess — at a cost."
     hints = {

@@ -16,7 +16,7 @@ import numpy as np
 from ..core import data
 from ..core import geometry as geo
 from ..io import open_recording
-from .exercise import Exercise
+from .exercise import Exercise, letter, letter_hint
 
 
 # --------------------------------------------------------------------------- 05.1 one-to-one ("unique")
@@ -241,9 +241,9 @@ def _gate_truth() -> tuple[str, str]:
 
 
 def check_gate(answer):
-    choice = str(answer).strip().upper()
-    if choice not in _GATE_CHOICES:
-        return False, 'answer with one letter: "A", "B", "C" or "D".'
+    choice = letter(answer, _GATE_CHOICES)
+    if choice is None:
+        return False, letter_hint(_GATE_CHOICES, answer)
     rmse_said, pose_said = _GATE_CHOICES[choice]
     rmse_true, pose_true = _gate_truth()
     if rmse_said != rmse_true:

@@ -31,7 +31,7 @@ from ..grid import (
 )
 from ..io import open_recording
 from ..sim.world import load_world
-from .exercise import Exercise
+from .exercise import Exercise, letter, letter_hint
 
 
 # --------------------------------------------------------------------------- 06.1 one Bresenham line
@@ -354,9 +354,9 @@ def clearing_outcome() -> dict[float | None, float]:
 
 
 def check_clearing(answer):
-    choice = str(answer).strip().upper()
-    if choice not in ("A", "B", "C"):
-        return False, 'answer with one letter: "A", "B" or "C".'
+    choice = letter(answer, ("A", "B", "C"))
+    if choice is None:
+        return False, letter_hint(("A", "B", "C"), answer)
     iou = clearing_outcome()
     change = iou[None] - iou[0.5]
     truth = "A" if change > 0.05 else ("C" if change < -0.05 else "B")

@@ -16,7 +16,7 @@ import yaml
 
 from ..core import data
 from ..core.geometry import make_transform
-from .exercise import Exercise
+from .exercise import Exercise, letter, letter_hint
 
 #: the board of the bundled chessboard images
 BOARD = "chessboard:9x6:0.025"
@@ -169,9 +169,9 @@ _FACE_CHOICES = {
 
 
 def check_face_on(answer):
-    choice = str(answer).strip().upper()
-    if choice not in _FACE_CHOICES:
-        return False, 'answer with one letter: "A", "B", "C" or "D".'
+    choice = letter(answer, _FACE_CHOICES)
+    if choice is None:
+        return False, letter_hint(_FACE_CHOICES, answer)
     (rms_all, fx_all), (rms_face, fx_face) = face_on_outcome()["all"], face_on_outcome()["face-on"]
     rms_true = "rises" if rms_face >= 1.5 * rms_all else "stays"
     fx_true = "further" if abs(fx_face) >= 3 * abs(fx_all) else "as close"

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.geometry import invert_transform, make_transform
-from .exercise import Exercise
+from .exercise import Exercise, letter, letter_hint
 
 #: side of the room's markers, metres (the world file's 12 cm markers)
 MARKER_SIZE = 0.12
@@ -175,9 +175,9 @@ def tilt_growth() -> float:
 
 
 def check_tilt_doubling(answer):
-    choice = str(answer).strip().upper()
-    if choice not in TILT_CHOICES:
-        return False, f"answer with one letter, {', '.join(TILT_CHOICES)}; yours is {answer!r}."
+    choice = letter(answer, TILT_CHOICES)
+    if choice is None:
+        return False, letter_hint(TILT_CHOICES, answer)
     growth = tilt_growth()
     truth = min(TILT_CHOICES, key=lambda c: abs(np.log(TILT_CHOICES[c] / growth)))
     if choice == truth:

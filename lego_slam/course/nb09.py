@@ -16,7 +16,7 @@ from ..core import data
 from ..core.geometry import invert_transform, make_transform
 from ..io import open_recording
 from ..sim.world import load_world
-from .exercise import Exercise
+from .exercise import Exercise, letter, letter_hint
 
 
 @lru_cache(maxsize=1)
@@ -121,9 +121,9 @@ def worst_third() -> str:
 
 
 def check_worst_third(answer):
-    choice = str(answer).strip().upper()
-    if choice not in PLACEMENT_CHOICES:
-        return False, f"answer with one letter, {', '.join(PLACEMENT_CHOICES)}; yours is {answer!r}."
+    choice = letter(answer, PLACEMENT_CHOICES)
+    if choice is None:
+        return False, letter_hint(PLACEMENT_CHOICES, answer)
     if choice == worst_third():
         return (
             True,

@@ -26,7 +26,7 @@ from ..core import data
 from ..core import geometry as geo
 from ..io import open_recording
 from ..sim.world import load_world
-from .exercise import Exercise
+from .exercise import Exercise, letter, letter_hint
 
 #: the notebook's synthetic captures
 FRAMES = 40  # frames per capture
@@ -103,9 +103,9 @@ def better_capture() -> str:
 
 
 def check_capture(answer):
-    choice = str(answer).strip().upper()
-    if choice not in CAPTURE_CHOICES:
-        return False, f"answer with one letter, {', '.join(CAPTURE_CHOICES)}; yours is {answer!r}."
+    choice = letter(answer, CAPTURE_CHOICES)
+    if choice is None:
+        return False, letter_hint(CAPTURE_CHOICES, answer)
     if choice == better_capture():
         return True, (
             "from 70 cm each marker's own pose is good, so every hand-over passes on little error; "
@@ -148,9 +148,9 @@ def wider_lens() -> str:
 
 
 def check_lens(answer):
-    choice = str(answer).strip().upper()
-    if choice not in LENS_CHOICES:
-        return False, f"answer with one letter, {', '.join(LENS_CHOICES)}; yours is {answer!r}."
+    choice = letter(answer, LENS_CHOICES)
+    if choice is None:
+        return False, letter_hint(LENS_CHOICES, answer)
     if choice == wider_lens():
         return True, (
             "the frame takes in a wider stretch of wall, so more markers at once — "

@@ -25,7 +25,7 @@ from ..core.trajectory import Trajectory
 from ..evaluation import AssociationConfig, associate, ate, relative_errors
 from ..io import open_recording
 from ..odometry import DiffDriveParams, odometry_from_joints
-from .exercise import Exercise
+from .exercise import Exercise, letter, letter_hint
 
 
 def _path(stamps: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -219,9 +219,9 @@ def gyro_gain() -> str:
 
 
 def check_gyro(answer):
-    choice = str(answer).strip().upper()
-    if choice not in GYRO_CHOICES:
-        return False, f"answer with one letter, {', '.join(GYRO_CHOICES)}; yours is {answer!r}."
+    choice = letter(answer, GYRO_CHOICES)
+    if choice is None:
+        return False, letter_hint(GYRO_CHOICES, answer)
     if choice == gyro_gain():
         return True, (
             "a heading error turns every metre driven afterwards into a sideways error; the gyro removes "
