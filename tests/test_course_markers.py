@@ -9,7 +9,7 @@ import pytest
 from lego_slam.aruco import get_dictionary
 from lego_slam.camera import CameraModel
 from lego_slam.core import data
-from lego_slam.course import nb08, nb09
+from lego_slam.course import nb09, nb10
 from lego_slam.marker_slam import baseline_map, map_error, true_map
 from lego_slam.marker_slam.synthetic import SyntheticConfig, look_at, synthetic_observations
 from lego_slam.sim.world import load_world
@@ -38,7 +38,7 @@ def spin():
 
 def test_listing3_with_the_reports_camera_is_baseline_map(spin):
     obs, _ = spin
-    mine = nb09.listing3_with_camera(obs, nb09.report_camera)
+    mine = nb10.listing3_with_camera(obs, nb10.report_camera)
     base = baseline_map(obs).map
     assert mine.ids.tolist() == base.ids.tolist()
     np.testing.assert_allclose(mine.T, base.T, atol=1e-12)
@@ -46,14 +46,14 @@ def test_listing3_with_the_reports_camera_is_baseline_map(spin):
 
 def test_a_camera_from_every_known_marker_beats_one_marker(spin):
     obs, truth = spin
-    one = map_error(nb09.listing3_with_camera(obs, nb09.report_camera), truth).position_rmse
-    every = map_error(nb09.listing3_with_camera(obs, nb09.solution_locate_camera), truth).position_rmse
+    one = map_error(nb10.listing3_with_camera(obs, nb10.report_camera), truth).position_rmse
+    every = map_error(nb10.listing3_with_camera(obs, nb10.solution_locate_camera), truth).position_rmse
     assert every < one
 
 
 def test_placement_errors_start_at_zero(spin):
     obs, truth = spin
-    err = nb09.placement_errors(baseline_map(obs), truth)
+    err = nb10.placement_errors(baseline_map(obs), truth)
     assert err[0] == pytest.approx(0.0, abs=1e-9) and err.shape == (len(baseline_map(obs).order),)
 
 
@@ -61,8 +61,8 @@ def test_placement_errors_start_at_zero(spin):
 def test_the_reports_listing2_fails_on_opencv_4_7_and_later():
     frame = np.full((120, 120, 3), 255, np.uint8)
     with pytest.raises(AttributeError):
-        nb08.report_listing2(frame, CAM.K, CAM.D, 0.12, get_dictionary("DICT_4X4_100"))
+        nb09.report_listing2(frame, CAM.K, CAM.D, 0.12, get_dictionary("DICT_4X4_100"))
 
 
 def test_the_tilt_floor_grows_fourfold_from_1_to_2_m():
-    assert nb08.tilt_growth() == pytest.approx(4.0)
+    assert nb09.tilt_growth() == pytest.approx(4.0)

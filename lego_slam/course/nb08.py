@@ -1,227 +1,268 @@
-"""Exercises of notebook 08 (ArUco markers): the report's Listing 2, corner order and units, frames, the tilt.
+"""Exercises of notebook 08 (camera calibration): a view's reprojection error, face-on views, a board in millimetres.
 
-:func:`report_listing2` is the report's Listing 2 as it was written, for the
-ArUco API of OpenCV 4.6 and older; the notebook shows it and runs it to see
-why it fails today.  The kit's replacement is
-:meth:`lego_slam.aruco.MarkerDetector.detect` with
-:func:`lego_slam.aruco.estimate_pose`.
+The checkers compute with the kit: the per-view reprojection errors of the
+kit's solver (``cv2.calibrateCameraExtended`` behind
+:func:`lego_slam.calibration.calibrate`) on board views simulated with the true
+camera of ``data/calibration/truth.yaml``, and :func:`~lego_slam.calibration.calibrate`
+on the bundled chessboard images.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from functools import lru_cache
 
-from ..core.geometry import invert_transform, make_transform
+import numpy as np
+import yaml
+
+from ..core import data
+from ..core.geometry import make_transform
 from .exercise import Exercise, letter, letter_hint
 
-#: side of the room's markers, metres (the world file's 12 cm markers)
-MARKER_SIZE = 0.12
+#: the board of the bundled chessboard images
+BOARD = "chessboard:9x6:0.025"
 
 
-# --------------------------------------------------------------------------- the report's Listing 2
-def report_listing2(frame, camera_matrix, dist_coeffs, marker_size, dictionary):
-    """The report's Listing 2: one frame → ``detected``, id → ``T_cam_m`` (4, 4), for ``updateMap``.
+def _truth() -> tuple[object, list[dict]]:
+    """The true camera and the views of ``truth.yaml`` (file, board, tilt_deg, T_camera_board)."""
+    from ..camera import CameraModel  # cv2: slow to import
 
-    Written against the ArUco API of OpenCV 4.6 and older, where
-    ``cv2.aruco.detectMarkers`` was a free function and
-    ``cv2.aruco.estimatePoseSingleMarkers`` returned one ``rvec, tvec`` per
-    marker.  OpenCV 4.7 moved detection into :class:`cv2.aruco.ArucoDetector`
-    and removed ``estimatePoseSingleMarkers``: on OpenCV 4.7 and later
-    (and 5.x) this raises :class:`AttributeError`.
+    path = data.path("calibration/truth.yaml")
+    return CameraModel.load(path), yaml.safe_load(path.read_text())["views"]
 
-    Parameters
-    ----------
-    frame : (H, W, 3) uint8, BGR
-    camera_matrix : (3, 3) float, pixels
-    dist_coeffs : (5,) float
-    marker_size : float, metres
-    dictionary : cv2.aruco.Dictionary
+
+def _chessboard_files() -> list:
+    from ..calibration import image_files  # cv2: slow to import
+
+    return image_files(data.path("calibration/chessboard"))
+
+
+# --------------------------------------------------------------------------- 07.1 reprojection error
+@lru_cache(maxsize=1)
+def _simulated_calibration():
+    """Chessboard views simulated with the true camera (0.2 px corner noise) and the kit's solution.
+
+    Returns
+    -------
+    camera : CameraModel
+        The calibrated camera.
+    poses : list of (4, 4) float
+        ``T_cam_board`` of each view, as the solver found it.
+    views : list of BoardView
+    errors : (V,) float
+        The solver's RMS reprojection error of each view, pixels.
     """
-    import cv2  # cv2: slow to import
+    import cv2  # slow to import
 
-    gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
-    corners_list, ids, _ = cv2.aruco.detectMarkers(
-        gray, dictionary, cameraMatrix=camera_matrix, distCoeff=dist_coeffs
-    )
-    rvecs, tvecs, _ = cv2.aruco.estimatePoseSingleMarkers(
-        corners_list, marker_size, camera_matrix, dist_coeffs
-    )
-    detected = {}
-    for i in range(len(ids)):
-        marker_id = int(ids[i][0])
-        R, _ = cv2.Rodrigues(rvecs[i])
-        T_cam_m = np.eye(4)
-        T_cam_m[0:3, 0:3] = R
-        T_cam_m[0:3, 3] = tvecs[i].ravel()
-        detected[marker_id] = T_cam_m
-    return detected
+    from ..calibration.boards import BoardView, ChessboardSpec  # cv2: slow to import
+    from ..calibration.solve import _solve  # cv2: slow to import
+    from ..camera import CameraModel  # cv2: slow to import
 
-
-# --------------------------------------------------------------------------- 08.1 the marker's object points
-def solution_object_points():
-    h = MARKER_SIZE / 2
-    return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
+    truth, meta = _truth()
+    board = ChessboardSpec(9, 6, 0.025).object_points()
+    rng = np.random.default_rng(71)
+    views = []
+    for v in meta:
+        if v["board"] != "chessboard":
+            continue
+        T = np.array(v["T_camera_board"], dtype=float)
+        corners = truth.project(board @ T[:3, :3].T + T[:3, 3]) + rng.normal(0.0, 0.2, (len(board), 2))
+        views.append(BoardView(v["file"], truth.size, corners.astype(np.float32), board))
+    _, K, D, rvecs, tvecs, _, errors = _solve(views, 0)
+    camera = CameraModel(K, D, truth.width, truth.height)
+    poses = [make_transform(cv2.Rodrigues(r)[0], np.ravel(t)) for r, t in zip(rvecs, tvecs)]
+    return camera, poses, views, errors
 
 
-def check_object_points(answer):
-    from ..aruco import marker_object_points  # cv2: slow to import
-
-    want = marker_object_points(MARKER_SIZE)
-    got = np.asarray(answer, dtype=float)
-    if got.shape == (4, 2):
-        return False, "solvePnP needs 3-D points: give each corner its z too — (4, 3), one row per corner."
-    if got.shape != (4, 3):
-        return False, f"give one row (x, y, z) per corner: shape (4, 3); yours has shape {got.shape}."
-    if not np.allclose(got[:, 2], 0.0):
-        return (
-            False,
-            "the four corners lie in the marker's own plane: which coordinate is then the same for all?",
-        )
-    side = float(np.mean(np.linalg.norm(got - np.roll(got, 1, axis=0), axis=1)))
-    if not np.isclose(side, MARKER_SIZE, rtol=1e-6):
-        return False, (
-            f"your square's side is {side:g}: solvePnP returns tvec in the unit of the object points, "
-            "and every distance of the kit is in metres."
-        )
-    if not np.allclose(got.mean(axis=0), 0.0, atol=1e-12):
-        return (
-            False,
-            "the marker frame's origin is the marker's centre: the mean of the four corners must be 0.",
-        )
-    if not np.allclose(got, want, atol=1e-9):
-        return False, (
-            "right size, wrong order: row k must be the corner the detector returns k-th "
-            "(top-left, top-right, bottom-right, bottom-left as printed), with the marker's x to the right "
-            "and y up — look at where the buggy port put its first corner."
-        )
-    return True, "the corners in the detector's order, in metres: the pose is the kit's."
+def solution_reprojection_error(camera, T_cam_board, board_points, corners):
+    X = board_points @ T_cam_board[:3, :3].T + T_cam_board[:3, 3]  # board frame → camera frame
+    d = camera.project(X) - corners
+    return float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
 
 
-def _wrong_object_points_cm():
-    h = 12 / 2
-    return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
+def check_reprojection_error(fn):
+    from ..camera import CameraModel  # cv2: slow to import
 
-
-def _wrong_object_points_order():
-    h = MARKER_SIZE / 2
-    return np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
-
-
-def _wrong_object_points_2d():
-    h = MARKER_SIZE / 2
-    return np.array([[-h, h], [h, h], [h, -h], [-h, -h]])
-
-
-# --------------------------------------------------------------------------- 08.2 a marker in base_link
-def _random_pose(rng: np.random.Generator, reach: float) -> np.ndarray:
-    from scipy.spatial.transform import Rotation  # scipy: slow to import
-
-    R = Rotation.from_rotvec(rng.uniform(-np.pi, np.pi, 3) / np.sqrt(3)).as_matrix()
-    return make_transform(R, rng.uniform(-reach, reach, 3))
-
-
-def solution_marker_in_base(T_base_opt, T_opt_m):
-    return T_base_opt @ T_opt_m
-
-
-def check_marker_in_base(fn):
-    from ..aruco import MarkerPose, poses_in_frame  # cv2: slow to import
-
-    rng = np.random.default_rng(8)
-    for k in range(20):
-        T_base_opt = _random_pose(rng, 0.3)
-        T_opt_m = _random_pose(rng, 3.0)
-        pose = MarkerPose(k, MARKER_SIZE, T_opt_m, 0.1, False, 0.0, T_opt_m, 0.2)
-        want = poses_in_frame([pose], T_base_opt)[k]
-        got = np.asarray(fn(T_base_opt.copy(), T_opt_m.copy()), dtype=float)
-        if got.shape != (4, 4):
-            return False, f"return the 4×4 matrix T_base_m; yours has shape {got.shape}."
-        if np.allclose(got, T_opt_m @ T_base_opt, atol=1e-9):
-            return False, (
-                "the two matrices are multiplied the wrong way round: read each T_a_b as 'from b to a' "
-                "and chain the subscripts so that the inner ones meet."
+    camera, poses, views, errors = _simulated_calibration()
+    for k, (T, view, want) in enumerate(zip(poses, views, errors)):
+        P = view.object_points.astype(float)
+        c = view.image_points.astype(float)
+        got = float(np.asarray(fn(camera, T.copy(), P.copy(), c.copy()), dtype=float).reshape(()))
+        if np.isclose(got, want, rtol=1e-7, atol=1e-9):
+            continue
+        d = camera.project(P @ T[:3, :3].T + T[:3, 3]) - c
+        dist = np.linalg.norm(d, axis=1)
+        no_lens = CameraModel(camera.K, np.zeros_like(camera.D), camera.width, camera.height)
+        d0 = no_lens.project(P @ T[:3, :3].T + T[:3, 3]) - c
+        if np.isclose(got, dist.mean(), rtol=1e-7):
+            return (
+                False,
+                f"view {k}: that is the mean distance; the calibration reports the root of the mean *squared* distance.",
             )
-        if np.allclose(got, invert_transform(T_base_opt) @ T_opt_m, atol=1e-9):
-            return False, (
-                "T_base_opt already maps optical-frame points into base_link: which inverse is there to take?"
+        if np.isclose(got, np.sqrt(np.mean(d * d)), rtol=1e-7):
+            return (
+                False,
+                f"view {k}: you average over the x and y coordinates separately: average over the corners.",
             )
-        if not np.allclose(got, want, atol=1e-9):
-            return False, (
-                "not the marker in base_link yet: a point p_m of the marker is p_opt = T_opt_m p_m in the "
-                "camera; where is that point in base_link?"
+        if np.isclose(got, np.sqrt(np.mean(np.sum(d0 * d0, axis=1))), rtol=1e-7):
+            return (
+                False,
+                f"view {k}: {got:.2f} px instead of about {want:.2f} px: the projection leaves out the lens distortion D.",
             )
-    return True, "T_base_m = T_base_opt · T_opt_m: the subscripts chain base ← optical ← marker."
+        if got > 20 * want:
+            return False, (
+                f"view {k}: {got:.3g} px — the projected corners land far from the detected ones: do the board "
+                "points reach the camera frame (T_cam_board maps board → camera)?"
+            )
+        return False, f"view {k}: {got:.4f} px, the calibration says {want:.4f} px."
+    return True, "your number is the per-view error calibrate reports, to the last digits."
 
 
-def _wrong_marker_in_base_swapped(T_base_opt, T_opt_m):
-    return T_opt_m @ T_base_opt
+def _wrong_reprojection_mean(camera, T_cam_board, board_points, corners):
+    X = board_points @ T_cam_board[:3, :3].T + T_cam_board[:3, 3]
+    return float(np.mean(np.linalg.norm(camera.project(X) - corners, axis=1)))
 
 
-def _wrong_marker_in_base_inverted(T_base_opt, T_opt_m):
-    return np.linalg.inv(T_base_opt) @ T_opt_m
+def _wrong_reprojection_no_distortion(camera, T_cam_board, board_points, corners):
+    X = board_points @ T_cam_board[:3, :3].T + T_cam_board[:3, 3]
+    uv = X[:, :2] / X[:, 2:] @ camera.K[:2, :2].T + camera.K[:2, 2]
+    return float(np.sqrt(np.mean(np.sum((uv - corners) ** 2, axis=1))))
 
 
-# --------------------------------------------------------------------------- 08.3 the tilt at twice the distance
-#: the choices of 08.3 and the factor each stands for
-TILT_CHOICES = {"A": 0.5, "B": 1.0, "C": 2.0, "D": 4.0}
+def _wrong_reprojection_inverse_pose(camera, T_cam_board, board_points, corners):
+    T = np.linalg.inv(T_cam_board)
+    X = board_points @ T[:3, :3].T + T[:3, 3]
+    X[:, 2] = np.abs(X[:, 2]) + 1e-3
+    return float(np.sqrt(np.mean(np.sum((camera.project(X) - corners) ** 2, axis=1))))
 
 
-def tilt_growth() -> float:
-    """How much the face-on tilt floor grows from 1 m to 2 m (the room's markers, the D435's focal length)."""
-    from ..aruco.accuracy import tilt_floor  # cv2: slow to import
-
-    near = tilt_floor(0.025, MARKER_SIZE, 611.6, 1.0)
-    return tilt_floor(0.025, MARKER_SIZE, 611.6, 2.0) / near
+# --------------------------------------------------------------------------- 07.2 only face-on views
+#: views whose board is tilted less than this from face-on (degrees) count as face-on
+FACE_ON_DEG = 12.0
 
 
-def check_tilt_doubling(answer):
-    choice = letter(answer, TILT_CHOICES)
+def face_on_files() -> list:
+    """The bundled chessboard images whose board is tilted less than ``FACE_ON_DEG`` (from truth.yaml)."""
+    _, meta = _truth()
+    tilt = {v["file"].split("/")[-1]: v["tilt_deg"] for v in meta if v["board"] == "chessboard"}
+    return [f for f in _chessboard_files() if tilt[f.name] < FACE_ON_DEG]
+
+
+@lru_cache(maxsize=1)
+def face_on_outcome() -> dict[str, tuple[float, float]]:
+    """``{"all": (rms px, fx error %), "face-on": (...)}``: all 15 chessboard views against the face-on ones."""
+    from ..calibration import calibrate  # cv2: slow to import
+
+    truth, _ = _truth()
+    out = {}
+    for name, files in (("all", _chessboard_files()), ("face-on", face_on_files())):
+        res = calibrate(files, BOARD)
+        out[name] = (res.rms, 100.0 * (res.camera.fx / truth.fx - 1.0))
+    return out
+
+
+_FACE_CHOICES = {
+    "A": ("rises", "further"),
+    "B": ("stays", "further"),
+    "C": ("stays", "as close"),
+    "D": ("rises", "as close"),
+}
+
+
+def check_face_on(answer):
+    choice = letter(answer, _FACE_CHOICES)
     if choice is None:
-        return False, letter_hint(TILT_CHOICES, answer)
-    growth = tilt_growth()
-    truth = min(TILT_CHOICES, key=lambda c: abs(np.log(TILT_CHOICES[c] / growth)))
-    if choice == truth:
-        return True, "the floor grows with the square of the distance: σ_θ = 2 σ Z² / (f s²)."
-    if TILT_CHOICES[choice] < 1.0:
-        return (
-            False,
-            "a marker twice as far looks half as big: does that make its tilt easier or harder to see?",
+        return False, letter_hint(_FACE_CHOICES, answer)
+    (rms_all, fx_all), (rms_face, fx_face) = face_on_outcome()["all"], face_on_outcome()["face-on"]
+    rms_true = "rises" if rms_face >= 1.5 * rms_all else "stays"
+    fx_true = "further" if abs(fx_face) >= 3 * abs(fx_all) else "as close"
+    rms_said, fx_said = _FACE_CHOICES[choice]
+    if rms_said != rms_true:
+        return False, (
+            "think about the RMS first: three views have fewer corners to fit with the same number of "
+            "camera parameters. Is that harder or easier to fit?"
         )
-    if TILT_CHOICES[choice] == 1.0:
-        return (
-            False,
-            "the corner noise stays the same in pixels, but the marker's image does not: think again.",
+    if fx_said != fx_true:
+        return False, (
+            "the RMS part is right. Now fx: a board seen face-on that is twice as far away and seen with twice "
+            "the focal length gives the same picture. What tells the two apart?"
         )
-    return False, (
-        "half of the story: the marker's image is half as wide at twice the distance — and a tilt moves its "
-        "corners only through perspective (the near edge grows, the far edge shrinks): how does that "
-        "depend on the distance?"
+    return True, (
+        "a small RMS says the model fits the corners it was given, not that the camera is known: "
+        "views tilted in different directions are what pin down the focal length."
+    )
+
+
+# --------------------------------------------------------------------------- 07.3 a board in millimetres
+#: the board spec of the buggy calibration in the notebook, and the images it used
+BUGGY_BOARD = "chessboard:9x6:25"
+N_IMAGES = 5
+
+
+def _distance_ratio(result, meta) -> float:
+    """Median of (distance to the board's centre, calibrated) / (the same, true) over the used views."""
+    from ..calibration.boards import ChessboardSpec  # cv2: slow to import
+
+    true_T = {v["file"].split("/")[-1]: np.array(v["T_camera_board"], dtype=float) for v in meta}
+    true_centre = ChessboardSpec(9, 6, 0.025).object_points().astype(float).mean(axis=0)
+    ratios = []
+    for view, T in zip(result.views, result.extrinsics):
+        centre = T[:3, :3] @ view.object_points.astype(float).mean(axis=0) + T[:3, 3]
+        Tt = true_T[view.name]
+        ratios.append(np.linalg.norm(centre) / np.linalg.norm(Tt[:3, :3] @ true_centre + Tt[:3, 3]))
+    return float(np.median(ratios))
+
+
+def check_board_spec(answer):
+    from ..calibration import calibrate  # cv2: slow to import
+
+    if not isinstance(answer, str):
+        return False, 'write the board as a string, like the notebook does: "chessboard:COLSxROWS:SQUARE".'
+    truth, meta = _truth()
+    result = calibrate(_chessboard_files()[:N_IMAGES], answer)
+    ratio = _distance_ratio(result, meta)
+    fx_error = result.camera.fx / truth.fx - 1.0
+    if abs(ratio - 1.0) < 0.01 and abs(fx_error) < 0.005:
+        return True, "the board poses now come out at the true distances; K did not change at all."
+    if abs(ratio - 1.0) >= 0.01:
+        power = np.log10(ratio)
+        if abs(power - round(power)) < 0.01:  # 10, 100, 1000 times: a unit
+            return False, (
+                f"with this spec every board comes out {ratio:.4g} times as far away as it really is. "
+                "In which unit does the kit expect the side of a square?"
+            )
+        return False, (
+            f"with this spec every board comes out {ratio:.4g} times as far away as it really is: "
+            "the distances scale with the side of a square you give. How big are the squares?"
+        )
+    return (
+        False,
+        f"the distances are right now, but fx is {100 * fx_error:+.2f} % off the truth: check the corner counts.",
     )
 
 
 EXERCISES = [
     Exercise(
         "08.1",
-        "two bugs in a port of Listing 2",
-        "find the bug",
-        check_object_points,
-        solution_object_points(),
-        (_wrong_object_points_cm(), _wrong_object_points_order(), _wrong_object_points_2d()),
+        "a view's reprojection error",
+        "implement",
+        check_reprojection_error,
+        solution_reprojection_error,
+        (_wrong_reprojection_mean, _wrong_reprojection_no_distortion, _wrong_reprojection_inverse_pose),
     ),
     Exercise(
         "08.2",
-        "a marker in base_link",
-        "implement",
-        check_marker_in_base,
-        solution_marker_in_base,
-        (_wrong_marker_in_base_swapped, _wrong_marker_in_base_inverted),
+        "calibrating from face-on views only",
+        "predict",
+        check_face_on,
+        "B",
+        ("A", "C", "D"),
     ),
     Exercise(
         "08.3",
-        "the tilt of a marker twice as far",
-        "predict",
-        check_tilt_doubling,
-        "D",
-        ("C", "B", "A"),
+        "a board in the wrong unit",
+        "find the bug",
+        check_board_spec,
+        BOARD,
+        (BUGGY_BOARD, "chessboard:9x6:2.5"),
     ),
 ]

@@ -1,35 +1,118 @@
-"""Exercises of notebook 09 (marker SLAM): placing a marker, where the report's map drifts, a better camera.
+"""Exercises of notebook 09 (ArUco markers): the report's Listing 2, corner order and units, frames, the tilt.
 
-The checkers of 09.2 and 09.3 run the report's ``updateMap``
-(:func:`lego_slam.marker_slam.update_map`) over every marker sighting of the
-bundled ``room_spin`` recording, as the notebook does; the sightings are
-computed once per session (:func:`room_spin`).
+:func:`report_listing2` is the report's Listing 2 as it was written, for the
+ArUco API of OpenCV 4.6 and older; the notebook shows it and runs it to see
+why it fails today.  The kit's replacement is
+:meth:`lego_slam.aruco.MarkerDetector.detect` with
+:func:`lego_slam.aruco.estimate_pose`.
 """
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import numpy as np
 
-from ..core import data
 from ..core.geometry import invert_transform, make_transform
-from ..io import open_recording
-from ..sim.world import load_world
 from .exercise import Exercise, letter, letter_hint
 
-
-@lru_cache(maxsize=1)
-def room_spin():
-    """Every marker sighting of ``bags/room_spin`` and the true layout: ``(Observations, MarkerMap)``."""
-    from ..marker_slam import observe_recording, true_map  # cv2, scipy: slow to import
-
-    truth = true_map(load_world(data.path("worlds/room.yaml")))
-    obs = observe_recording(open_recording(data.path("bags/room_spin")), truth.size, truth.dictionary)
-    return obs, truth
+#: side of the room's markers, metres (the world file's 12 cm markers)
+MARKER_SIZE = 0.12
 
 
-# --------------------------------------------------------------------------- 09.1 placing a new marker
+# --------------------------------------------------------------------------- the report's Listing 2
+def report_listing2(frame, camera_matrix, dist_coeffs, marker_size, dictionary):
+    """The report's Listing 2: one frame → ``detected``, id → ``T_cam_m`` (4, 4), for ``updateMap``.
+
+    Written against the ArUco API of OpenCV 4.6 and older, where
+    ``cv2.aruco.detectMarkers`` was a free function and
+    ``cv2.aruco.estimatePoseSingleMarkers`` returned one ``rvec, tvec`` per
+    marker.  OpenCV 4.7 moved detection into :class:`cv2.aruco.ArucoDetector`
+    and removed ``estimatePoseSingleMarkers``: on OpenCV 4.7 and later
+    (and 5.x) this raises :class:`AttributeError`.
+
+    Parameters
+    ----------
+    frame : (H, W, 3) uint8, BGR
+    camera_matrix : (3, 3) float, pixels
+    dist_coeffs : (5,) float
+    marker_size : float, metres
+    dictionary : cv2.aruco.Dictionary
+    """
+    import cv2  # cv2: slow to import
+
+    gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+    corners_list, ids, _ = cv2.aruco.detectMarkers(
+        gray, dictionary, cameraMatrix=camera_matrix, distCoeff=dist_coeffs
+    )
+    rvecs, tvecs, _ = cv2.aruco.estimatePoseSingleMarkers(
+        corners_list, marker_size, camera_matrix, dist_coeffs
+    )
+    detected = {}
+    for i in range(len(ids)):
+        marker_id = int(ids[i][0])
+        R, _ = cv2.Rodrigues(rvecs[i])
+        T_cam_m = np.eye(4)
+        T_cam_m[0:3, 0:3] = R
+        T_cam_m[0:3, 3] = tvecs[i].ravel()
+        detected[marker_id] = T_cam_m
+    return detected
+
+
+# --------------------------------------------------------------------------- 08.1 the marker's object points
+def solution_object_points():
+    h = MARKER_SIZE / 2
+    return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
+
+
+def check_object_points(answer):
+    from ..aruco import marker_object_points  # cv2: slow to import
+
+    want = marker_object_points(MARKER_SIZE)
+    got = np.asarray(answer, dtype=float)
+    if got.shape == (4, 2):
+        return False, "solvePnP needs 3-D points: give each corner its z too — (4, 3), one row per corner."
+    if got.shape != (4, 3):
+        return False, f"give one row (x, y, z) per corner: shape (4, 3); yours has shape {got.shape}."
+    if not np.allclose(got[:, 2], 0.0):
+        return (
+            False,
+            "the four corners lie in the marker's own plane: which coordinate is then the same for all?",
+        )
+    side = float(np.mean(np.linalg.norm(got - np.roll(got, 1, axis=0), axis=1)))
+    if not np.isclose(side, MARKER_SIZE, rtol=1e-6):
+        return False, (
+            f"your square's side is {side:g}: solvePnP returns tvec in the unit of the object points, "
+            "and every distance of the kit is in metres."
+        )
+    if not np.allclose(got.mean(axis=0), 0.0, atol=1e-12):
+        return (
+            False,
+            "the marker frame's origin is the marker's centre: the mean of the four corners must be 0.",
+        )
+    if not np.allclose(got, want, atol=1e-9):
+        return False, (
+            "right size, wrong order: row k must be the corner the detector returns k-th "
+            "(top-left, top-right, bottom-right, bottom-left as printed), with the marker's x to the right "
+            "and y up — look at where the buggy port put its first corner."
+        )
+    return True, "the corners in the detector's order, in metres: the pose is the kit's."
+
+
+def _wrong_object_points_cm():
+    h = 12 / 2
+    return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
+
+
+def _wrong_object_points_order():
+    h = MARKER_SIZE / 2
+    return np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
+
+
+def _wrong_object_points_2d():
+    h = MARKER_SIZE / 2
+    return np.array([[-h, h], [h, h], [h, -h], [-h, -h]])
+
+
+# --------------------------------------------------------------------------- 08.2 a marker in base_link
 def _random_pose(rng: np.random.Generator, reach: float) -> np.ndarray:
     from scipy.spatial.transform import Rotation  # scipy: slow to import
 
@@ -37,266 +120,108 @@ def _random_pose(rng: np.random.Generator, reach: float) -> np.ndarray:
     return make_transform(R, rng.uniform(-reach, reach, 3))
 
 
-def solution_place_marker(T_map_ref, T_cam_ref, T_cam_new):
-    T_map_cam = T_map_ref @ np.linalg.inv(T_cam_ref)
-    return T_map_cam @ T_cam_new
+def solution_marker_in_base(T_base_opt, T_opt_m):
+    return T_base_opt @ T_opt_m
 
 
-def check_place_marker(fn):
-    from ..marker_slam import update_map  # cv2, scipy: slow to import
+def check_marker_in_base(fn):
+    from ..aruco import MarkerPose, poses_in_frame  # cv2: slow to import
 
-    rng = np.random.default_rng(9)
-    for _ in range(20):
-        T_map_ref, T_cam_ref, T_cam_new = (_random_pose(rng, 3.0) for _ in range(3))
-        marker_map = {1: T_map_ref.copy()}
-        update_map(marker_map, {1: T_cam_ref, 2: T_cam_new})
-        want = marker_map[2]
-        got = np.asarray(fn(T_map_ref.copy(), T_cam_ref.copy(), T_cam_new.copy()), dtype=float)
+    rng = np.random.default_rng(8)
+    for k in range(20):
+        T_base_opt = _random_pose(rng, 0.3)
+        T_opt_m = _random_pose(rng, 3.0)
+        pose = MarkerPose(k, MARKER_SIZE, T_opt_m, 0.1, False, 0.0, T_opt_m, 0.2)
+        want = poses_in_frame([pose], T_base_opt)[k]
+        got = np.asarray(fn(T_base_opt.copy(), T_opt_m.copy()), dtype=float)
         if got.shape != (4, 4):
-            return False, f"return the 4×4 matrix T_map_new; yours has shape {got.shape}."
-        if np.allclose(got, T_map_ref @ T_cam_ref @ T_cam_new, atol=1e-9):
+            return False, f"return the 4×4 matrix T_base_m; yours has shape {got.shape}."
+        if np.allclose(got, T_opt_m @ T_base_opt, atol=1e-9):
             return False, (
-                "T_cam_ref maps the reference marker into the camera; to go from the camera to the "
-                "reference marker you need the opposite direction."
+                "the two matrices are multiplied the wrong way round: read each T_a_b as 'from b to a' "
+                "and chain the subscripts so that the inner ones meet."
             )
-        if np.allclose(got, invert_transform(T_cam_ref) @ T_cam_new, atol=1e-9):
+        if np.allclose(got, invert_transform(T_base_opt) @ T_opt_m, atol=1e-9):
             return False, (
-                "that is the new marker in the reference marker's frame (T_ref_new); the map needs it "
-                "in the map's frame: where is the reference marker in the map?"
+                "T_base_opt already maps optical-frame points into base_link: which inverse is there to take?"
             )
         if not np.allclose(got, want, atol=1e-9):
             return False, (
-                "not the new marker in the map yet: chain the frames map ← reference marker ← camera ← "
-                "new marker, so that neighbouring subscripts meet."
+                "not the marker in base_link yet: a point p_m of the marker is p_opt = T_opt_m p_m in the "
+                "camera; where is that point in base_link?"
             )
-    return True, "map[new] = map[ref] · inv(T_cam_ref) · T_cam_new, the line Listing 3 is built on."
+    return True, "T_base_m = T_base_opt · T_opt_m: the subscripts chain base ← optical ← marker."
 
 
-def _wrong_place_no_inverse(T_map_ref, T_cam_ref, T_cam_new):
-    return T_map_ref @ T_cam_ref @ T_cam_new
+def _wrong_marker_in_base_swapped(T_base_opt, T_opt_m):
+    return T_opt_m @ T_base_opt
 
 
-def _wrong_place_relative(T_map_ref, T_cam_ref, T_cam_new):
-    return np.linalg.inv(T_cam_ref) @ T_cam_new
+def _wrong_marker_in_base_inverted(T_base_opt, T_opt_m):
+    return np.linalg.inv(T_base_opt) @ T_opt_m
 
 
-def _wrong_place_reversed(T_map_ref, T_cam_ref, T_cam_new):
-    return T_cam_new @ np.linalg.inv(T_cam_ref) @ T_map_ref
+# --------------------------------------------------------------------------- 08.3 the tilt at twice the distance
+#: the choices of 08.3 and the factor each stands for
+TILT_CHOICES = {"A": 0.5, "B": 1.0, "C": 2.0, "D": 4.0}
 
 
-# --------------------------------------------------------------------------- 09.2 where the report's map is worst
-#: the choices of 09.2: which third of the markers, in the order they entered the map
-PLACEMENT_CHOICES = {"A": "the first third", "B": "the middle third", "C": "the last third"}
+def tilt_growth() -> float:
+    """How much the face-on tilt floor grows from 1 m to 2 m (the room's markers, the D435's focal length)."""
+    from ..aruco.accuracy import tilt_floor  # cv2: slow to import
+
+    near = tilt_floor(0.025, MARKER_SIZE, 611.6, 1.0)
+    return tilt_floor(0.025, MARKER_SIZE, 611.6, 2.0) / near
 
 
-def placement_errors(result, truth) -> np.ndarray:
-    """Position error (metres) of each marker of a Listing 3 map, in the order the markers entered it.
-
-    Measured in the first marker's frame (the frame of the report's map): the
-    true layout is expressed relative to the true pose of that marker, with no
-    other alignment, so the first marker's error is 0.
-
-    Parameters
-    ----------
-    result : BaselineResult — from :func:`lego_slam.marker_slam.baseline_map`
-    truth : MarkerMap — the true layout
-    """
-    T_root_true = invert_transform(truth.pose(result.order[0]))
-    return np.array(
-        [
-            np.linalg.norm((T_root_true @ truth.pose(i))[:3, 3] - result.map.pose(i)[:3, 3])
-            for i in result.order
-        ]
-    )
-
-
-def worst_third() -> str:
-    """The choice (``"A"``, ``"B"`` or ``"C"``) of the third of the report's map with the largest mean error."""
-    from ..marker_slam import baseline_map  # cv2, scipy: slow to import
-
-    obs, truth = room_spin()
-    err = placement_errors(baseline_map(obs), truth)
-    thirds = np.array_split(err, 3)
-    return "ABC"[int(np.argmax([t.mean() for t in thirds]))]
-
-
-def check_worst_third(answer):
-    choice = letter(answer, PLACEMENT_CHOICES)
+def check_tilt_doubling(answer):
+    choice = letter(answer, TILT_CHOICES)
     if choice is None:
-        return False, letter_hint(PLACEMENT_CHOICES, answer)
-    if choice == worst_third():
+        return False, letter_hint(TILT_CHOICES, answer)
+    growth = tilt_growth()
+    truth = min(TILT_CHOICES, key=lambda c: abs(np.log(TILT_CHOICES[c] / growth)))
+    if choice == truth:
+        return True, "the floor grows with the square of the distance: σ_θ = 2 σ Z² / (f s²)."
+    if TILT_CHOICES[choice] < 1.0:
         return (
-            True,
-            "every hand-over adds its reference's error: the longer a marker's chain of hand-overs, the farther off.",
+            False,
+            "a marker twice as far looks half as big: does that make its tilt easier or harder to see?",
+        )
+    if TILT_CHOICES[choice] == 1.0:
+        return (
+            False,
+            "the corner noise stays the same in pixels, but the marker's image does not: think again.",
         )
     return False, (
-        f"not {PLACEMENT_CHOICES[choice]}: a marker's error is its reference's error plus its own — "
-        "and its reference's error is that of the marker the reference was placed through, and so on."
+        "half of the story: the marker's image is half as wide at twice the distance — and a tilt moves its "
+        "corners only through perspective (the near edge grows, the far edge shrinks): how does that "
+        "depend on the distance?"
     )
-
-
-# --------------------------------------------------------------------------- 09.3 the camera of one marker
-def listing3_with_camera(obs, locate_camera):
-    """Listing 3 with its camera step replaced by ``locate_camera(marker_map, detected)``.
-
-    As :func:`lego_slam.marker_slam.baseline_map`: the first marker seen is
-    the map frame, a marker is placed once, through the frame's camera pose,
-    and never revised — but the camera pose ``T_map_cam`` of each frame comes
-    from ``locate_camera`` (``None``: the frame is skipped).  The report's
-    camera step is :func:`report_camera`.
-
-    Parameters
-    ----------
-    obs : Observations — every sighting
-    locate_camera : callable ``(marker_map: dict id → T_map_m, detected: dict id → T_cam_m) -> (4, 4) or None``
-
-    Returns
-    -------
-    MarkerMap — in the first marker's frame
-    """
-    from ..marker_slam import MarkerMap  # cv2, scipy: slow to import
-
-    marker_map: dict[int, np.ndarray] = {}
-    starts = np.searchsorted(obs.frame, np.arange(obs.n_frames + 1))
-    for f in range(obs.n_frames):
-        detected: dict[int, np.ndarray] = {}
-        for i, T in zip(obs.ids[starts[f] : starts[f + 1]].tolist(), obs.T_cam_m[starts[f] : starts[f + 1]]):
-            detected.setdefault(i, T)
-        if not detected:
-            continue
-        if not marker_map:
-            marker_map[next(iter(detected))] = np.eye(4)
-        T_map_cam = locate_camera({i: T.copy() for i, T in marker_map.items()}, dict(detected))
-        if T_map_cam is None:
-            continue
-        T_map_cam = np.asarray(T_map_cam, dtype=float).reshape(4, 4)
-        for i, T_cam_m in detected.items():
-            if i not in marker_map:
-                marker_map[i] = T_map_cam @ T_cam_m
-    ids = sorted(marker_map)
-    return MarkerMap(ids, np.array([marker_map[i] for i in ids]), obs.size, obs.dictionary)
-
-
-def report_camera(marker_map, detected):
-    """Listing 3's camera: through the first detected marker already in the map."""
-    ref = next((i for i in detected if i in marker_map), None)
-    if ref is None:
-        return None
-    return marker_map[ref] @ invert_transform(detected[ref])
-
-
-def solution_locate_camera(marker_map, detected):
-    from scipy.spatial.transform import Rotation  # scipy: slow to import
-
-    known = [i for i in detected if i in marker_map]
-    if not known:
-        return None
-    guesses = np.array([marker_map[i] @ np.linalg.inv(detected[i]) for i in known])
-    R = Rotation.from_matrix(guesses[:, :3, :3]).mean().as_matrix()
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = guesses[:, :3, 3].mean(axis=0)
-    return T
-
-
-def _two_marker_case():
-    """A map of two markers and a frame that sees both; their camera guesses are 10° and 20 cm apart."""
-    from scipy.spatial.transform import Rotation  # scipy: slow to import
-
-    rng = np.random.default_rng(3)
-    T_map_cam = _random_pose(rng, 2.0)
-    T_map = {5: _random_pose(rng, 3.0), 6: _random_pose(rng, 3.0)}
-    off = make_transform(Rotation.from_rotvec([0.0, 0.0, np.radians(10.0)]).as_matrix(), [0.2, 0.0, 0.0])
-    detected = {
-        9: _random_pose(rng, 2.0),  # not in the map yet
-        5: invert_transform(T_map_cam) @ T_map[5],
-        6: invert_transform(T_map_cam @ off) @ T_map[6],
-    }
-    return T_map, detected
-
-
-def check_locate_camera(fn):
-    T_map, detected = _two_marker_case()
-    if fn({5: T_map[5]}, {9: detected[9]}) is not None:
-        return (
-            False,
-            "when no marker of the frame is in the map yet, the camera cannot be located: return None.",
-        )
-    got = fn({i: T.copy() for i, T in T_map.items()}, dict(detected))
-    if got is None:
-        return (
-            False,
-            "two markers of this frame are in the map: the camera can be located — return its T_map_cam.",
-        )
-    got = np.asarray(got, dtype=float)
-    if got.shape != (4, 4):
-        return False, f"return the 4×4 camera pose T_map_cam; yours has shape {got.shape}."
-    R = got[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
-        return False, (
-            "the rotation part of your camera pose is not a rotation (RᵀR ≠ I): the entry-by-entry mean "
-            "of rotation matrices is not a rotation matrix."
-        )
-    guesses = [T_map[i] @ invert_transform(detected[i]) for i in (5, 6)]
-    if any(np.allclose(got, g, atol=1e-9) for g in guesses):
-        return False, (
-            "your camera still comes from one marker of the frame, so the markers placed through it "
-            "inherit that marker's error alone."
-        )
-    from ..marker_slam import baseline_map, map_error  # cv2, scipy: slow to import
-
-    obs, truth = room_spin()
-    report = map_error(baseline_map(obs).map, truth).position_rmse
-    mine = map_error(listing3_with_camera(obs, fn), truth).position_rmse
-    if not mine < 0.5 * report:
-        return False, (
-            f"on room_spin your map is {mine:.2f} m RMS off, the report's {report:.2f} m: "
-            "does every known marker of the frame count in your camera pose?"
-        )
-    return (
-        True,
-        f"a camera from all the known markers: the map is {mine:.2f} m RMS off instead of {report:.2f} m.",
-    )
-
-
-def _wrong_camera_nearest(marker_map, detected):
-    known = [i for i in detected if i in marker_map]
-    if not known:
-        return None
-    ref = min(known, key=lambda i: np.linalg.norm(detected[i][:3, 3]))
-    return marker_map[ref] @ np.linalg.inv(detected[ref])
-
-
-def _wrong_camera_entrywise_mean(marker_map, detected):
-    known = [i for i in detected if i in marker_map]
-    if not known:
-        return None
-    return np.mean([marker_map[i] @ np.linalg.inv(detected[i]) for i in known], axis=0)
 
 
 EXERCISES = [
     Exercise(
         "09.1",
-        "placing a new marker",
-        "implement",
-        check_place_marker,
-        solution_place_marker,
-        (_wrong_place_no_inverse, _wrong_place_relative, _wrong_place_reversed),
+        "two bugs in a port of Listing 2",
+        "find the bug",
+        check_object_points,
+        solution_object_points(),
+        (_wrong_object_points_cm(), _wrong_object_points_order(), _wrong_object_points_2d()),
     ),
     Exercise(
         "09.2",
-        "where is the report's map worst?",
-        "predict",
-        check_worst_third,
-        "C",
-        ("A", "B"),
+        "a marker in base_link",
+        "implement",
+        check_marker_in_base,
+        solution_marker_in_base,
+        (_wrong_marker_in_base_swapped, _wrong_marker_in_base_inverted),
     ),
     Exercise(
         "09.3",
-        "the one-marker camera of Listing 3",
-        "find the bug",
-        check_locate_camera,
-        solution_locate_camera,
-        (report_camera, _wrong_camera_nearest, _wrong_camera_entrywise_mean),
+        "the tilt of a marker twice as far",
+        "predict",
+        check_tilt_doubling,
+        "D",
+        ("C", "B", "A"),
     ),
 ]

@@ -1,16 +1,19 @@
-"""Exercises of notebook 11 (the comparison): ATE after the fit, one relative pose error, what the gyro buys, matching times.
+"""Exercises of notebook 11 (localisation): capturing the room, a wider lens, the robot from the camera.
 
-* 11.1 — implement the ATE RMSE of positions after a given rigid fit (checked against
-  :func:`lego_slam.evaluation.ate`);
-* 11.2 — implement the relative pose error of one pair of poses (checked against
-  :func:`lego_slam.evaluation.relative_errors`);
-* 11.3 — predict how much smaller the ATE of the gyro-fused odometry is than the wheel
-  odometry's on ``room_loop`` (computed with the kit's odometry and
-  :func:`lego_slam.evaluation.ate`, as :func:`lego_slam.report.comparison.compare_methods` does);
-* 11.4 — find the bug in an error measurement that pairs poses by index, not by time
-  (:func:`position_errors_with_a_bug`), and fix it (checked against the kit's time association).
+* 10.1 — predict which capture gives the report's chained map (``updateMap``) the
+  smaller error: the turn in the middle or the drive facing the walls; the truth is
+  computed with the notebook's synthetic sightings (:func:`chained_map_errors`);
+* 10.2 — predict how many more markers a wider lens puts into each frame of the turn
+  (:func:`markers_per_frame`, the notebook's synthetic sightings again);
+* 10.3 — implement ``T_map_base = T_map_cam · inv(T_base_cam)`` (checked against
+  :meth:`lego_slam.marker_slam.Localization.base_trajectory`);
+* 10.4 — find the bug in an error measurement that compares poses in the map's frame
+  with the truth in the world's (:func:`base_errors_with_a_bug`) and fix it.
 
-Poses are (4, 4) homogeneous transforms or ``(N, 3)`` positions, metres; stamps in seconds.
+The synthetic captures are those of the notebook's setup cell: 40 frames, the camera
+16 cm above the floor, the turn at (2.4, 1.8) m, the drive 0.7 m inside the outer
+walls, 0.2 px of corner noise drawn with seed 0.  Poses are (4, 4) homogeneous
+transforms, metres; ``T_a_b`` maps coordinates of frame ``b`` into frame ``a``.
 """
 
 from __future__ import annotations
@@ -21,319 +24,323 @@ import numpy as np
 
 from ..core import data
 from ..core import geometry as geo
-from ..core.trajectory import Trajectory
-from ..evaluation import AssociationConfig, associate, ate, relative_errors
 from ..io import open_recording
-from ..odometry import DiffDriveParams, odometry_from_joints
+from ..sim.world import load_world
 from .exercise import Exercise, letter, letter_hint
 
+#: the notebook's synthetic captures
+FRAMES = 40  # frames per capture
+HEIGHT = 0.16  # camera above the floor, metres
+CENTRE = (2.4, 1.8)  # where the robot turns on the spot, metres
+BOX = (0.7, 0.7, 5.0 - 0.7, 4.0 - 0.7)  # the drive: a rectangle 0.7 m inside the outer walls, metres
+NOISE_PX = 0.2  # corner noise, pixels
 
-def _path(stamps: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """``(N, 3)`` SE(2) poses ``[x, y, yaw]`` of a robot driving a wavy loop (metres, radians)."""
-    s = stamps / stamps[-1]
-    x = 2.0 * np.cos(2 * np.pi * s) + 0.2 * np.sin(6 * np.pi * s + rng.uniform(0, 1))
-    y = 1.5 * np.sin(2 * np.pi * s)
-    yaw = np.unwrap(np.arctan2(np.gradient(y), np.gradient(x)))
-    return np.column_stack([x, y, yaw])
-
-
-# --------------------------------------------------------------------------- 11.1 the ATE after the fit
-def _ate_case(seed: int):
-    """An estimate (odometry-like: rotated, shifted, drifting, noisy) and its reference, same stamps."""
-    rng = np.random.default_rng(seed)
-    t = np.linspace(0.0, 60.0, 400)
-    ref = _path(t, rng)
-    est = (
-        ref
-        + np.column_stack([0.002 * t, -0.001 * t, 0.0005 * t])
-        + rng.normal(0, [0.01, 0.01, 0.002], (400, 3))
-    )
-    offset = np.array([1.3, -0.4, rng.uniform(-np.pi, np.pi)])  # the estimate's own (odom) frame
-    est = np.array([geo.compose(offset, p) for p in est])
-    return (
-        Trajectory.from_se2(t, est, frame_id="odom", name="estimate"),
-        Trajectory.from_se2(t, ref, frame_id="map", name="reference"),
-    )
+#: focal lengths (pixels) of exercise 10.2: the D435's lens and a wider one
+D435_FX = 611.6
+WIDE_FX = 400.0
 
 
-def solution_ate_rmse(est_xyz, ref_xyz, R, t):
-    aligned = est_xyz @ R.T + t
-    return float(np.sqrt(np.mean(np.sum((ref_xyz - aligned) ** 2, axis=1))))
+@lru_cache(maxsize=1)
+def _room():
+    """The true marker layout of ``worlds/room.yaml`` and the camera of the bundled recordings."""
+    from ..camera import CameraModel  # cv2: slow to import
+    from ..marker_slam import true_map  # cv2, scipy: slow to import
+
+    truth = true_map(load_world(data.path("worlds/room.yaml")))
+    camera = CameraModel.from_camera_info(open_recording(data.path("bags/room_spin")).camera())
+    return truth, camera
 
 
-def check_ate_rmse(fn):
-    for seed in (111, 112):
-        est, ref = _ate_case(seed)
-        res = ate(est, ref)
-        R, t = res.alignment.R, res.alignment.t
-        got = float(np.asarray(fn(est.positions.copy(), ref.positions.copy(), R.copy(), t.copy())))
-        if np.isclose(got, res.rmse, rtol=1e-9, atol=1e-12):
-            continue
-        aligned = est.positions @ R.T + t
-        err = np.linalg.norm(ref.positions - aligned, axis=1)
-        if np.isclose(got, err.mean(), rtol=1e-6):
-            return (
-                False,
-                "that is the mean of the errors; the RMSE is the square root of the mean of their squares.",
-            )
-        raw = np.linalg.norm(ref.positions - est.positions, axis=1)
-        if np.isclose(got, np.sqrt(np.mean(raw**2)), rtol=1e-6):
-            return False, (
-                "the estimate is still in its own frame: apply the fit (R, t) to its positions before "
-                "comparing them with the reference."
-            )
-        wrong = np.linalg.norm(ref.positions - (est.positions @ R + t), axis=1)
-        if np.isclose(got, np.sqrt(np.mean(wrong**2)), rtol=1e-6):
-            return (
-                False,
-                "the rotation is applied the wrong way: each row p is a point, and R p as a row is p @ R.T.",
-            )
-        back = np.linalg.norm((ref.positions @ R.T + t) - est.positions, axis=1)
-        if np.isclose(got, np.sqrt(np.mean(back**2)), rtol=1e-6):
-            return False, "the fit moves the estimate onto the reference, not the other way round."
-        return False, (
-            f"{got:.4f} m, the kit finds {res.rmse:.4f} m: move each estimated position with R and t, "
-            "take its distance to the reference position, then the root of the mean square."
-        )
-    return True, "the ATE RMSE: the position error left after the best rigid fit, root mean square."
+def _sightings(layout, poses, camera):
+    """The notebook's synthetic sightings of ``layout`` from camera poses ``(F, 4, 4)`` (seed 0)."""
+    from ..marker_slam.synthetic import SyntheticConfig, synthetic_observations  # cv2, scipy: slow to import
+
+    config = SyntheticConfig(noise_px=NOISE_PX)
+    return synthetic_observations(layout, poses, camera, rng=np.random.default_rng(0), config=config)
 
 
-def _wrong_ate_mean(est_xyz, ref_xyz, R, t):
-    return float(np.mean(np.linalg.norm(ref_xyz - (est_xyz @ R.T + t), axis=1)))
-
-
-def _wrong_ate_unaligned(est_xyz, ref_xyz, R, t):
-    return float(np.sqrt(np.mean(np.sum((ref_xyz - est_xyz) ** 2, axis=1))))
-
-
-def _wrong_ate_untransposed(est_xyz, ref_xyz, R, t):
-    return float(np.sqrt(np.mean(np.sum((ref_xyz - (est_xyz @ R + t)) ** 2, axis=1))))
-
-
-# --------------------------------------------------------------------------- 11.2 one relative pose error
-def solution_relative_error(P_i, P_j, Q_i, Q_j):
-    P_rel = np.linalg.inv(P_i) @ P_j
-    Q_rel = np.linalg.inv(Q_i) @ Q_j
-    E = np.linalg.inv(Q_rel) @ P_rel
-    angle = np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2, -1.0, 1.0))
-    return float(np.linalg.norm(E[:3, 3])), float(np.degrees(angle))
-
-
-def _rpe_cases():
-    """Pairs of true poses ``Q`` and estimates ``P`` in another frame, with a small error in the motion."""
-    rng = np.random.default_rng(112)
-    t = np.linspace(0.0, 60.0, 200)
-    Q = np.array([geo.transform_from_se2(p) for p in _path(t, rng)])
-    offset = geo.transform_from_se2([0.8, -2.0, 1.9])  # the estimate lives in its own frame
-    drift = np.array([geo.transform_from_se2([0.003 * k, 0.001 * k, 0.002 * k]) for k in range(200)])
-    P = offset @ Q @ drift
-    P[:, :3, :3] = P[:, :3, :3] @ geo.rpy_to_matrix(0.01, -0.02, 0.0)  # a slight tilt, for a 3-D rotation
-    pairs = np.column_stack([np.arange(0, 180, 7), np.arange(0, 180, 7) + rng.integers(3, 20, 26)])
-    return P, Q, pairs
-
-
-def check_relative_error(fn):
-    P, Q, pairs = _rpe_cases()
-    want_t, want_r = relative_errors(P, Q, pairs)
-    for (i, j), wt, wr in zip(pairs, want_t, want_r):
-        got = np.asarray(fn(P[i].copy(), P[j].copy(), Q[i].copy(), Q[j].copy()), dtype=float).reshape(-1)
-        if got.shape != (2,):
-            return (
-                False,
-                "return two numbers: the translation error (metres) and the rotation error (degrees).",
-            )
-        gt_, gr = got
-        if np.isclose(gt_, wt, atol=1e-9) and np.isclose(gr, wr, atol=1e-6):
-            continue
-        world = np.linalg.norm((P[j][:3, 3] - P[i][:3, 3]) - (Q[j][:3, 3] - Q[i][:3, 3]))
-        if np.isclose(gt_, world, atol=1e-9):
-            return False, (
-                "you compared the displacements in the trajectories' own frames, which differ here: "
-                "compare the motions instead, each seen from its own start pose (P_i⁻¹ P_j and Q_i⁻¹ Q_j)."
-            )
-        if np.isclose(gt_, wt, atol=1e-9) and np.isclose(gr, np.radians(wr), atol=1e-8):
-            return False, "the translation is right; give the rotation error in degrees."
-        if np.isclose(gt_, wt, atol=1e-9):
-            return (
-                False,
-                "the translation is right, the rotation is not: the angle of E's rotation, arccos((tr R − 1) / 2).",
-            )
-        return False, (
-            "not the error of the relative motion yet: E = (Q_i⁻¹ Q_j)⁻¹ (P_i⁻¹ P_j) — undo the true motion, "
-            "then apply the estimated one; its translation's length and rotation angle are the errors."
-        )
-    return True, "the RPE of one pair: no fit needed, since each motion is seen from its own start."
-
-
-def _yaw(T: np.ndarray) -> float:
-    return float(np.arctan2(T[1, 0], T[0, 0]))
-
-
-def _wrong_rpe_world(P_i, P_j, Q_i, Q_j):
-    trans = np.linalg.norm((P_j[:3, 3] - P_i[:3, 3]) - (Q_j[:3, 3] - Q_i[:3, 3]))
-    dyaw = geo.wrap_angle((_yaw(P_j) - _yaw(P_i)) - (_yaw(Q_j) - _yaw(Q_i)))
-    return float(trans), float(np.degrees(abs(dyaw)))
-
-
-def _wrong_rpe_radians(P_i, P_j, Q_i, Q_j):
-    trans, deg = solution_relative_error(P_i, P_j, Q_i, Q_j)
-    return trans, float(np.radians(deg))
-
-
-def _wrong_rpe_not_inverted(P_i, P_j, Q_i, Q_j):
-    E = (np.linalg.inv(Q_i) @ Q_j) @ (np.linalg.inv(P_i) @ P_j)
-    angle = np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2, -1.0, 1.0))
-    return float(np.linalg.norm(E[:3, 3])), float(np.degrees(angle))
-
-
-# --------------------------------------------------------------------------- 11.3 what the gyro buys
-#: the choices of 11.3: the wheel odometry's ATE divided by the gyro-fused odometry's
-GYRO_CHOICES = {
-    "A": "about the same (less than 1.5 times smaller)",
-    "B": "several times smaller (1.5 to 20 times)",
-    "C": "more than 20 times smaller",
+# --------------------------------------------------------------------------- 10.1 which capture
+#: the choices of 10.1
+CAPTURE_CHOICES = {
+    "A": "the 360° turn in the middle",
+    "B": "the drive along the walls, facing them",
+    "C": "about the same (within a factor of two)",
 }
 
 
 @lru_cache(maxsize=1)
-def odometry_ates() -> tuple[float, float]:
-    """ATE RMSE (metres) on ``bags/room_loop`` of the wheel odometry and of the gyro-fused odometry.
+def chained_map_errors() -> dict[str, float]:
+    """Position RMSE (metres) of the report's chained map for the captures ``"A"`` and ``"B"`` of 10.1.
 
-    Both with the nominal :class:`~lego_slam.odometry.DiffDriveParams`, scored with
-    :func:`lego_slam.evaluation.ate` (SE(3) fit), as in the notebook's table.
+    The captures of notebook 11, section 1: the turn in the middle
+    (:func:`~lego_slam.marker_slam.synthetic.spin_path`) and the drive facing the
+    walls (:func:`~lego_slam.marker_slam.synthetic.wall_path` with ``look="wall"``),
+    mapped by :func:`~lego_slam.marker_slam.baseline_map` and scored with
+    :func:`~lego_slam.marker_slam.map_error`.
     """
-    from ..slam.pipeline import wheel_gyro_odometry  # scipy: slow to import
+    from ..marker_slam import baseline_map, map_error  # cv2, scipy: slow to import
+    from ..marker_slam.synthetic import spin_path, wall_path  # cv2, scipy: slow to import
 
-    rec = open_recording(data.path("bags/room_loop"))
-    params = DiffDriveParams()
-    wheel = odometry_from_joints(rec.joints(), params)
-    fused = wheel_gyro_odometry(rec, params=params)
-    return ate(wheel, rec.ground_truth).rmse, ate(fused, rec.ground_truth).rmse
-
-
-def gyro_gain() -> str:
-    """The choice of 11.3 from the ratio of the two ATEs of :func:`odometry_ates`."""
-    wheel, fused = odometry_ates()
-    ratio = wheel / fused
-    return "A" if ratio < 1.5 else ("B" if ratio <= 20 else "C")
+    truth, camera = _room()
+    paths = {
+        "A": spin_path(FRAMES, CENTRE, height=HEIGHT),
+        "B": wall_path(FRAMES, BOX, height=HEIGHT, look="wall"),
+    }
+    return {
+        k: float(map_error(baseline_map(_sightings(truth, P, camera)).map, truth).position_rmse)
+        for k, P in paths.items()
+    }
 
 
-def check_gyro(answer):
-    choice = letter(answer, GYRO_CHOICES)
+def better_capture() -> str:
+    """The choice of 10.1: ``"A"`` or ``"B"`` when one error is less than half the other, else ``"C"``."""
+    e = chained_map_errors()
+    if e["A"] < e["B"] / 2:
+        return "A"
+    if e["B"] < e["A"] / 2:
+        return "B"
+    return "C"
+
+
+def check_capture(answer):
+    choice = letter(answer, CAPTURE_CHOICES)
     if choice is None:
-        return False, letter_hint(GYRO_CHOICES, answer)
-    if choice == gyro_gain():
+        return False, letter_hint(CAPTURE_CHOICES, answer)
+    if choice == better_capture():
         return True, (
-            "a heading error turns every metre driven afterwards into a sideways error; the gyro removes "
-            "most of it, and what remains is the wheels' distance scale."
+            "from 70 cm each marker's own pose is good, so every hand-over passes on little error; "
+            "from the middle each one passes on the orientation error of a marker 2 m away."
         )
     return False, (
-        f"not {GYRO_CHOICES[choice]}: which of the wheels' two errors grows faster along a 12 m loop — "
-        "a distance off by a percent or two, or a heading that picks up an error at every turn? "
-        "And which of the two does the gyro replace?"
+        f"not {CAPTURE_CHOICES[choice]}: the chained map is only as good as the single-marker poses it "
+        "chains — how far away are the markers in each capture, and what does a small orientation error "
+        "of the reference marker do to a marker placed through it?"
     )
 
 
-# --------------------------------------------------------------------------- 11.4 comparing at the wrong times
-def position_errors_with_a_bug(est_t, est_xy, ref_t, ref_xy):
-    """Distance (metres) between each estimated position and the true one (it has a bug).
-
-    ``est_t`` (N,) and ``ref_t`` (M,) are stamps in seconds, ``est_xy`` (N, 2) and
-    ``ref_xy`` (M, 2) positions in the same frame, metres.
-    """
-    n = min(len(est_t), len(ref_t))
-    return np.linalg.norm(est_xy[:n] - ref_xy[:n], axis=1)
+# --------------------------------------------------------------------------- 10.2 a wider lens
+#: the choices of 10.2: markers per frame with the wide lens, compared with the D435's
+LENS_CHOICES = {
+    "A": "about as many (less than 1.2 times)",
+    "B": "about one and a half times as many (1.2 to 2.2 times)",
+    "C": "about three times as many (more than 2.2 times)",
+}
 
 
-def solution_position_errors(est_t, est_xy, ref_t, ref_xy):
-    true_xy = np.column_stack([np.interp(est_t, ref_t, ref_xy[:, 0]), np.interp(est_t, ref_t, ref_xy[:, 1])])
-    return np.linalg.norm(est_xy - true_xy, axis=1)
+@lru_cache(maxsize=2)
+def markers_per_frame(fx: float) -> float:
+    """Mean markers per frame of the notebook's synthetic turn through an undistorted lens of focal length ``fx`` (pixels)."""
+    from ..camera import CameraModel  # cv2: slow to import
+    from ..marker_slam.synthetic import spin_path  # cv2, scipy: slow to import
+
+    truth, camera = _room()
+    K = camera.K.copy()
+    K[0, 0] = K[1, 1] = fx
+    lens = CameraModel(K, camera.D * 0, camera.width, camera.height)
+    obs = _sightings(truth, spin_path(FRAMES, CENTRE, height=HEIGHT), lens)
+    return float(np.bincount(obs.frame, minlength=FRAMES).mean())
 
 
-def _times_case():
-    """A reference at 50 Hz and an estimate at an uneven 9–11 Hz inside its span, a few cm off."""
-    rng = np.random.default_rng(114)
-    ref_t = np.arange(0.0, 30.0, 0.02)
-    est_t = 0.013 + np.cumsum(rng.uniform(0.09, 0.11, 280))
-    est_t = est_t[est_t < ref_t[-1]]
-    ref = _path(ref_t, rng)
-    true_at_est = np.column_stack([np.interp(est_t, ref_t, ref[:, k]) for k in range(3)])
-    est = true_at_est + rng.normal(0.0, [0.02, 0.02, 0.0], true_at_est.shape)
-    return (
-        Trajectory.from_se2(est_t, est, name="estimate"),
-        Trajectory.from_se2(ref_t, ref, name="reference"),
+def wider_lens() -> str:
+    """The choice of 10.2 from the ratio of markers per frame, ``WIDE_FX`` against ``D435_FX``."""
+    ratio = markers_per_frame(WIDE_FX) / markers_per_frame(D435_FX)
+    return "A" if ratio < 1.2 else ("B" if ratio < 2.2 else "C")
+
+
+def check_lens(answer):
+    choice = letter(answer, LENS_CHOICES)
+    if choice is None:
+        return False, letter_hint(LENS_CHOICES, answer)
+    if choice == wider_lens():
+        return True, (
+            "the frame takes in a wider stretch of wall, so more markers at once — "
+            "each of them smaller in the image."
+        )
+    return False, (
+        f"not {LENS_CHOICES[choice]}: from the middle of the room the walls are about 2 m away; "
+        "how wide is the stretch of wall a 55° and a 77° lens take in at that distance "
+        "(half of it is distance × tan(half the angle))?"
     )
 
 
-def check_position_errors(fn):
-    est, ref = _times_case()
-    got = np.asarray(
-        fn(est.stamps.copy(), est.positions[:, :2].copy(), ref.stamps.copy(), ref.positions[:, :2].copy()),
-        dtype=float,
-    ).reshape(-1)
-    if got.shape != (len(est),):
-        return False, f"return one error per estimated pose, {len(est)} of them; yours has {got.size}."
-    want = ate(est, ref, align="none").errors  # the reference interpolated at the estimate's stamps
-    if np.allclose(got, want, atol=1e-9):
+# --------------------------------------------------------------------------- 10.3 the robot from the camera
+def _random_pose(rng: np.random.Generator, reach: float) -> np.ndarray:
+    """A (4, 4) pose with any orientation and a position within ``reach`` metres."""
+    roll, pitch, yaw = rng.uniform(-np.pi, np.pi, 3)
+    return geo.make_transform(geo.rpy_to_matrix(roll, pitch * 0.5, yaw), rng.uniform(-reach, reach, 3))
+
+
+def _robot_mount() -> np.ndarray:
+    """A camera mount like the robot's: the optical frame (z forward, x right, y down) 7 cm ahead, 16 cm up."""
+    R = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])  # optical axes in base_link
+    return geo.make_transform(R, [0.07, 0.0, 0.16])
+
+
+def solution_base_from_camera(T_map_cam, T_base_cam):
+    return T_map_cam @ np.linalg.inv(T_base_cam)
+
+
+def _kit_base(T_map_cam: np.ndarray, T_base_cam: np.ndarray) -> np.ndarray:
+    """``T_map_base`` of every frame as :class:`~lego_slam.marker_slam.Localization` computes it."""
+    from ..marker_slam import Localization  # cv2, scipy: slow to import
+
+    F = len(T_map_cam)
+    loc = Localization(
+        np.arange(F, dtype=float),
+        T_map_cam,
+        np.ones(F, dtype=int),
+        np.zeros(F),
+        np.zeros(0, bool),
+        T_base_cam,
+    )
+    return loc.base_trajectory().matrices
+
+
+def check_base_from_camera(fn):
+    rng = np.random.default_rng(10)
+    T_map_cam = np.array([_random_pose(rng, 3.0) for _ in range(25)])
+    for mount in (_robot_mount(), _random_pose(rng, 0.3), _random_pose(rng, 0.3)):
+        got = np.asarray(fn(T_map_cam.copy(), mount.copy()), dtype=float)
+        if got.shape != T_map_cam.shape:
+            return False, f"return one (4, 4) pose per frame, shape {T_map_cam.shape}; yours is {got.shape}."
+        want = _kit_base(T_map_cam, mount)
+        if np.allclose(got, want, atol=1e-8):
+            continue
+        inv = geo.invert_transform(mount)
+        if np.allclose(got, T_map_cam @ mount, atol=1e-8):
+            return False, (
+                "T_base_cam takes camera coordinates into base_link; you need the opposite direction, "
+                "from base_link to the camera, to continue the chain map ← camera ← base_link."
+            )
+        if np.allclose(got, inv @ T_map_cam, atol=1e-8) or np.allclose(got, mount @ T_map_cam, atol=1e-8):
+            return False, (
+                "the mount is on the wrong side: T_map_cam must come first (map ← camera), "
+                "then the step from the camera to base_link."
+            )
         return (
-            True,
-            "each estimated pose against the truth at the same time: interpolated between two samples.",
+            False,
+            "not T_map_base yet: chain map ← camera ← base_link so that neighbouring subscripts meet.",
         )
-    a = associate(est, ref, AssociationConfig(method="nearest"))
-    if len(a) == len(est) and np.allclose(
-        got, np.linalg.norm(a.est.positions - a.ref.positions, axis=1), atol=1e-9
-    ):
-        return True, (
-            "each estimated pose against the nearest true pose in time — fine at 50 Hz; "
-            "the kit interpolates between the two samples around it."
-        )
-    buggy = position_errors_with_a_bug(est.stamps, est.positions[:, :2], ref.stamps, ref.positions[:, :2])
-    if np.allclose(got, buggy, atol=1e-9):
-        return False, (
-            "still pose k against pose k: the estimate has about 10 poses a second, the truth 50 — "
-            "look at est_t and ref_t for the same index."
-        )
-    return False, (
-        "not the errors at matching times yet: for each estimated pose, find where the truth was at that "
-        "pose's stamp (between the two true samples around it), then take the distance."
+    return (
+        True,
+        "T_map_base = T_map_cam · inv(T_base_cam): from the camera's pose, one mount back to the robot.",
     )
 
 
-def _wrong_times_every_fifth(est_t, est_xy, ref_t, ref_xy):
-    return np.linalg.norm(est_xy - ref_xy[::5][: len(est_xy)], axis=1)
+def _wrong_base_no_inverse(T_map_cam, T_base_cam):
+    return T_map_cam @ T_base_cam
+
+
+def _wrong_base_left(T_map_cam, T_base_cam):
+    return np.linalg.inv(T_base_cam) @ T_map_cam
+
+
+# --------------------------------------------------------------------------- 10.4 errors of two metres
+def base_errors_with_a_bug(T_map_cam, T_base_cam, T_world_base):
+    """Position error (metres) of each localised base_link against the true one (it has a bug).
+
+    ``T_map_cam`` (F, 4, 4) are the located camera poses, ``T_base_cam`` (4, 4) the
+    mount, ``T_world_base`` (F, 4, 4) the true base_link poses at the same times.
+    """
+    T_map_base = T_map_cam @ np.linalg.inv(T_base_cam)
+    return np.linalg.norm(T_map_base[:, :3, 3] - T_world_base[:, :3, 3], axis=1)
+
+
+def solution_base_errors(T_map_cam, T_base_cam, T_world_base, T_world_map):
+    T_world_est = T_world_map @ T_map_cam @ np.linalg.inv(T_base_cam)
+    return np.linalg.norm(T_world_est[:, :3, 3] - T_world_base[:, :3, 3], axis=1)
+
+
+def _errors_case(rng: np.random.Generator):
+    """Located cameras in a map whose frame is a marker's on a wall, the truth in the world, a few cm off."""
+    T_world_map = geo.make_transform(
+        geo.rpy_to_matrix(np.pi / 2, 0.0, rng.uniform(-np.pi, np.pi)), [4.2, 0.0, 0.2]
+    )
+    T_map_cam = np.array([_random_pose(rng, 3.0) for _ in range(30)])
+    mount = _robot_mount()
+    T_world_base = T_world_map @ _kit_base(T_map_cam, mount)
+    T_world_base[:, :3, 3] += rng.normal(0.0, 0.03, (30, 3))  # the localisation's error
+    return T_map_cam, mount, T_world_base, T_world_map
+
+
+def check_base_errors(fn):
+    rng = np.random.default_rng(104)
+    for _ in range(3):
+        T_map_cam, mount, T_world_base, T_world_map = _errors_case(rng)
+        args = (T_map_cam.copy(), mount.copy(), T_world_base.copy(), T_world_map.copy())
+        got = np.asarray(fn(*args), dtype=float).reshape(-1)
+        est = T_world_map @ _kit_base(T_map_cam, mount)
+        want = np.linalg.norm(est[:, :3, 3] - T_world_base[:, :3, 3], axis=1)
+        if got.shape != want.shape:
+            return False, f"return one error (metres) per frame, shape {want.shape}; yours is {got.shape}."
+        if np.allclose(got, want, atol=1e-9):
+            continue
+        if np.allclose(got, base_errors_with_a_bug(T_map_cam, mount, T_world_base), atol=1e-9):
+            return False, (
+                "these are still the buggy errors: the located poses are in the map's frame (its first "
+                "marker's), the truth in the world's — bring them into one frame before subtracting."
+            )
+        T_map_base = _kit_base(T_map_cam, mount)
+        wrong_side = T_map_base @ T_world_map
+        backwards = geo.invert_transform(T_world_map) @ T_map_base
+        for T in (wrong_side, backwards):
+            if np.allclose(got, np.linalg.norm(T[:, :3, 3] - T_world_base[:, :3, 3], axis=1), atol=1e-9):
+                return False, (
+                    "the map's frame is used, but not the right way: T_world_map takes map coordinates "
+                    "into the world, so chain world ← map ← base_link."
+                )
+        return False, (
+            "not the errors yet: move each located base_link into the world (world ← map ← camera ← "
+            "base_link), then take the distance to the true position."
+        )
+    return True, "errors are only meaningful between poses in the same frame: here the world's."
+
+
+def _wrong_errors_no_alignment(T_map_cam, T_base_cam, T_world_base, T_world_map):
+    return base_errors_with_a_bug(T_map_cam, T_base_cam, T_world_base)
+
+
+def _wrong_errors_right_side(T_map_cam, T_base_cam, T_world_base, T_world_map):
+    T = T_map_cam @ np.linalg.inv(T_base_cam) @ T_world_map
+    return np.linalg.norm(T[:, :3, 3] - T_world_base[:, :3, 3], axis=1)
+
+
+def _wrong_errors_inverse(T_map_cam, T_base_cam, T_world_base, T_world_map):
+    T = np.linalg.inv(T_world_map) @ T_map_cam @ np.linalg.inv(T_base_cam)
+    return np.linalg.norm(T[:, :3, 3] - T_world_base[:, :3, 3], axis=1)
 
 
 EXERCISES = [
     Exercise(
         "11.1",
-        "the ATE after the fit",
-        "implement",
-        check_ate_rmse,
-        solution_ate_rmse,
-        (_wrong_ate_mean, _wrong_ate_unaligned, _wrong_ate_untransposed),
-    ),
-    Exercise(
-        "11.2",
-        "the error of one relative motion",
-        "implement",
-        check_relative_error,
-        solution_relative_error,
-        (_wrong_rpe_world, _wrong_rpe_radians, _wrong_rpe_not_inverted),
-    ),
-    Exercise(
-        "11.3",
-        "what the gyro buys",
+        "which capture makes the better chained map?",
         "predict",
-        check_gyro,
+        check_capture,
         "B",
         ("A", "C"),
     ),
     Exercise(
+        "11.2",
+        "a wider lens",
+        "predict",
+        check_lens,
+        "B",
+        ("A", "C"),
+    ),
+    Exercise(
+        "11.3",
+        "the robot from the camera",
+        "implement",
+        check_base_from_camera,
+        solution_base_from_camera,
+        (_wrong_base_no_inverse, _wrong_base_left),
+    ),
+    Exercise(
         "11.4",
-        "errors at the wrong times",
+        "errors of metres",
         "find the bug",
-        check_position_errors,
-        solution_position_errors,
-        (position_errors_with_a_bug, _wrong_times_every_fifth),
+        check_base_errors,
+        solution_base_errors,
+        (_wrong_errors_no_alignment, _wrong_errors_right_side, _wrong_errors_inverse),
     ),
 ]

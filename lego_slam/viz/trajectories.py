@@ -14,6 +14,7 @@ from ..core import geometry as geo
 from ..core.trajectory import Trajectory
 from ..evaluation.alignment import fit_alignment
 from ..evaluation.association import associate
+from .style import COLOURS, colours_of
 
 
 def _axes(ax=None, figsize=(6.0, 5.0)):
@@ -44,13 +45,22 @@ def plot_trajectories(
     """
     fig, ax = _axes(ax)
     if reference is not None:
-        ax.plot(*reference.positions[:, :2].T, "k-", lw=2, label=reference.name or "reference")
+        ax.plot(
+            *reference.positions[:, :2].T,
+            "-",
+            color=COLOURS["truth"],
+            lw=2,
+            label=reference.name or "reference",
+        )
+    colours = colours_of([est.name for est in estimates])
     for k, est in enumerate(estimates):
         shown = est
         if reference is not None and align not in (None, "none"):
             a = associate(est, reference)
             shown = fit_alignment(a.est, a.ref, align).apply(est)
-        ax.plot(*shown.positions[:, :2].T, "-", lw=1.2, label=est.name or f"estimate {k + 1}")
+        ax.plot(
+            *shown.positions[:, :2].T, "-", lw=1.2, color=colours[k], label=est.name or f"estimate {k + 1}"
+        )
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -64,8 +74,8 @@ def plot_trajectories(
 def plot_errors_over_time(results: Sequence, *, ax=None, ylabel: str = "ATE [m]"):
     """Per-pose ATE (``ATEResult.stamps`` vs ``.errors``) of several results, one line each."""
     fig, ax = _axes(ax, (7.0, 3.5))
-    for r in results:
-        ax.plot(r.stamps - r.stamps[0], r.errors, label=r.name or "estimate")
+    for r, colour in zip(results, colours_of([r.name for r in results]), strict=True):
+        ax.plot(r.stamps - r.stamps[0], r.errors, color=colour, label=r.name or "estimate")
     ax.set_xlabel("time [s]")
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
@@ -78,8 +88,10 @@ def plot_relation_errors(results: Sequence, *, bins: int = 50, ax=None):
     fig, ax = _axes(ax, (6.0, 3.5))
     hi = max(float(np.max(r.errors)) for r in results)
     edges = np.linspace(0.0, hi, bins + 1)
-    for r in results:
-        ax.hist(r.errors, bins=edges, histtype="step", label=f"{r.name}: {r.trans_mean:.3f} m mean")
+    for r, colour in zip(results, colours_of([r.name for r in results]), strict=True):
+        ax.hist(
+            r.errors, bins=edges, histtype="step", color=colour, label=f"{r.name}: {r.trans_mean:.3f} m mean"
+        )
     ax.set_xlabel("translational relation error [m]")
     ax.set_ylabel("relations")
     ax.legend(loc="best", fontsize="small")
