@@ -48,25 +48,30 @@ def plot_coverage(views: Sequence, size: tuple[int, int], *, outliers: Sequence 
         ] = True
     ax.imshow(~hit, extent=(0, w, h, 0), cmap="Reds", vmin=0, vmax=3, alpha=0.6, interpolation="nearest")
     import matplotlib  # matplotlib: slow to import
+    from matplotlib.patches import Patch  # matplotlib: slow to import
 
     cmap = matplotlib.colormaps["viridis"]
     for k, v in enumerate(views):
         p = v.image_points
+        ax.plot(p[:, 0], p[:, 1], ".", ms=3, color=cmap(k / max(1, len(views) - 1)))
+    handles = [
         ax.plot(
-            p[:, 0],
-            p[:, 1],
+            [],
+            [],
             ".",
-            ms=3,
-            color=cmap(k / max(1, len(views) - 1)),
-            label=v.name if k < 12 else None,
-        )
+            ms=6,
+            color=cmap(0.5),
+            label=f"a detected corner ({len(views)} views, one colour each)",
+        )[0],
+        Patch(color=matplotlib.colormaps["Reds"](1 / 3), alpha=0.6, label="cell without any corner"),
+    ]
     for v in outliers:
-        ax.plot(
-            v.image_points[:, 0], v.image_points[:, 1], "x", ms=3, color="0.4", label=f"{v.name} (rejected)"
-        )
-    ax.set(xlim=(0, w), ylim=(h, 0), aspect="equal", xlabel="u (px)", ylabel="v (px)")
+        (line,) = ax.plot(v.image_points[:, 0], v.image_points[:, 1], "x", ms=3, color="0.4")
+        line.set_label(f"{v.name} (rejected)")
+        handles.append(line)
+    ax.set(xlim=(0, w), ylim=(h, 0), aspect="equal", xlabel="u [px]", ylabel="v [px]")
     ax.set_title(f"corner coverage: {100 * coverage(views, size, grid):.0f} % of {gx}x{gy} cells")
-    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.6)
+    ax.legend(handles=handles, fontsize=8, loc="upper left", bbox_to_anchor=(0.0, -0.15))
     return fig
 
 
@@ -81,8 +86,8 @@ def plot_view_errors(result, ax=None):
         vals = [float(result.rejected[n].split("RMS error ")[1].split(" px")[0]) for n in rej]
         ax.bar(rej, vals, color="0.6", label="rejected")
     ax.axhline(result.rms, color="k", lw=1, ls="--", label=f"overall RMS {result.rms:.3f} px")
-    ax.set(ylabel="RMS reprojection error (px)")
-    ax.tick_params(axis="x", rotation=60, labelsize=7)
+    ax.set(ylabel="RMS reprojection error [px]")
+    ax.tick_params(axis="x", rotation=60, labelsize=8)
     ax.legend(fontsize=8)
     return fig
 
@@ -176,8 +181,8 @@ def plot_distortion_field(camera, *, step: int = 40, ax=None):
     d = distorted - ideal
     mag = np.hypot(d[:, 0], d[:, 1])
     q = ax.quiver(ideal[:, 0], ideal[:, 1], d[:, 0], d[:, 1], mag, angles="xy", scale_units="xy", scale=0.2)
-    fig.colorbar(q, ax=ax, label="displacement (px)")
-    ax.set(xlim=(0, camera.width), ylim=(camera.height, 0), aspect="equal", xlabel="u (px)", ylabel="v (px)")
+    fig.colorbar(q, ax=ax, label="displacement [px]")
+    ax.set(xlim=(0, camera.width), ylim=(camera.height, 0), aspect="equal", xlabel="u [px]", ylabel="v [px]")
     ax.set_title(f"lens distortion ({camera.distortion_model}), arrows x5; max {mag.max():.1f} px")
     return fig
 
