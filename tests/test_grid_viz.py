@@ -47,10 +47,26 @@ def test_map_slider_widget():
     pytest.importorskip("ipywidgets")
     hist = [(10.0 + k, OCC) for k in range(5)]
     w = map_slider(hist, SPEC, path=(np.array([10.0, 12.0]), np.array([[1.2, -0.8], [2.5, 0.2]])))
-    slider = w.children[0]
-    assert slider.max == 4 and slider.value == 4
+    slider, out = w.children
+    assert (slider.min, slider.max, slider.value) == (1, 5, 5)  # counts snapshots from 1, as the title does
     slider.value = 1  # redraws without error
     assert slider.value == 1
+
+
+def test_map_slider_titles_time_and_legend(monkeypatch):
+    pytest.importorskip("ipywidgets")
+    import lego_slam.viz.grid as grid_viz
+
+    drawn = []
+    monkeypatch.setattr("IPython.display.display", lambda fig: drawn.append(fig))
+    hist = [(10.0 + k, OCC) for k in range(5)]
+    w = grid_viz.map_slider(hist, SPEC, path=(np.array([9.0, 12.0]), np.array([[1.2, -0.8], [2.5, 0.2]])))
+    ax = drawn[-1].axes[0]
+    assert ax.get_title() == "snapshot 5/5: the map at t = 5.0 s"  # from the path's first stamp
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["free (p < 0.35)", "unknown", "occupied (p > 0.8)", "robot path so far"]
+    w.children[0].value = 1
+    assert drawn[-1].axes[0].get_title() == "snapshot 1/5: the map at t = 1.0 s"
 
 
 def test_map_slider_without_ipywidgets_is_the_static_history(monkeypatch):
@@ -60,3 +76,5 @@ def test_map_slider_without_ipywidgets_is_the_static_history(monkeypatch):
     hist = [(10.0 + k, OCC) for k in range(5)]
     fig = map_slider(hist, SPEC)
     assert [a.get_title() for a in fig.axes] == ["t = 0.0 s", "t = 1.0 s", "t = 3.0 s", "t = 4.0 s"]
+    fig = map_slider(hist, SPEC, start=8.0)  # time counted from the start of the recording
+    assert fig.axes[0].get_title() == "t = 2.0 s"

@@ -1,9 +1,11 @@
-"""Exercises of notebook 05 (correspondences): one link per target point, the point-to-line residual, the gate.
+"""Exercises of notebook 05 (correspondences): one link per target point, the point-to-line residual, the gate, the basin.
 
 The checkers build their cases with the kit's own ICP: :func:`lego_slam.icp.core._match`
 gives the correspondences (``correspondence="unique"``, ``method="p2l"``) a
 student's function must reproduce, and :func:`lego_slam.icp.icp` on a scan pair of
-the bundled ``room_loop`` recording decides what a tighter ``max_distance`` does.
+the bundled ``room_loop`` recording decides what a tighter ``max_distance`` does, and
+the ICP explorer's own registration (:func:`lego_slam.viz.icp.explorer_register`)
+from rotated initial guesses where its basin of convergence ends.
 """
 
 from __future__ import annotations
@@ -262,6 +264,68 @@ def check_gate(answer):
     )
 
 
+# --------------------------------------------------------------------------- 05.4 the basin of convergence
+#: the explorer's pair of 05.4: scan BASIN_PAIR + BASIN_GAP onto scan BASIN_PAIR; guesses rotated in BASIN_STEP degrees
+BASIN_PAIR, BASIN_GAP, BASIN_STEP = 200, 5, 5
+
+
+@lru_cache(maxsize=1)
+def basin_edge() -> int:
+    """The smallest initial rotation (degrees, a multiple of ``BASIN_STEP``) from which the explorer misses the pose.
+
+    The explorer's default controls (:data:`lego_slam.viz.icp.EXPLORER_DEFAULTS`)
+    on the ``room_loop`` pair of :data:`BASIN_PAIR`, the initial guess
+    ``[0, 0, yaw]``; "missed" as in the explorer's readout (further than
+    :data:`~lego_slam.viz.icp.FOUND_METRES` or :data:`~lego_slam.viz.icp.FOUND_DEGREES`
+    from the true pose).  180 when every rotation up to 180° finds it.
+    """
+    from ..icp import ICPConfig  # scipy: slow to import
+    from ..icp.scan import scan_points  # scipy: slow to import
+    from ..viz.icp import EXPLORER_DEFAULTS, FOUND_DEGREES, FOUND_METRES, explorer_register  # scipy: slow
+
+    rec = open_recording(data.path("bags/room_loop"))
+    scans = rec.scan()
+    mount = rec.tf.lookup("base_link", scans.frame_id)
+    gt = rec.ground_truth
+    a, b = BASIN_PAIR, BASIN_PAIR + BASIN_GAP
+    gt_at = gt.interpolate(np.clip(scans.stamps[[a, b]], gt.stamps[0], gt.stamps[-1])).se2
+    truth = geo.relative(gt_at[0], gt_at[1])
+    src, dst = scan_points(scans, b, mount=mount), scan_points(scans, a, mount=mount)
+    d = EXPLORER_DEFAULTS
+    cfg = ICPConfig(
+        method=d["method"],
+        correspondence=d["correspondence"],
+        max_distance=d["max_distance"],
+        max_iterations=d["max_iterations"],
+    )
+    for yaw in range(0, 181, BASIN_STEP):
+        r = explorer_register(src, dst, [0.0, 0.0, math.radians(yaw)], cfg)
+        off = np.hypot(*(r.pose[:2] - truth[:2]))
+        turn = math.degrees(abs(geo.wrap_angle(r.pose[2] - truth[2])))
+        if off > FOUND_METRES or turn > FOUND_DEGREES:
+            return yaw
+    return 180
+
+
+def check_basin(answer):
+    try:
+        deg = abs(float(answer))
+    except (TypeError, ValueError):
+        return (
+            False,
+            "answer with a number of degrees, e.g. 25: the first initial rotation at which ICP misses.",
+        )
+    edge = basin_edge()
+    if abs(deg - edge) <= BASIN_STEP:
+        return True, (
+            "beyond a few tens of degrees the nearest neighbours are no longer the true partners, and "
+            "ICP settles in another minimum: a good initial guess (odometry) matters more than any setting."
+        )
+    if deg < edge:
+        return False, f"at {deg:g}° ICP still finds the pose (✔ in the readout): keep dragging to the right."
+    return False, f"at {deg:g}° ICP missed long ago: come back 5° at a time and look for the first ✘."
+
+
 EXERCISES = [
     Exercise(
         "05.1",
@@ -286,5 +350,13 @@ EXERCISES = [
         check_gate,
         "B",
         ("A", "C", "D"),
+    ),
+    Exercise(
+        "05.4",
+        "where does ICP stop converging?",
+        "predict",
+        check_basin,
+        50,
+        (10, 120, "A"),
     ),
 ]

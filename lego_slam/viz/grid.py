@@ -144,13 +144,19 @@ def plot_history(
     n_panels: int = 4,
     box: tuple[float, float, float, float] | None = None,
     panel_size: float = 3.2,
+    start: float | None = None,
 ):
-    """A few snapshots of a map being built (``MapResult.history``), left to right in time."""
+    """A few snapshots of a map being built (``MapResult.history``), left to right in time.
+
+    Each panel is titled with the time of the last scan in it, counted from
+    ``start`` (seconds; default the first snapshot's stamp — pass the first
+    scan's stamp to count from the start of the recording).
+    """
     if not history:
         raise ValueError("plot_history: empty history (build the map with history_every > 0)")
     idx = np.unique(np.linspace(0, len(history) - 1, n_panels).round().astype(int))
     fig = _figure((panel_size * len(idx), panel_size))
-    t0 = history[0][0]
+    t0 = history[0][0] if start is None else start
     for k, i in enumerate(idx):
         ax = fig.add_subplot(1, len(idx), k + 1)
         stamp, occ = history[i]
@@ -159,14 +165,41 @@ def plot_history(
     return fig
 
 
+def _map_legend(ax, path_label: str | None) -> None:
+    """Legend of the cell colours (and of the path, if drawn), outside the axes on the right."""
+    from matplotlib.lines import Line2D  # matplotlib: slow to import
+    from matplotlib.patches import Patch  # matplotlib: slow to import
+
+    handles = [
+        Patch(facecolor="white", edgecolor="0.3", label="free (p < 0.35)"),
+        Patch(facecolor="0.62", edgecolor="0.3", label="unknown"),
+        Patch(facecolor="black", edgecolor="0.3", label="occupied (p > 0.8)"),
+    ]
+    if path_label:
+        handles.append(Line2D([], [], color="tab:orange", lw=1.5, label=path_label))
+    ax.legend(
+        handles=handles,
+        loc="upper left",
+        bbox_to_anchor=(1.02, 1.0),
+        fontsize=9,
+        title_fontsize=9,
+        title="cells",
+    )
+
+
 def map_slider(
     history: Sequence[tuple[float, np.ndarray]],
     spec: GridSpec,
     *,
     path: tuple[np.ndarray, np.ndarray] | None = None,
     box: tuple[float, float, float, float] | None = None,
+    start: float | None = None,
 ):
     """An interactive slider over time showing the map being built.
+
+    The slider counts snapshots from 1, as the title does; the title gives
+    the time of the last scan in the snapshot, counted from ``start``.  A
+    legend explains the cell colours and the path.
 
     Parameters
     ----------
@@ -174,43 +207,55 @@ def map_slider(
         ``MapResult.history``.
     spec : GridSpec
     path : (stamps (N,), positions (N, 2)), optional
-        The robot's path, drawn up to the snapshot's time.
+        The robot's path (seconds, metres), drawn up to the snapshot's time.
     box : (xmin, xmax, ymin, ymax), optional
+    start : float, optional
+        Time zero (seconds): default the path's first stamp, else the first snapshot's.
 
     Returns
     -------
     ipywidgets.Widget, or a matplotlib Figure
         Without ipywidgets :func:`plot_history`'s static snapshots are
         returned instead.  Headless (no front-end, as under ``nbval``) the
-        widget is still built and draws its last snapshot once.
+        widget is still built and draws its last snapshot once.  The widget's
+        ``.children`` are the slider and the output area.
     """
+    if start is None:
+        start = float(np.asarray(path[0])[0]) if path is not None else None
     try:
         import ipywidgets as widgets  # notebooks only
         from IPython.display import display  # notebooks only
     except ImportError:
-        return plot_history(history, spec, box=box)
+        return plot_history(history, spec, box=box, start=start)
     if not history:
         raise ValueError("map_slider: empty history (build the map with history_every > 0)")
-    t0 = history[0][0]
+    t0 = history[0][0] if start is None else start
     out = widgets.Output()
 
-    def show(i: int) -> None:
-        stamp, occ = history[i]
-        fig = _figure((6.0, 5.0))
+    def show(k: int) -> None:
+        stamp, occ = history[k - 1]
+        fig = _figure((7.8, 5.0))
         ax = fig.add_subplot(1, 1, 1)
         p = None
         if path is not None:
             keep = np.asarray(path[0]) <= stamp
             p = np.asarray(path[1])[keep]
-        draw_occupancy(
-            ax, occ, spec, path=p, title=f"t = {stamp - t0:.1f} s, snapshot {i + 1}/{len(history)}"
-        )
+        title = f"snapshot {k}/{len(history)}: the map at t = {stamp - t0:.1f} s"
+        draw_occupancy(ax, occ, spec, path=p, title=title)
+        _map_legend(ax, "robot path so far" if path is not None else None)
         _zoom(ax, box)
         out.clear_output(wait=True)
         with out:
             display(fig)
 
-    slider = widgets.IntSlider(value=len(history) - 1, min=0, max=len(history) - 1, description="snapshot")
+    slider = widgets.IntSlider(
+        value=len(history),
+        min=1,
+        max=len(history),
+        description="snapshot",
+        continuous_update=False,
+        layout=widgets.Layout(width="460px"),
+    )
     slider.observe(lambda change: show(change["new"]), names="value")
     show(slider.value)
     return widgets.VBox([slider, out])

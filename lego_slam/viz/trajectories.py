@@ -14,7 +14,7 @@ from ..core import geometry as geo
 from ..core.trajectory import Trajectory
 from ..evaluation.alignment import fit_alignment
 from ..evaluation.association import associate
-from .style import COLOURS, colours_of
+from .style import COLOURS, colour_of, colours_of
 
 
 def _axes(ax=None, figsize=(6.0, 5.0)):
@@ -71,10 +71,14 @@ def plot_trajectories(
     return fig
 
 
-def plot_errors_over_time(results: Sequence, *, ax=None, ylabel: str = "ATE [m]"):
-    """Per-pose ATE (``ATEResult.stamps`` vs ``.errors``) of several results, one line each."""
+def plot_errors_over_time(results: Sequence, *, ax=None, ylabel: str = "ATE [m]", colours=None):
+    """Per-pose ATE (``ATEResult.stamps`` vs ``.errors``) of several results, one line each.
+
+    ``colours``: one matplotlib colour per result (default: :func:`lego_slam.viz.style.colours_of` of the names).
+    """
     fig, ax = _axes(ax, (7.0, 3.5))
-    for r, colour in zip(results, colours_of([r.name for r in results]), strict=True):
+    colours = colours_of([r.name for r in results]) if colours is None else list(colours)
+    for r, colour in zip(results, colours, strict=True):
         ax.plot(r.stamps - r.stamps[0], r.errors, color=colour, label=r.name or "estimate")
     ax.set_xlabel("time [s]")
     ax.set_ylabel(ylabel)
@@ -119,36 +123,73 @@ def plot_uncertainty(
 ):
     """A planar path ``(N, 3)`` with ``n_sigma`` position ellipses of ``covariances`` ``(N, 3, 3)``.
 
-    ``particles``: optional list of ``(P, 3)`` sample clouds (e.g. from
-    :func:`lego_slam.odometry.motion_model.sample_motion_model_odometry`)
-    drawn as dots — the "banana" distributions.
+    The path takes the colour of its kind (:func:`lego_slam.viz.style.colour_of`
+    of ``label``, odometry's orange by default), the ellipses are dark grey
+    and the particles light grey; a legend names all three. Axes in metres.
+
+    Parameters
+    ----------
+    poses : (N, 3) float
+        ``[x, y, yaw]`` of the mean path, metres and radians.
+    covariances : (N, 3, 3) float
+        Covariance of each pose; its position block gives the ellipses.
+    every : int
+        Draw an ellipse every ``every``-th pose (and at the last one).
+    n_sigma : float
+        Size of the ellipses in standard deviations.
+    particles : list of (P, 3) float, optional
+        Sample clouds (e.g. from :func:`lego_slam.odometry.propagate_particles`)
+        drawn as dots — the "banana" distributions.
+    label : str
+        Name of the path in the legend and the title.
     """
     fig, ax = _axes(ax)
     poses = np.asarray(poses, dtype=float)
-    ax.plot(poses[:, 0], poses[:, 1], "b-", lw=1.2, label=label)
-    for k in range(0, len(poses), max(1, every)):
-        e = covariance_ellipse(poses[k], covariances[k], n_sigma)
-        ax.plot(e[:, 0], e[:, 1], "r-", lw=0.8)
     if particles is not None:
-        for cloud in particles:
+        for k, cloud in enumerate(particles):
             cloud = np.asarray(cloud)
-            ax.plot(cloud[:, 0], cloud[:, 1], ".", ms=1.0, color="0.4", alpha=0.5)
+            ax.plot(
+                cloud[:, 0],
+                cloud[:, 1],
+                ".",
+                ms=1.5,
+                color="0.6",
+                alpha=0.6,
+                label="sampled particles (motion model)" if k == 0 else None,
+            )
+    ax.plot(poses[:, 0], poses[:, 1], "-", color=colour_of(label, COLOURS["odometry"]), lw=1.5, label=label)
+    shown = sorted(set(range(0, len(poses), max(1, every))) | {len(poses) - 1})
+    for n, k in enumerate(shown):
+        e = covariance_ellipse(poses[k], covariances[k], n_sigma)
+        ax.plot(
+            e[:, 0],
+            e[:, 1],
+            "-",
+            color="0.15",
+            lw=0.9,
+            label=f"{n_sigma:g}σ ellipse (linearised)" if n == 0 else None,
+        )
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(True, alpha=0.3)
-    ax.set_title(f"{label}: {n_sigma:g}-sigma position ellipses")
+    ax.legend(loc="best", fontsize="small", markerscale=6)
+    ax.set_title(f"{label}: {n_sigma:g}σ position uncertainty")
     return fig
 
 
-def plot_heading_errors(estimates: Sequence[Trajectory], reference: Trajectory, *, ax=None):
-    """Heading error (degrees, estimate − reference, wrapped) over time after aligning the first poses."""
+def plot_heading_errors(estimates: Sequence[Trajectory], reference: Trajectory, *, ax=None, colours=None):
+    """Heading error (degrees, estimate − reference, wrapped) over time after aligning the first poses.
+
+    ``colours``: one matplotlib colour per estimate (default: :func:`lego_slam.viz.style.colours_of` of the names).
+    """
     fig, ax = _axes(ax, (7.0, 3.5))
-    for k, est in enumerate(estimates):
+    colours = colours_of([est.name for est in estimates]) if colours is None else list(colours)
+    for k, (est, colour) in enumerate(zip(estimates, colours, strict=True)):
         a = associate(est, reference)
         e = fit_alignment(a.est, a.ref, "first").apply(a.est)
         err = np.degrees(geo.wrap_angle(e.se2[:, 2] - a.ref.se2[:, 2]))
-        ax.plot(a.est.stamps - a.est.stamps[0], err, label=est.name or f"estimate {k + 1}")
+        ax.plot(a.est.stamps - a.est.stamps[0], err, color=colour, label=est.name or f"estimate {k + 1}")
     ax.axhline(0.0, color="k", lw=0.5)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("heading error [deg]")
