@@ -12,8 +12,9 @@ import pytest
 from lego_slam.core import data
 from lego_slam.core.errors import RecordingError
 from lego_slam.evaluation import ate, drift, rpe
+from lego_slam.grid import GridSpec, world_map
 from lego_slam.io import open_recording
-from lego_slam.report.comparison import METHODS, compare_methods
+from lego_slam.report.comparison import METHODS, compare_methods, map_score
 from lego_slam.sim.world import load_world
 
 #: whole recordings or live ROS 2 processes: left out of ./kit test --quick
@@ -83,3 +84,16 @@ def test_needs_ground_truth(shared_data):
     rec = open_recording(shared_data("rosbag1/laser_scan_matcher_demo.bag"))
     with pytest.raises(RecordingError, match="ground_truth"):
         compare_methods(rec, load_world(data.path("worlds/room.yaml")))
+
+
+def test_a_map_from_every_second_scan():
+    """``map_stride`` / ``stride``: fewer scans, the same walls; a stride below 1 is refused."""
+    rec = open_recording(data.path("bags/room_loop"))
+    world = load_world(data.path("worlds/room.yaml"))
+    spec = GridSpec.covering(np.array(world.bounds()).reshape(-1, 2), 0.05, margin=0.5)
+    truth = world_map(world, spec)
+    _, every = map_score(rec, rec.ground_truth, spec, truth)
+    _, second = map_score(rec, rec.ground_truth, spec, truth, stride=2)
+    assert second.occupied_precision > 0.9 and second.free_iou > every.free_iou - 0.05
+    with pytest.raises(ValueError, match="stride"):
+        map_score(rec, rec.ground_truth, spec, truth, stride=0)

@@ -1,4 +1,4 @@
-"""The course's marker notebooks (08, 09): the report's Listing 2 on today's OpenCV, Listing 3 with another camera."""
+"""The course's marker notebooks (09, 10): the report's Listing 2 on today's OpenCV, Listing 3 with another camera."""
 
 from __future__ import annotations
 

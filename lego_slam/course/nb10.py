@@ -1,6 +1,6 @@
 """Exercises of notebook 10 (marker SLAM): placing a marker, where the report's map drifts, a better camera.
 
-The checkers of 09.2 and 09.3 run the report's ``updateMap``
+The checkers of 10.2 and 10.3 run the report's ``updateMap``
 (:func:`lego_slam.marker_slam.update_map`) over every marker sighting of the
 bundled ``room_spin`` recording, as the notebook does; the sightings are
 computed once per session (:func:`room_spin`).
@@ -29,7 +29,7 @@ def room_spin():
     return obs, truth
 
 
-# --------------------------------------------------------------------------- 09.1 placing a new marker
+# --------------------------------------------------------------------------- 10.1 placing a new marker
 def _random_pose(rng: np.random.Generator, reach: float) -> np.ndarray:
     from scipy.spatial.transform import Rotation  # scipy: slow to import
 
@@ -84,8 +84,8 @@ def _wrong_place_reversed(T_map_ref, T_cam_ref, T_cam_new):
     return T_cam_new @ np.linalg.inv(T_cam_ref) @ T_map_ref
 
 
-# --------------------------------------------------------------------------- 09.2 where the report's map is worst
-#: the choices of 09.2: which third of the markers, in the order they entered the map
+# --------------------------------------------------------------------------- 10.2 where the report's map is worst
+#: the choices of 10.2: which third of the markers, in the order they entered the map
 PLACEMENT_CHOICES = {"A": "the first third", "B": "the middle third", "C": "the last third"}
 
 
@@ -135,7 +135,7 @@ def check_worst_third(answer):
     )
 
 
-# --------------------------------------------------------------------------- 09.3 the camera of one marker
+# --------------------------------------------------------------------------- 10.3 the camera of one marker
 def listing3_with_camera(obs, locate_camera):
     """Listing 3 with its camera step replaced by ``locate_camera(marker_map, detected)``.
 

@@ -1,13 +1,13 @@
 """Exercises of notebook 12 (the comparison): ATE after the fit, one relative pose error, what the gyro buys, matching times.
 
-* 11.1 — implement the ATE RMSE of positions after a given rigid fit (checked against
+* 12.1 — implement the ATE RMSE of positions after a given rigid fit (checked against
   :func:`lego_slam.evaluation.ate`);
-* 11.2 — implement the relative pose error of one pair of poses (checked against
+* 12.2 — implement the relative pose error of one pair of poses (checked against
   :func:`lego_slam.evaluation.relative_errors`);
-* 11.3 — predict how much smaller the ATE of the gyro-fused odometry is than the wheel
+* 12.3 — predict how much smaller the ATE of the gyro-fused odometry is than the wheel
   odometry's on ``room_loop`` (computed with the kit's odometry and
   :func:`lego_slam.evaluation.ate`, as :func:`lego_slam.report.comparison.compare_methods` does);
-* 11.4 — find the bug in an error measurement that pairs poses by index, not by time
+* 12.4 — find the bug in an error measurement that pairs poses by index, not by time
   (:func:`position_errors_with_a_bug`), and fix it (checked against the kit's time association).
 
 Poses are (4, 4) homogeneous transforms or ``(N, 3)`` positions, metres; stamps in seconds.
@@ -37,7 +37,7 @@ def _path(stamps: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return np.column_stack([x, y, yaw])
 
 
-# --------------------------------------------------------------------------- 11.1 the ATE after the fit
+# --------------------------------------------------------------------------- 12.1 the ATE after the fit
 def _ate_case(seed: int):
     """An estimate (odometry-like: rotated, shifted, drifting, noisy) and its reference, same stamps."""
     rng = np.random.default_rng(seed)
@@ -110,7 +110,7 @@ def _wrong_ate_untransposed(est_xyz, ref_xyz, R, t):
     return float(np.sqrt(np.mean(np.sum((ref_xyz - (est_xyz @ R + t)) ** 2, axis=1))))
 
 
-# --------------------------------------------------------------------------- 11.2 one relative pose error
+# --------------------------------------------------------------------------- 12.2 one relative pose error
 def solution_relative_error(P_i, P_j, Q_i, Q_j):
     P_rel = np.linalg.inv(P_i) @ P_j
     Q_rel = np.linalg.inv(Q_i) @ Q_j
@@ -186,8 +186,8 @@ def _wrong_rpe_not_inverted(P_i, P_j, Q_i, Q_j):
     return float(np.linalg.norm(E[:3, 3])), float(np.degrees(angle))
 
 
-# --------------------------------------------------------------------------- 11.3 what the gyro buys
-#: the choices of 11.3: the wheel odometry's ATE divided by the gyro-fused odometry's
+# --------------------------------------------------------------------------- 12.3 what the gyro buys
+#: the choices of 12.3: the wheel odometry's ATE divided by the gyro-fused odometry's
 GYRO_CHOICES = {
     "A": "about the same (less than 1.5 times smaller)",
     "B": "several times smaller (1.5 to 20 times)",
@@ -212,7 +212,7 @@ def odometry_ates() -> tuple[float, float]:
 
 
 def gyro_gain() -> str:
-    """The choice of 11.3 from the ratio of the two ATEs of :func:`odometry_ates`."""
+    """The choice of 12.3 from the ratio of the two ATEs of :func:`odometry_ates`."""
     wheel, fused = odometry_ates()
     ratio = wheel / fused
     return "A" if ratio < 1.5 else ("B" if ratio <= 20 else "C")
@@ -234,7 +234,7 @@ def check_gyro(answer):
     )
 
 
-# --------------------------------------------------------------------------- 11.4 comparing at the wrong times
+# --------------------------------------------------------------------------- 12.4 comparing at the wrong times
 def position_errors_with_a_bug(est_t, est_xy, ref_t, ref_xy):
     """Distance (metres) between each estimated position and the true one (it has a bug).
 

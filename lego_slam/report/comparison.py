@@ -135,14 +135,20 @@ class MethodComparison:
         return "\n".join(lines)
 
 
-def map_score(rec, traj: Trajectory, spec, truth, *, model=None):
-    """Occupancy grid of ``rec``'s scans at ``traj`` (world frame) and its score against ``truth``."""
+def map_score(rec, traj: Trajectory, spec, truth, *, model=None, stride: int = 1):
+    """Occupancy grid of ``rec``'s scans at ``traj`` (world frame) and its score against ``truth``.
+
+    ``stride``: integrate every ``stride``-th scan only (1: all of them).
+    """
     from ..slam.pipeline import laser_mount  # scipy: slow to import
 
+    if stride < 1:
+        raise ValueError(f"stride must be a positive number of scans, got {stride}")
     scans = rec.scan()
     start, end = scan_poses(traj, scans, laser_mount(rec, scans))
     config = MappingConfig(spec=spec, model=model)
-    occ = build_map(scans, start, poses_end=end, config=config).grid.to_occupancy()
+    every = np.arange(0, len(scans), stride)
+    occ = build_map(scans, start, poses_end=end, config=config, indices=every).grid.to_occupancy()
     return occ, score_map(occ, truth)
 
 
@@ -153,7 +159,7 @@ def _timed(fn):
 
 
 def compare_methods(
-    rec, world, *, slam_config=None, aruco: bool = True, progress: bool = False
+    rec, world, *, slam_config=None, aruco: bool = True, map_stride: int = 1, progress: bool = False
 ) -> MethodComparison:
     """Run every method on ``rec`` and score it against ``rec.ground_truth`` and ``world``.
 
@@ -163,6 +169,8 @@ def compare_methods(
     world : World — the simulated world (true map, surveyed markers)
     slam_config : PipelineConfig, optional
     aruco : bool — include the ArUco localisation (it decodes every image)
+    map_stride : int — build every map from every ``map_stride``-th scan (1: all scans; the
+        trajectories always use all of them); every method's map is built from the same scans.
     progress : bool — tqdm bars
 
     Raises
@@ -224,5 +232,5 @@ def compare_methods(
     truth = visible_truth(world_map(world, spec), spec, gt_start[ok][::5], scans.range_max)
     maps, scores = {}, {}
     for name, traj in [*aligned.items(), ("ground-truth poses", gt)]:
-        maps[name], scores[name] = map_score(rec, traj, spec, truth)
+        maps[name], scores[name] = map_score(rec, traj, spec, truth, stride=map_stride)
     return MethodComparison(runs, table, maps, scores, truth, spec, aligned, gt, slam)

@@ -11,6 +11,11 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from .style import colours_of
+
+#: colours of maps whose name is of no kind in :mod:`lego_slam.viz.style` (none of the kinds' own colours)
+_OTHER = ("tab:red", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+
 
 def _axes(ax, figsize=(6.4, 5.2)):
     import matplotlib.pyplot as plt  # matplotlib: slow to import
@@ -20,7 +25,21 @@ def _axes(ax, figsize=(6.4, 5.2)):
     return ax.figure, ax
 
 
-def plot_marker_maps(maps: Mapping, world=None, *, ax=None, normals: float = 0.15, labels: bool = False):
+def _colours(names, colours) -> list[str]:
+    """One colour per name: ``colours`` if given, else the kind's (:func:`colours_of`), else one of ``_OTHER``."""
+    if colours is not None:
+        colours = list(colours)
+        if len(colours) != len(names):
+            raise ValueError(f"{len(names)} maps need {len(names)} colours, got {len(colours)}")
+        return colours
+    kinds = colours_of(names)
+    others = iter(c for c in _OTHER if c not in kinds)
+    return [c if c is not None else next(others, "0.4") for c in kinds]
+
+
+def plot_marker_maps(
+    maps: Mapping, world=None, *, ax=None, normals: float = 0.15, labels: bool = False, colours=None
+):
     """Top view (x, y) of marker maps: a dot per marker centre and a tick along its normal.
 
     Parameters
@@ -29,8 +48,11 @@ def plot_marker_maps(maps: Mapping, world=None, *, ax=None, normals: float = 0.1
     world : World, optional — walls and obstacles drawn in grey
     normals : float, metres — length of the normal ticks (0: none)
     labels : bool — write the ids of the first map
+    colours : sequence of matplotlib colours, optional — one per map (default: the kind of each name,
+        :mod:`lego_slam.viz.style`: the truth black, …)
     """
     fig, ax = _axes(ax)
+    colours = _colours(list(maps), colours)
     if world is not None:
         for wall in world.walls:
             ax.plot(wall[:, 0], wall[:, 1], color="0.6", lw=2, zorder=0)
@@ -39,7 +61,9 @@ def plot_marker_maps(maps: Mapping, world=None, *, ax=None, normals: float = 0.1
             ax.plot(p[:, 0], p[:, 1], color="0.75", lw=1, zorder=0)
     for k, (name, mm) in enumerate(maps.items()):
         c = mm.centres
-        (line,) = ax.plot(c[:, 0], c[:, 1], "o", ms=4, label=f"{name} ({len(mm)})", zorder=2 + k)
+        (line,) = ax.plot(
+            c[:, 0], c[:, 1], "o", ms=4, color=colours[k], label=f"{name} ({len(mm)} markers)", zorder=2 + k
+        )
         if normals > 0:
             tip = c + normals * mm.T[:, :3, 2]
             seg = np.stack([c[:, :2], tip[:, :2]], 1)
@@ -55,23 +79,34 @@ def plot_marker_maps(maps: Mapping, world=None, *, ax=None, normals: float = 0.1
     return fig
 
 
-def plot_marker_map_errors(errors: Mapping, *, ax=None, rotation: bool = False):
-    """Per-marker error of several maps (bars per marker id, log scale).
+def plot_marker_map_errors(errors: Mapping, *, ax=None, rotation: bool = False, colours=None):
+    """Per-marker error of several maps (bars per marker id, log scale), the legend above the axes.
 
-    ``errors``: name → :class:`~lego_slam.marker_slam.MapAccuracy`; ``rotation``
-    plots the orientation error (degrees) instead of the position error (metres).
+    Parameters
+    ----------
+    errors : mapping name → :class:`~lego_slam.marker_slam.MapAccuracy`
+    rotation : bool — plot the orientation error (degrees) instead of the position error (metres)
+    colours : sequence of matplotlib colours, optional — one per map (default: the kind of each name)
     """
-    fig, ax = _axes(ax, (7.5, 3.6))
+    fig, ax = _axes(ax, (8.0, 3.8))
     n = len(errors)
+    colours = _colours(list(errors), colours)
     for k, (name, e) in enumerate(errors.items()):
         v = e.rotation if rotation else e.position
         rms = e.rotation_rmse if rotation else e.position_rmse
         unit = "°" if rotation else " m"
-        ax.bar(e.ids + (k - (n - 1) / 2) * 0.8 / n, v, width=0.8 / n, label=f"{name}: RMS {rms:.3g}{unit}")
+        ax.bar(
+            e.ids + (k - (n - 1) / 2) * 0.8 / n,
+            v,
+            width=0.8 / n,
+            color=colours[k],
+            label=f"{name}: RMS {rms:.3g}{unit}",
+        )
     ax.set_yscale("log")
     ax.set_xlabel("marker id")
     ax.set_ylabel("orientation error [°]" if rotation else "position error [m]")
-    ax.legend(fontsize=8)
+    # above the axes, where it cannot hide a bar
+    ax.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=n, frameon=False)
     return fig
 
 
