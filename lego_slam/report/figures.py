@@ -44,7 +44,7 @@ from ..viz.markers import plot_marker_maps
 from ..viz.trajectories import plot_errors_over_time, plot_trajectories
 from .comparison import compare_methods
 
-__all__ = ["FIGURES", "FigureSpec", "make_figures"]
+__all__ = ["FIGURES", "FigureSpec", "first_lidar_map", "make_figures"]
 
 ROOM = (-0.3, 5.3, -0.3, 4.3)  # zoom box of the room pictures, metres
 
@@ -112,31 +112,56 @@ def _icp_gif(ctx):
     cfg = ICPConfig(method="p2p", correspondence="nn", max_distance=np.inf, max_iterations=100)
     res = icp(src, dst, config=cfg, history=True)
     err = np.abs(res.pose - truth)
-    anim = animate_icp(src, dst, res, max_frames=16, figsize=(4.5, 4.5))
+    anim = animate_icp(src, dst, res, max_frames=16)
     return anim, f"point-to-point ICP, {res.iterations} iterations, final error {err[:2].max():.1e} m"
 
 
-def _first_map(ctx):
+def first_lidar_map(rec, *, progress: bool = False):
+    """Report figure 3: the first lidar map — the report's scan-to-scan ICP poses in its thresholded mapper.
+
+    The report's pipeline of day 3: point-to-point ICP with nearest-neighbour matches, each
+    scan onto the previous one, from rest (no wheel prior), and the map of day 6 that marks
+    free only the cells near each beam's end (:func:`lego_slam.grid.threshold_map`). Scans
+    are thinned to one point per 3 cm before matching.
+
+    Parameters
+    ----------
+    rec : Recording
+        A recording with scans, a ``base_link → laser`` mount and a ground truth (to place
+        the start; nothing else is taken from it).
+    progress : bool
+        Show a progress bar over the scans.
+
+    Returns
+    -------
+    (Figure, str)
+        The map with the path, and a caption.
+    """
     from ..icp import ICPConfig  # scipy: slow to import
     from ..icp.odometry import LidarOdometryConfig, odometry_from_recording  # scipy: slow to import
     from ..slam.pipeline import laser_mount  # scipy: slow to import
 
-    rec = ctx.loop
     cfg = LidarOdometryConfig(
-        mode="scan2scan", prior="none", voxel=0.0,
+        mode="scan2scan", prior="none", voxel=0.03,
         icp=ICPConfig(method="p2p", correspondence="nn", max_distance=0.5, max_iterations=30),
     )  # fmt: skip
-    lo = odometry_from_recording(rec, config=cfg, use_odometry=False, progress=ctx.progress)
+    lo = odometry_from_recording(rec, config=cfg, use_odometry=False, progress=progress)
     scans = rec.scan()
     traj = anchor_start(lo.trajectory, rec.ground_truth)
     start, _ = scan_poses(traj, scans, laser_mount(rec, scans))
     spec = GridSpec.centred((20.0, 20.0), 0.05)
     occ = threshold_map(scans, start, spec=spec, radius=4.0)
-    fig = plot_occupancy(occ, spec, path=start[:, :2], box=(-3, 8, -3, 7), title="first lidar map")
+    fig = plot_occupancy(
+        occ, spec, path=start[:, :2], box=(-3, 8, -3, 7), title="report figure 3: the first lidar map"
+    )
     return (
         fig,
         f"scan-to-scan point-to-point ICP from rest, no wheel prior; {int(lo.fallback.sum())} fallbacks",
     )
+
+
+def _first_map(ctx):
+    return first_lidar_map(ctx.loop, progress=ctx.progress)
 
 
 def _final_map(ctx):
@@ -286,7 +311,7 @@ def _save(obj, path: Path, dpi: int) -> None:
         if path.suffix == ".gif":
             from ..viz.icp import save_gif  # scipy: slow to import
 
-            save_gif(obj, tmp, fps=3, dpi=60)
+            save_gif(obj, tmp, fps=3)
             fig = obj._fig
         else:
             obj.savefig(tmp, format="png", dpi=dpi, bbox_inches="tight")
