@@ -154,6 +154,9 @@ def first_lidar_map(rec, *, progress: bool = False):
     fig = plot_occupancy(
         occ, spec, path=start[:, :2], box=(-3, 8, -3, 7), title="report figure 3: the first lidar map"
     )
+    ax = fig.axes[0]
+    ax.lines[-1].set_label("the robot's path by this ICP")
+    ax.legend(loc="lower right", fontsize=8)
     return (
         fig,
         f"scan-to-scan point-to-point ICP from rest, no wheel prior; {int(lo.fallback.sum())} fallbacks",
