@@ -255,14 +255,16 @@ def test_files_and_unreadable_images(tmp_path, synthetic_images):
 
 
 def test_cli_calibrate(tmp_path, capsys, synthetic_images):
+    images = tmp_path / "images"
+    images.mkdir()
     for name, img in synthetic_images:
-        cv2.imwrite(str(tmp_path / f"{name}.png"), img)
-    out = tmp_path / "out" / "camera.yaml"
+        cv2.imwrite(str(images / f"{name}.png"), img)
+    out = tmp_path / "out" / "camera.yaml"  # beside the images: an output inside an input folder is refused
     cov = tmp_path / "coverage.png"
     rc = main(
         [
             "calibrate",
-            str(tmp_path),
+            str(images),
             "--board",
             "chessboard:9x6:0.025",
             "--out",

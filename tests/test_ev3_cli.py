@@ -10,18 +10,27 @@ from pathlib import Path
 import pytest
 
 from lego_slam.cli import main as cli_main
+from lego_slam.ev3 import auth
 from lego_slam.ev3.client import EV3Client
 
 
-def test_files_lists_the_three_brick_files(capsys):
+@pytest.fixture(autouse=True)
+def token_file(tmp_path, monkeypatch):
+    """No test reads or creates the real ~/.config/lego-slam/ev3.token."""
+    path = tmp_path / "ev3.token"
+    monkeypatch.setenv(auth.TOKEN_ENV, str(path))
+    return path
+
+
+def test_files_lists_the_four_brick_files(capsys):
     assert cli_main(["ev3", "files"]) == 0
     paths = [Path(p) for p in capsys.readouterr().out.split()]
-    assert [p.name for p in paths] == ["protocol.py", "brick_server.py", "brick.py"]
+    assert [p.name for p in paths] == ["protocol.py", "auth.py", "brick_server.py", "brick.py"]
     assert all(p.is_file() for p in paths)
 
 
 @pytest.mark.slow
-def test_sim_brick_serves_a_client_for_its_duration(capsys):
+def test_sim_brick_serves_a_client_for_its_duration(capsys, token_file):
     import socket
 
     with socket.socket() as s:  # a free port for the command line
@@ -33,7 +42,8 @@ def test_sim_brick_serves_a_client_for_its_duration(capsys):
     )
     th.start()
     try:
-        with EV3Client("127.0.0.1", port, reconnect_delay=0.1) as client:
+        assert wait_for(token_file.exists, 3.0)  # created by sim-brick, read by the client
+        with EV3Client("127.0.0.1", port, reconnect_delay=0.1, command_timeout=5.0) as client:
             assert client.wait_connected(3.0)
             client.set_twist(0.1, 0.0)
             time.sleep(0.5)
@@ -43,6 +53,13 @@ def test_sim_brick_serves_a_client_for_its_duration(capsys):
     assert rc == [0] and client.geometry["name"] == "sim-ev3"
     assert len(states) > 15 and states[-1].ticks[0] > states[0].ticks[0]
     assert f"listening on 127.0.0.1:{port}" in capsys.readouterr().out
+
+
+def wait_for(pred, timeout):
+    end = time.monotonic() + timeout
+    while not pred() and time.monotonic() < end:
+        time.sleep(0.01)
+    return pred()
 
 
 def test_cli_reports_a_bad_script_in_one_line(tmp_path, capsys):
@@ -92,8 +109,11 @@ def test_ev3_out_of_range_values_are_one_line(tmp_path, capsys):
 
 def test_every_ev3_action_has_a_description(capsys):
     for action in ("files", "sim-brick", "drive", "record"):
-        with pytest.raises(SystemExit):
-            cli_main(["ev3", action, "--help"])
+        try:  # argparse's exit, or the CLI's exit code for it
+            rc = cli_main(["ev3", action, "--help"])
+        except SystemExit as exc:
+            rc = exc.code
+        assert rc in (0, None)
         usage, description = capsys.readouterr().out.split("\n\n")[:2]
         assert usage.startswith(f"usage: lego-slam ev3 {action}")
         assert not description.startswith("options:") and len(description) > 20

@@ -13,6 +13,10 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
+import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -20,6 +24,7 @@ import numpy as np
 import pytest
 from ros2_support import own_process, require_ros
 
+from lego_slam.ev3 import auth
 from lego_slam.ev3.linkproxy import LinkProxy
 from lego_slam.ev3.sim_brick import SimBrick
 from lego_slam.sim.params import RobotParams
@@ -29,6 +34,17 @@ from lego_slam.sim.robot import driver_odometry, simulate_drive
 pytestmark = pytest.mark.slow
 
 require_ros()  # skip without rclpy; under CI=true a failure
+
+TOKEN = b"driver-test-token-0123456789abcdef"
+
+
+@pytest.fixture(autouse=True)
+def token_file(tmp_path, monkeypatch):
+    """The driver reads the shared token from a temporary file (never the real ~/.config)."""
+    path = tmp_path / "ev3.token"
+    path.write_bytes(TOKEN + b"\n")
+    monkeypatch.setenv(auth.TOKEN_ENV, str(path))
+    return path
 
 
 @pytest.fixture
@@ -123,7 +139,7 @@ def test_scripted_cmd_vel_through_lego_driver_gives_the_simulators_odometry(ros)
 
     ctx, add = ros
     robot = dataclasses.replace(RobotParams(), slip_std=0.0)  # deterministic: replayable offline below
-    with SimBrick(robot, seed=11, watchdog_s=0.5) as brick:
+    with SimBrick(robot, seed=11, watchdog_s=0.5, token=TOKEN) as brick:
         listener = Listener(ctx)
         add(listener.node)
         driver = add(
@@ -203,7 +219,7 @@ def test_lego_driver_reports_a_dropped_link_and_the_brick_stops(ros, caplog):
 
     caplog.set_level(logging.INFO, logger="lego_slam.ev3")
     ctx, add = ros
-    with SimBrick(seed=12, watchdog_s=0.3) as brick, LinkProxy(brick.port) as proxy:
+    with SimBrick(seed=12, watchdog_s=0.3, token=TOKEN) as brick, LinkProxy(brick.port) as proxy:
         listener = Listener(ctx)
         add(listener.node)
         driver = add(
@@ -233,7 +249,7 @@ def test_cmd_timeout_stops_the_robot_when_cmd_vel_goes_silent(ros):
     from lego_slam.ev3.driver_node import make_driver
 
     ctx, add = ros
-    with SimBrick(seed=13) as brick:
+    with SimBrick(seed=13, token=TOKEN) as brick:
         listener = Listener(ctx)
         add(listener.node)
         driver = add(make_driver(context=ctx, host="127.0.0.1", port=brick.port, cmd_timeout=0.4))
@@ -244,3 +260,27 @@ def test_cmd_timeout_stops_the_robot_when_cmd_vel_goes_silent(ros):
         assert _wait(lambda: driver.client.command == (0.0, 0.0) and not brick.server.driving, 3.0)
         assert 0.4 < time.monotonic() - t0 + 0.05 < 1.5  # timeout + the ramp down at 0.5 m/s^2
         assert brick.server.watchdog_trips == 0  # the link stayed up: a clean stop, not the watchdog
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT], ids=lambda s: s.name)
+def test_a_signal_to_the_driver_process_ends_it_with_a_goodbye(sig, token_file):
+    """``lego-slam ev3 drive`` in its own process: every signal ends it through BYE, not a dropped link."""
+    from lego_slam.ros2.runtime import DomainReservation
+
+    with DomainReservation() as domain, SimBrick(seed=14, watchdog_s=5.0, token=TOKEN) as brick:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "lego_slam", "ev3", "drive", "--host", "127.0.0.1", "--port", str(brick.port),
+             "--token-file", str(token_file)],
+            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )  # fmt: skip
+        try:
+            assert _wait(lambda: brick.server.ready, 30.0), "lego_driver did not connect"
+            proc.send_signal(sig)
+            assert proc.wait(15.0) in (0, 130)
+            assert _wait(lambda: brick.server.conn is None, 2.0)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(5.0)
+    assert brick.server.last_drop == "said BYE" and brick.server.watchdog_trips == 0

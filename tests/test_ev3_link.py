@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from helpers import EV3_WELCOME
 
+from lego_slam.ev3 import auth
 from lego_slam.ev3 import protocol as P
 from lego_slam.ev3.client import EV3Client, Limits
 from lego_slam.ev3.convert import StateConverter
@@ -34,6 +35,18 @@ def logged(caplog, text):
     return any(text in r.getMessage() for r in caplog.records)
 
 
+#: the token of the hand-made bricks below (they never check it)
+FAKE_TOKEN = b"f" * 32
+
+
+@pytest.fixture(autouse=True)
+def token_file(tmp_path, monkeypatch):
+    """No test reads the real ~/.config: the default token file is a temporary one."""
+    path = tmp_path / "ev3.token"
+    monkeypatch.setenv(auth.TOKEN_ENV, str(path))
+    return path
+
+
 @pytest.fixture
 def caplog_info(caplog):
     caplog.set_level(logging.INFO, logger="lego_slam.ev3")
@@ -51,8 +64,10 @@ class RawLaptop:
         self.sock.connect(("127.0.0.1", port))
         self.dec = P.FrameDecoder()
 
-    def handshake(self):
+    def handshake(self, token):
         self.sock.sendall(P.encode_hello("raw"))
+        challenge = self.read_until(P.MSG_CHALLENGE)
+        self.sock.sendall(P.encode_auth(auth.response(token, P.decode_challenge(challenge.payload))))
         return self.read_until(P.MSG_WELCOME)
 
     def read_until(self, type_, timeout=2.0):
@@ -94,16 +109,21 @@ def brick():
 @pytest.mark.slow
 def test_client_drives_the_simulated_brick_and_its_odometry_is_the_simulators(brick, caplog_info):
     robot = RobotParams()
-    client = EV3Client("127.0.0.1", brick.port, limits=Limits(accel=robot.accel, turn_accel=robot.turn_accel))
+    client = EV3Client(
+        "127.0.0.1",
+        brick.port,
+        limits=Limits(accel=robot.accel, turn_accel=robot.turn_accel),
+        token=brick.token,
+    )
     conv, samples = None, []
     try:
         client.start()
         assert client.wait_connected(3.0)
         conv = StateConverter(client.geometry)
         for v, w in ((0.12, 0.0), (0.05, 0.6), (0.0, 0.0)):  # one second each
-            client.set_twist(v, w)
             t_stop = time.monotonic() + 1.0
             while time.monotonic() < t_stop:
+                client.set_twist(v, w)  # held: the command watchdog sees a live teleop
                 samples += [conv.update(s) for s in client.states()]
                 time.sleep(0.02)
         assert wait_until(
@@ -134,7 +154,7 @@ def test_client_drives_the_simulated_brick_and_its_odometry_is_the_simulators(br
 def test_garbage_bytes_stop_the_motors_and_close_the_link(brick, caplog_info):
     lap = RawLaptop(brick.port)
     try:
-        lap.handshake()
+        lap.handshake(brick.token)
         lap.sock.sendall(P.encode_cmd(0, 300.0, 300.0))
         assert wait_until(lambda: brick.server.driving, 1.0)
         lap.sock.sendall(b"GET / HTTP/1.1\r\nHost: ev3\r\n\r\n")
@@ -151,7 +171,7 @@ def test_a_half_sent_frame_times_out_and_stops_the_motors(caplog_info):
     with SimBrick(seed=5, watchdog_s=2.0, frame_timeout=0.3) as brick:
         lap = RawLaptop(brick.port)
         try:
-            lap.handshake()
+            lap.handshake(brick.token)
             lap.sock.sendall(P.encode_cmd(0, 300.0, 300.0) + P.encode_cmd(1, 300.0, 300.0)[:9])
             t0 = time.monotonic()
             frames = lap.read_to_eof()
@@ -167,13 +187,13 @@ def test_a_half_sent_frame_times_out_and_stops_the_motors(caplog_info):
 def test_a_laptop_of_another_protocol_version_is_refused_with_the_reason(brick, caplog_info):
     lap = RawLaptop(brick.port)
     try:
-        lap.sock.sendall(P.encode_hello("future laptop", version=2))
+        lap.sock.sendall(P.encode_hello("future laptop", version=3))
         frames = lap.read_to_eof()
     finally:
         lap.close()
     [err] = frames
-    assert P.decode_error(err.payload) == (P.ERR_VERSION, "brick speaks protocol v1, laptop v2")
-    assert logged(caplog_info, "wrong protocol version: laptop speaks v2, brick speaks v1")
+    assert P.decode_error(err.payload) == (P.ERR_VERSION, "brick speaks protocol v2, laptop v3")
+    assert logged(caplog_info, "wrong protocol version: laptop speaks v3, brick speaks v2")
 
 
 #: the robot geometry the hand-made bricks below announce in their WELCOME
@@ -211,12 +231,12 @@ def test_the_client_gives_up_on_a_brick_of_another_version(caplog_info):
                 pass
 
     with fake_brick(old_brick) as port:
-        client = EV3Client("127.0.0.1", port, reconnect_delay=0.1).start()
+        client = EV3Client("127.0.0.1", port, reconnect_delay=0.1, token=FAKE_TOKEN).start()
         try:
             assert wait_until(lambda: not client._thread.is_alive(), 3.0)
         finally:
             client.stop()
-    assert client.fatal.startswith("protocol version mismatch: brick speaks v7, this laptop v1")
+    assert client.fatal.startswith("protocol version mismatch: brick speaks v7, this laptop v2")
     assert client.connections == 0 and not client.connected.is_set()
     assert logged(caplog_info, "giving up on the brick")
 
@@ -245,7 +265,7 @@ def test_a_brick_that_sends_garbage_is_dropped_and_called_again(caplog_info):
                     pass
 
     with fake_brick(bad_brick, backlog=2) as port:
-        client = EV3Client("127.0.0.1", port, reconnect_delay=0.1).start()
+        client = EV3Client("127.0.0.1", port, reconnect_delay=0.1, token=FAKE_TOKEN).start()
         try:
             assert wait_until(lambda: client.link_drops >= 2, 4.0)
         finally:
@@ -256,7 +276,14 @@ def test_a_brick_that_sends_garbage_is_dropped_and_called_again(caplog_info):
 
 def test_a_brick_that_stops_answering_is_reported_and_its_watchdog_stops_the_wheels(brick, caplog_info):
     with LinkProxy(brick.port) as proxy:
-        client = EV3Client("127.0.0.1", proxy.port, silence_timeout=0.4, reconnect_delay=0.1)
+        client = EV3Client(
+            "127.0.0.1",
+            proxy.port,
+            silence_timeout=0.4,
+            reconnect_delay=0.1,
+            command_timeout=5.0,
+            token=brick.token,
+        )
         try:
             client.start()
             assert client.wait_connected(3.0)
@@ -289,7 +316,7 @@ def test_a_brick_that_stops_answering_is_reported_and_its_watchdog_stops_the_whe
 def test_reconnect_after_the_brick_program_restarts(caplog_info):
     b1 = SimBrick(seed=6).start()
     port = b1.port
-    client = EV3Client("127.0.0.1", port, reconnect_delay=0.1)
+    client = EV3Client("127.0.0.1", port, reconnect_delay=0.1, token=b1.token)
     b2 = None
     try:
         client.start()
@@ -297,7 +324,7 @@ def test_reconnect_after_the_brick_program_restarts(caplog_info):
         s1 = client.geometry["session"]
         b1.stop()  # says BYE
         assert wait_until(lambda: client.link_drops == 1, 2.0)
-        b2 = SimBrick(seed=7, port=port).start()
+        b2 = SimBrick(seed=7, port=port, token=b1.token).start()
         assert wait_until(lambda: client.connections == 2 and client.connected.is_set(), 3.0)
         assert client.geometry["session"] != s1
         assert wait_until(lambda: len(b2.states) > 5, 2.0)
@@ -311,7 +338,7 @@ def test_reconnect_after_the_brick_program_restarts(caplog_info):
 
 
 def test_a_second_laptop_is_refused_while_the_first_is_alive(brick, caplog_info):
-    with EV3Client("127.0.0.1", brick.port) as first:
+    with EV3Client("127.0.0.1", brick.port, token=brick.token) as first:
         assert first.wait_connected(3.0)
         lap = RawLaptop(brick.port)
         try:
@@ -324,7 +351,7 @@ def test_a_second_laptop_is_refused_while_the_first_is_alive(brick, caplog_info)
 
 
 def test_a_slow_consumer_loses_samples_not_commands(brick, caplog_info):
-    with EV3Client("127.0.0.1", brick.port, queue_size=10) as client:
+    with EV3Client("127.0.0.1", brick.port, queue_size=10, command_timeout=5.0, token=brick.token) as client:
         assert client.wait_connected(3.0)
         client.set_twist(0.1, 0.0)
         time.sleep(0.8)  # nobody drains the queue: 40 states at 50 Hz
@@ -341,7 +368,7 @@ def test_a_laptop_that_stops_reading_does_not_block_the_brick(caplog_info):
     with SimBrick(seed=8, rate=250.0, out_limit=256, sndbuf=4096, watchdog_s=0.5) as brick:
         lap = RawLaptop(brick.port, rcvbuf=2048)
         try:
-            lap.handshake()
+            lap.handshake(brick.token)
             t_end = time.monotonic() + 5.0
             while brick.server.dropped == 0 and time.monotonic() < t_end:
                 lap.sock.sendall(P.encode_ping(0, 0.0))  # alive, but not reading

@@ -1,4 +1,4 @@
-"""The EV3 wire protocol: round trips, version handling, malformed input, Python 3.5 syntax."""
+"""The EV3 wire protocol (v2): round trips, version handling, malformed input, Python 3.5 syntax."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from helpers import EV3_WELCOME
 
-from lego_slam.ev3 import brick, brick_server
+from lego_slam.ev3 import auth, brick, brick_server
 from lego_slam.ev3 import protocol as P
 
 
@@ -21,6 +21,8 @@ def test_every_message_round_trips_through_a_byte_stream_split_anywhere():
     }  # fmt: skip
     stream = (
         P.encode_hello("laptop")
+        + P.encode_challenge(bytes(range(32)))
+        + P.encode_auth(bytes(32))
         + P.encode_welcome(geom)
         + P.encode_state(3, 12.25, -5, 1_000_000, 180.0, -90.0, -721, 15, P.FLAG_WATCHDOG)
         + P.encode_cmd(9, 204.5, -204.5)
@@ -29,12 +31,14 @@ def test_every_message_round_trips_through_a_byte_stream_split_anywhere():
         + P.encode_error(P.ERR_BUSY, "another laptop is connected")
         + P.encode_bye()
     )
-    for split in (1, 5, 6, 7, 37, len(stream) - 1):
+    for split in (1, 5, 6, 7, 37, 80, len(stream) - 1):
         dec = P.FrameDecoder()
         frames = dec.feed(stream[:split]) + dec.feed(stream[split:])
         assert dec.pending == 0
         assert [f.name for f in frames] == [
             "HELLO",
+            "CHALLENGE",
+            "AUTH",
             "WELCOME",
             "STATE",
             "CMD",
@@ -44,6 +48,9 @@ def test_every_message_round_trips_through_a_byte_stream_split_anywhere():
             "BYE",
         ]
     assert P.decode_hello(frames[0].payload) == "laptop"
+    assert P.decode_challenge(frames[1].payload) == bytes(range(32))
+    assert P.decode_auth(frames[2].payload) == bytes(32)
+    frames = frames[:1] + frames[3:]
     w = P.decode_welcome(frames[1].payload)
     assert w["session"] == 0xDEADBEEF and w["name"] == "ev3dev" and w["ticks_per_rev"] == 360
     assert math.isclose(w["wheel_radius"], 0.028, rel_tol=1e-6)
@@ -59,7 +66,7 @@ def test_a_frame_of_another_version_is_rejected_but_hello_and_error_still_decode
     assert hello.version == 9  # HELLO keeps its layout: the brick can answer "wrong version"
     [err] = dec.feed(P.encode_error(P.ERR_VERSION, "v9", version=9))
     assert P.decode_error(err.payload) == (P.ERR_VERSION, "v9")
-    with pytest.raises(P.VersionMismatch, match="v9 CMD frame, this side speaks v1") as info:
+    with pytest.raises(P.VersionMismatch, match="v9 CMD frame, this side speaks v2") as info:
         P.FrameDecoder().feed(P.encode(P.MSG_CMD, b"\0" * 12, version=9))
     assert info.value.theirs == 9 and info.value.code == P.ERR_VERSION
 
@@ -106,7 +113,7 @@ def test_watchdog_and_command_limits():
         brick_server.Watchdog(0.0)
 
 
-@pytest.mark.parametrize("module", [P, brick_server, brick])
+@pytest.mark.parametrize("module", [P, auth, brick_server, brick])
 def test_brick_side_files_use_only_python_3_5_syntax(module):
     """ev3dev-stretch ships Python 3.5: no f-strings, variable annotations, walrus, future annotations."""
     tree = ast.parse(Path(module.__file__).read_text())
@@ -128,7 +135,7 @@ def test_the_brick_program_runs_as_a_plain_script_from_the_three_copied_files(tm
     import subprocess
     import sys
 
-    for m in (P, brick_server, brick):
+    for m in (P, auth, brick_server, brick):
         shutil.copy(m.__file__, tmp_path)
     env = {"PATH": "/usr/bin:/bin", "PYTHONNOUSERSITE": "1"}
     res = subprocess.run(
@@ -140,4 +147,4 @@ def test_the_brick_program_runs_as_a_plain_script_from_the_three_copied_files(tm
         timeout=30,
     )
     assert res.returncode == 0, res.stderr
-    assert "lego-slam EV3 brick program (protocol v1)" in res.stdout and "--watchdog" in res.stdout
+    assert "lego-slam EV3 brick program (protocol v2)" in res.stdout and "--watchdog" in res.stdout

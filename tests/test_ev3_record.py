@@ -71,7 +71,9 @@ def test_odometry_in_the_bag_is_the_simulators_dead_reckoning_and_tracks_the_tru
 @pytest.mark.slow
 def test_recording_from_a_brick_without_the_simulator_has_only_the_robots_own_topics(tmp_path):
     with SimBrick(seed=9) as brick:
-        path, drive = record_brick(tmp_path / "brick_bag", "127.0.0.1", brick.port, [Segment(0.6, 0.1, 0.0)])
+        path, drive = record_brick(
+            tmp_path / "brick_bag", "127.0.0.1", brick.port, [Segment(0.6, 0.1, 0.0)], token=brick.token
+        )
     rec = open_recording(path)
     assert {t.name for t in rec.topics} == {"/joint_states", "/odom", "/imu", "/tf"}
     assert len(rec.odom().stamps) == len(drive.states) > 40

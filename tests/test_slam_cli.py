@@ -173,7 +173,7 @@ def test_carmen_and_ros1_sources(shared_data, tmp_path):
     "args, message",
     [
         (["/nonexistent/bag", "--out", "{tmp}/o"], "nonexistent"),
-        (["{bag}", "--out", "{tmp}/file.txt"], "must be a folder"),
+        (["{bag}", "--out", "{tmp}/file.txt"], "is a file; give a folder name"),
         (["{bag}", "--out", "{tmp}/o", "--scans", "1"], "--scans"),
         (["{bag}", "--out", "{tmp}/o", "--resolution", "0"], "--resolution"),
     ],

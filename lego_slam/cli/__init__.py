@@ -10,10 +10,24 @@ automatically: a module ``lego_slam/cli/<name>.py`` that defines
 ``add_arguments(parser)``
     adds its options to an :class:`argparse.ArgumentParser`,
 ``run(args) -> int``
-    does the work and returns the exit code.
+    does the work and returns the exit code,
 
-Errors of the kit (:class:`lego_slam.core.errors.LegoSlamError`) and missing
-files become one line on stderr and exit code 2; nothing else is caught.
+and, where it reads or writes files, ``INPUTS``, ``OUTPUTS`` and ``FOLDERS``:
+the ``args`` names of its input paths, output files and output folders.
+Before ``run`` an output that resolves to an input, lies inside one or (a
+folder) holds one is refused (:func:`lego_slam.cli._checks.refuse_overlap`).
+
+How a run ends:
+
+* a bad command line: one line (a value out of range: ``lego-slam CMD: error: --x must be
+  ..., got ...``), exit 2; the ranges are argparse ``type=`` checks of :mod:`._checks`;
+* an error of the kit (:class:`~lego_slam.core.errors.LegoSlamError`) or of
+  the system (a missing file, a full disk): one line naming the file, exit 2;
+* Ctrl-C: ``lego-slam CMD: interrupted``, exit 130;
+* stdout closed early (``lego-slam info BAG | head -1``): quietly, exit 141;
+* anything else: ``lego-slam CMD: internal error: ExcType: message (run with
+  --debug for the traceback)``, exit 1; ``--debug`` (before or after the
+  command name) shows the traceback instead.
 """
 
 from __future__ import annotations
@@ -21,14 +35,30 @@ from __future__ import annotations
 import argparse
 import ast
 import importlib
+import os
 import pkgutil
+import re
 import sys
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
 
 from .. import __version__
 from ..core.errors import LegoSlamError
+from ._checks import refuse_overlap, writable
+
+_DEBUG_HELP = "show the Python traceback of an unexpected error"
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr (exit 2), like every other error of the CLI."""
+
+    def error(self, message: str):
+        bad_value = re.fullmatch(r"argument (?:\S+/)?(\S+): (must be .*)", message)
+        if bad_value:  # a type= check: "--x must be ..., got ...", like the checks in run()
+            self.exit(2, f"{self.prog}: error: {bad_value[1]} {bad_value[2]}\n")
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _command_modules(only: str | None = None) -> list[ModuleType]:
@@ -50,16 +80,18 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     With ``command`` naming one (``"slam"``), only that one is registered, so
     that running a command imports its own module and not all the others.
     """
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="lego-slam",
         description="Localisation and mapping on a LEGO EV3 robot: the kit's command line.",
     )
     parser.add_argument("--version", action="version", version=f"lego-slam {__version__}")
+    parser.add_argument("--debug", action="store_true", help=_DEBUG_HELP)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for module in sorted(_command_modules(command), key=lambda m: m.COMMAND):
         p = sub.add_parser(module.COMMAND, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
-        p.set_defaults(_run=module.run)
+        p.add_argument("--debug", action="store_true", help=_DEBUG_HELP)
+        p.set_defaults(_run=module.run, _module=module)
     return parser
 
 
@@ -84,35 +116,114 @@ def _summaries() -> dict[str, str]:
 
 def _listing_parser() -> argparse.ArgumentParser:
     """The top-level parser for ``lego-slam --help`` and mistyped commands: names and help lines only."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="lego-slam",
         description="Localisation and mapping on a LEGO EV3 robot: the kit's command line.",
     )
     parser.add_argument("--version", action="version", version=f"lego-slam {__version__}")
+    parser.add_argument("--debug", action="store_true", help=_DEBUG_HELP)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for command, help_line in _summaries().items():
         sub.add_parser(command, help=help_line, description=help_line)
     return parser
 
 
+def _paths(args: argparse.Namespace, names: tuple[str, ...]) -> list[str]:
+    """The paths ``args`` holds under ``names`` (an option may hold one path or a list)."""
+    out: list[str] = []
+    for name in names:
+        value = getattr(args, name, None)
+        if isinstance(value, (list, tuple)):
+            out.extend(str(v) for v in value if v)
+        elif value:
+            out.append(str(value))
+    return out
+
+
+def _check_paths(args: argparse.Namespace) -> None:
+    """Refuse outputs on, inside or around the inputs (see :func:`refuse_overlap`)."""
+    module = getattr(args, "_module", None)
+    if module is None:
+        return
+    outputs = _paths(args, getattr(module, "OUTPUTS", ()))
+    folders = _paths(args, getattr(module, "FOLDERS", ()))
+    refuse_overlap(_paths(args, getattr(module, "INPUTS", ())), outputs, folders)
+    for path in outputs + folders:
+        writable(path)
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's last flush cannot fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # stdout without a file descriptor (captured)
+        pass
+
+
+def _os_error(exc: OSError) -> str:
+    """One line for a system error: the file and the problem."""
+    if exc.filename is not None and exc.strerror:
+        return f"{exc.filename}: {exc.strerror}"
+    return str(exc) or type(exc).__name__
+
+
+def _one_line(message: str) -> str:
+    """``message`` on one line (a library's multi-line message joined with spaces)."""
+    return " ".join(line.strip() for line in message.splitlines() if line.strip())
+
+
+def _run(args: argparse.Namespace, debug: bool) -> int:
+    """Run the parsed command; every way it ends becomes an exit code (see the module docstring)."""
+    name = args.command
+    try:
+        _check_paths(args)
+        code = int(args._run(args) or 0)
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:  # the reader of stdout went away (| head): nothing more to say
+        _silence_stdout()
+        return 141
+    except LegoSlamError as exc:
+        print(f"lego-slam {name}: error: {_one_line(str(exc))}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"lego-slam {name}: error: {_one_line(_os_error(exc))}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"lego-slam {name}: error: out of memory", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"lego-slam {name}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if debug:
+            traceback.print_exc()
+        else:
+            detail = _one_line(str(exc))
+            print(
+                f"lego-slam {name}: internal error: {type(exc).__name__}: {detail} "
+                "(run with --debug for the traceback)",
+                file=sys.stderr,
+            )
+        return 1
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``lego-slam`` with ``argv`` (default: ``sys.argv[1:]``); return the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    debug = False
+    while argv and argv[0] == "--debug":  # the global switch, before the command name
+        debug = True
+        argv.pop(0)
     command = argv[0] if argv and not argv[0].startswith("-") else None
     # import only the command that runs; the listing (--help, a typo) comes from the sources
     parser = build_parser(command) if command in _summaries() else _listing_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version or a bad command line (one line on stderr)
+        return exc.code if isinstance(exc.code, int) else 2
     if not getattr(args, "_run", None):
         parser.print_help(sys.stderr)
         return 2
-    try:
-        return int(args._run(args) or 0)
-    except LegoSlamError as exc:
-        print(f"lego-slam {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError) as exc:
-        print(f"lego-slam {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"lego-slam {args.command}: interrupted", file=sys.stderr)
-        return 130
+    return _run(args, debug or bool(getattr(args, "debug", False)))

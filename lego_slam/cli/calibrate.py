@@ -6,10 +6,12 @@ import argparse
 from pathlib import Path
 
 from ..core.atomic import atomic_path, check_target
-from ._checks import at_least, non_negative
+from ._checks import at_least, non_negative, non_negative_float, positive_int
 
 COMMAND = "calibrate"
 HELP = "calibrate a camera from chessboard/ChArUco images and write the ROS camera_calibration YAML"
+INPUTS = ("images",)
+OUTPUTS = ("out", "coverage")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,11 +33,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--reject-factor",
-        type=float,
+        type=non_negative_float,
         default=3.0,
         help="drop views whose RMS error exceeds this many times the median and re-solve (0: keep all)",
     )
-    parser.add_argument("--min-views", type=int, default=3, help="fewest usable views accepted (default 3)")
+    parser.add_argument(
+        "--min-views", type=positive_int, default=3, help="fewest usable views accepted (default 3)"
+    )
     parser.add_argument("--coverage", metavar="PNG", help="also save a plot of where the corners fell")
 
 

@@ -22,10 +22,12 @@ from ..evaluation import (
 from ..evaluation.rpe import pair_indices, pair_span
 from ..io import open_recording
 from ..viz.trajectories import plot_trajectories
-from ._checks import positive
+from ._checks import positive, positive_float, positive_float_or_inf, read_input, warn_recording
 
 COMMAND = "evaluate"
 HELP = "score trajectories (TUM) against ground truth (ATE/RPE/drift) or a relations file"
+INPUTS = ("estimates", "gt", "relations")
+OUTPUTS = ("plot",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,7 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="se3",
         help="ATE alignment: rigid 3-D, with scale, planar, first pose on first pose, or none (default se3)",
     )
-    parser.add_argument("--delta", type=float, default=1.0, help="RPE delta in --delta-unit (default 1)")
+    parser.add_argument(
+        "--delta", type=positive_float, default=1.0, help="RPE delta in --delta-unit (default 1)"
+    )
     parser.add_argument(
         "--delta-unit",
         choices=("m", "s", "frames"),
@@ -53,7 +57,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="time association: interpolate the reference at each estimate stamp, or take the nearest "
         "pose within --max-dt (default interpolate)",
     )
-    parser.add_argument("--max-dt", type=float, default=0.02, help="nearest-neighbour tolerance, s")
+    parser.add_argument(
+        "--max-dt", type=positive_float_or_inf, default=0.02, help="nearest-neighbour tolerance, s"
+    )
     parser.add_argument("--plot", help="save a top-view plot of the aligned trajectories (PNG/PDF/SVG)")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
 
@@ -61,8 +67,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _reference(path: str):
     p = Path(path)
     if p.is_file() and p.suffix in (".tum", ".txt", ".csv"):
-        return read_tum(p)
+        return read_input(read_tum, p, "a TUM trajectory")
     rec = open_recording(p)
+    warn_recording(COMMAND, rec)
     if rec.ground_truth is None:
         raise TrajectoryError(f"{p}: recording holds no ground truth (/ground_truth)")
     return rec.ground_truth.with_name(f"{p.name} ground truth")
@@ -91,12 +98,12 @@ def run(args: argparse.Namespace) -> int:
     if args.delta_unit == "frames" and args.delta != int(args.delta):
         raise TrajectoryError(f"--delta must be a whole number with --delta-unit frames, got {args.delta:g}")
     positive("--max-dt", args.max_dt)
-    ests = [read_tum(p) for p in args.estimates]
+    ests = [read_input(read_tum, p, "a TUM trajectory") for p in args.estimates]
     names = [e.name for e in ests]
     if len(set(names)) != len(names):
         ests = [e.with_name(str(p)) for e, p in zip(ests, args.estimates)]
     ref = _reference(args.gt) if args.gt else None
-    rel = read_relations(args.relations) if args.relations else None
+    rel = read_input(read_relations, args.relations, "a relations file") if args.relations else None
     assoc = AssociationConfig(method=args.method, max_dt=args.max_dt)
     out: dict = {"estimates": []}
     rpe_ok = True

@@ -10,9 +10,11 @@ import argparse
 
 from ..core.errors import LegoSlamError
 from ..report.figures import FIGURES, make_figures
+from ._checks import int_in
 
 COMMAND = "figures"
 HELP = "regenerate the report's figures and the comparison plots (PNG/GIF + figures.md) from the bundled data"
+FOLDERS = ("out",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -20,9 +22,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", metavar="DIR", help="output folder (created if missing; required unless --list)"
     )
     parser.add_argument("--only", nargs="+", metavar="NAME", help="only these figures (file names or stems)")
-    parser.add_argument("--dpi", type=int, default=80, help="PNG resolution (default 80)")
+    parser.add_argument(
+        "--dpi", type=int_in(20, 1200), default=80, help="PNG resolution, 20..1200 (default 80)"
+    )
     parser.add_argument("--list", action="store_true", help="list the figures and exit")
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars (warnings still show)")
 
 
 def run(args: argparse.Namespace) -> int:

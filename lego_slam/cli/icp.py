@@ -10,10 +10,21 @@ from ..core.atomic import check_target, write_text
 from ..core.errors import ConfigError
 from ..core.trajectory import write_tum
 from ..io import open_recording
-from ._checks import at_least, non_negative, positive
+from ._checks import (
+    at_least,
+    increasing,
+    int_in,
+    non_negative,
+    non_negative_float,
+    positive,
+    positive_float_or_inf,
+    warn_recording,
+)
 
 COMMAND = "icp"
 HELP = "lidar odometry by ICP scan matching (scan-to-scan or scan-to-map) into a TUM trajectory"
+INPUTS = ("source",)
+OUTPUTS = ("out", "save_config")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,15 +49,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--correspondence", choices=("nn", "unique", "mutual"), default=None, help="correspondence rule"
     )
     parser.add_argument(
-        "--max-distance", type=float, default=None, help="correspondence rejection distance, m (> 0)"
+        "--max-distance",
+        type=positive_float_or_inf,
+        default=None,
+        help="correspondence rejection distance, m (> 0)",
     )
     parser.add_argument(
         "--max-iterations",
-        type=int,
+        type=int_in(1, 100_000),
         default=None,
         help="most ICP iterations per scan (default: the preset's)",
     )
-    parser.add_argument("--voxel", type=float, default=None, help="voxel filter of each scan, m (0: none)")
+    parser.add_argument(
+        "--voxel", type=non_negative_float, default=None, help="voxel filter of each scan, m (0: none)"
+    )
     parser.add_argument(
         "--prior",
         choices=("auto", "odom", "constant_velocity", "none"),
@@ -55,7 +71,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--topic", help="scan topic (default: the only or primary one)")
     parser.add_argument("--save-config", help="write the parameters used to this JSON file")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar (warnings still show)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary instead of text")
 
 
@@ -69,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
     at_least("--max-iterations", args.max_iterations, 1)
     non_negative("--voxel", args.voxel)
     rec = open_recording(args.source)
+    warnings = warn_recording(COMMAND, rec)
     preset = args.preset
     if preset == "auto":
         preset = "carmen" if rec.format == "carmen" else "default"
@@ -96,7 +113,10 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         use_odometry=args.prior != "constant_velocity",
     )
-    traj = res.trajectory.with_name(f"icp {args.method} {args.mode}")
+    traj, dropped = increasing(
+        COMMAND, res.trajectory.with_name(f"icp {args.method} {args.mode}"), args.source
+    )
+    warnings += dropped
     write_tum(args.out, traj)
     if args.save_config:
         write_text(args.save_config, json.dumps(cfg.to_dict(), indent=2) + "\n")
@@ -113,6 +133,7 @@ def run(args: argparse.Namespace) -> int:
         "path_length_m": traj.path_length,
         "preset": preset,
         "config": cfg.to_dict(),
+        "warnings": warnings,
     }
     if args.json:
         print(json.dumps(summary, indent=2))

@@ -8,9 +8,11 @@ import math
 import numpy as np
 
 from ..io import open_recording
+from ._checks import warn_recording
 
 COMMAND = "info"
 HELP = "print what a recording (ROS 2/ROS 1 bag, CARMEN or BreezySLAM log) holds"
+INPUTS = ("source",)
 
 _FORMATS = {
     "ros2": "ROS 2 bag",
@@ -101,5 +103,6 @@ def describe(rec) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     rec = open_recording(args.source)
+    warn_recording(COMMAND, rec)
     print("\n".join(describe(rec)))
     return 0

@@ -27,7 +27,7 @@ from dataclasses import asdict, replace
 import numpy as np
 import yaml
 
-from ..core.atomic import check_target, write_text
+from ..core.atomic import atomic_files, check_target
 from ..core.errors import MapError, RecordingError
 from ..core.trajectory import Trajectory, read_tum
 from ..grid import (
@@ -44,10 +44,22 @@ from ..grid import (
 )
 from ..io import open_recording
 from ..sim.world import load_world
-from ._checks import non_negative, positive
+from ._checks import (
+    non_negative,
+    non_negative_float_or_inf,
+    positive,
+    positive_float,
+    positive_float_or_inf,
+    read_input,
+    refuse_overlap,
+    warn_recording,
+)
 
 COMMAND = "map"
 HELP = "build an occupancy-grid map (map_saver PGM + YAML) from a recording's scans and poses"
+INPUTS = ("source", "poses", "world")
+OUTPUTS = ("out",)
+FOLDERS = ("bag",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -63,9 +75,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="base_link trajectory (TUM file) or 'ground-truth' (default: wheel odometry / FLASER poses)",
     )
     parser.add_argument("--topic", help="scan topic (default: the recording's only/primary scan stream)")
-    parser.add_argument("--resolution", type=float, default=0.05, help="metres per cell (default 0.05)")
     parser.add_argument(
-        "--size", type=float, nargs=2, metavar=("SX", "SY"), help="grid size in metres, centred"
+        "--resolution", type=positive_float, default=0.05, help="metres per cell (default 0.05)"
+    )
+    parser.add_argument(
+        "--size", type=positive_float, nargs=2, metavar=("SX", "SY"), help="grid size in metres, centred"
     )
     parser.add_argument(
         "--grow", action="store_true", help="grow the grid on demand instead of sizing it first"
@@ -73,10 +87,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", choices=["auto", "urg", "sick"], default="auto",
                         help="sensor model preset (auto: sick for CARMEN logs, urg otherwise)")  # fmt: skip
     parser.add_argument(
-        "--max-range", type=float, help="returns beyond this only clear free space (metres, > 0)"
+        "--max-range",
+        type=positive_float_or_inf,
+        help="returns beyond this only clear free space (metres, > 0)",
     )
     parser.add_argument(
-        "--clear-range", type=float, help="how far beams without a return clear (metres, 0: not at all)"
+        "--clear-range",
+        type=non_negative_float_or_inf,
+        help="how far beams without a return clear (metres, 0: not at all)",
     )
     parser.add_argument("--no-deskew", action="store_true", help="one pose per scan instead of one per beam")
     parser.add_argument(
@@ -86,7 +104,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--bag", metavar="DIR", help="also write the map as /map (nav_msgs/OccupancyGrid) into this bag"
     )
     parser.add_argument("--world", metavar="WORLD.yaml", help="score the map against this world's true map")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar (warnings still show)")
 
 
 def _poses(args, rec, scans):
@@ -114,7 +132,7 @@ def _poses(args, rec, scans):
             raise MapError(f"{rec.path}: --poses ground-truth, but the recording has no /ground_truth")
         what = "ground truth"
     else:
-        traj = read_tum(args.poses)
+        traj = read_input(read_tum, args.poses, "a TUM trajectory")
         what = f"trajectory {args.poses}"
     start, end = scan_poses(traj, scans, mount)
     if args.no_deskew:
@@ -133,7 +151,12 @@ def run(args: argparse.Namespace) -> int:
     non_negative("--clear-range", args.clear_range, allow_inf=True)
     for size in args.size or ():
         positive("--size", size, allow_inf=False)
+    out = check_target(args.out)
+    pgm_path, params_path = out.with_suffix(".pgm"), out.with_name(out.stem + ".params.yaml")
+    refuse_overlap(_paths(args, INPUTS), [args.out, pgm_path, params_path])
+    world = read_input(load_world, args.world, "a world file") if args.world else None
     rec = open_recording(args.source)
+    warnings = warn_recording(COMMAND, rec)
     scans = rec.scan(args.topic)
     start, end, frame, what = _poses(args, rec, scans)
     sick = args.model == "sick" or (args.model == "auto" and rec.format == "carmen")
@@ -164,13 +187,8 @@ def run(args: argparse.Namespace) -> int:
         raise MapError(f"{rec.path}: no scan could be integrated ({result.skipped})")
     grid = result.grid
     occ = grid.to_occupancy()
-    yaml_path, pgm_path = save_map(args.out, occ, grid.spec, flavor=args.flavor)
+    yaml_path = out
     skipped = ", ".join(f"{v} {k}" for k, v in result.skipped.items())
-    print(
-        f"map: {n_ok} of {len(scans)} scans ({what}{'; skipped ' + skipped if skipped else ''}), "
-        f"{grid.spec.width} x {grid.spec.height} cells at {grid.spec.resolution:g} m in frame "
-        f"{grid.spec.frame_id} -> {yaml_path}, {pgm_path}"
-    )
     params = {
         "source": str(rec.path),
         "scan_topic": scans.topic,
@@ -187,6 +205,7 @@ def run(args: argparse.Namespace) -> int:
         },
         "sensor_model": asdict(model),
         "map_file_flavor": args.flavor,
+        "warnings": warnings,
     }
     if args.bag:
         stamp = float(scans.stamps[np.flatnonzero(result.integrated)[-1]])
@@ -196,11 +215,22 @@ def run(args: argparse.Namespace) -> int:
         if frame != "map":
             print(f"map: not scored: the map is in frame {frame!r}, the world in 'map'", file=sys.stderr)
         else:
-            truth = world_map(load_world(args.world), grid.spec)
+            truth = world_map(world, grid.spec)
             truth = visible_truth(truth, grid.spec, start[::5], model.max_range or scans.range_max)
             score = score_map(occ, truth)
             params["score"] = {"world": str(args.world), **score.as_dict()}
             print(f"map: {score}")
-    params_path = yaml_path.with_name(yaml_path.stem + ".params.yaml")
-    write_text(params_path, yaml.safe_dump(params, sort_keys=False))
+    with atomic_files(out, pgm_path, params_path) as (tmp_yaml, _tmp_pgm, tmp_params):
+        save_map(tmp_yaml, occ, grid.spec, flavor=args.flavor)  # the .pgm goes beside it
+        tmp_params.write_text(yaml.safe_dump(params, sort_keys=False))
+    print(
+        f"map: {n_ok} of {len(scans)} scans ({what}{'; skipped ' + skipped if skipped else ''}), "
+        f"{grid.spec.width} x {grid.spec.height} cells at {grid.spec.resolution:g} m in frame "
+        f"{grid.spec.frame_id} -> {yaml_path}, {pgm_path}"
+    )
     return 0
+
+
+def _paths(args: argparse.Namespace, names: tuple[str, ...]) -> list[str]:
+    """The paths among ``args``' ``names`` that are given."""
+    return [str(getattr(args, n)) for n in names if getattr(args, n, None)]

@@ -15,7 +15,8 @@ the bundle adjustment (and starts the map from it): ``gyro`` (wheel odometry
 with the gyro's heading), ``wheels`` or ``lidar`` (ICP odometry) — needed when
 the camera never sees the two ends of its drive together (``room_loop``);
 the map then uses the camera *and* that odometry.  The map's frame is the
-first marker seen.
+first marker seen.  The folder is written as a whole (built beside ``DIR``, renamed
+into place); an existing ``DIR`` that is not an earlier output is refused.
 """
 
 from __future__ import annotations
@@ -24,15 +25,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..core.atomic import check_target
+from ..core.atomic import atomic_path, check_output_folder
 from ..core.errors import ConfigError
 from ..core.trajectory import write_tum
 from ..io import open_recording
 from ..odometry import odometry_from_joints
-from ._checks import at_least, positive
+from ._checks import at_least, positive, positive_float_up_to, positive_int, warn_recording
 
 COMMAND = "markers"
 HELP = "map ArUco markers from a recording's camera and localise the camera/robot against them"
+INPUTS = ("source",)
+FOLDERS = ("out",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,10 +45,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--dictionary", default="DICT_4X4_100", help="ArUco dictionary (default DICT_4X4_100)"
     )
-    parser.add_argument("--size", type=float, default=0.12, help="marker side in metres (default 0.12)")
-    parser.add_argument("--step", type=int, default=1, help="use every n-th image (default 1)")
     parser.add_argument(
-        "--keyframe-step", type=int, help="bundle-adjust every n-th frame (default: ≤150 frames)"
+        "--size",
+        type=positive_float_up_to(10.0),
+        default=0.12,
+        help="marker side in metres, at most 10 (default 0.12)",
+    )
+    parser.add_argument("--step", type=positive_int, default=1, help="use every n-th image (default 1)")
+    parser.add_argument(
+        "--keyframe-step", type=positive_int, help="bundle-adjust every n-th frame (default: ≤150 frames)"
     )
     parser.add_argument("--constrain", action="store_true",
                         help="markers at one height, upright, on flat vertical walls (priors in the optimisation)")  # fmt: skip
@@ -58,7 +66,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-smooth", action="store_true",
                         help="6-DOF poses frame by frame only (no constant-velocity smoother over all frames)")  # fmt: skip
     parser.add_argument("--no-bag", action="store_true", help="do not write the bag")
-    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar (warnings still show)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -80,11 +88,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.baseline and args.motion:
         raise ConfigError("--motion needs the bundle-adjusted mapper; drop --baseline")
-    check_target(args.out, directory=True)  # before the long detection: a file there is refused
+    check_output_folder(args.out, ("markers.yaml",))  # before the long detection
     positive("--size", args.size, allow_inf=False)
     at_least("--step", args.step, 1)
     at_least("--keyframe-step", args.keyframe_step, 1)
     rec = open_recording(args.source)
+    warnings = warn_recording(COMMAND, rec)
     obs = observe_recording(rec, args.size, args.dictionary, step=args.step, progress=not args.quiet)
     out = Path(args.out)
     run_info = {"source": str(args.source), "frames": obs.n_frames, "sightings": len(obs), "step": args.step}
@@ -115,14 +124,16 @@ def run(args: argparse.Namespace) -> int:
     if args.planar:
         loc = localize_planar(obs, mm, loc)
     run_info["located_frames"] = int(loc.located.sum())
-    out.mkdir(parents=True, exist_ok=True)  # only once there is something to write
-    write_markers_csv(out / "markers.csv", mm)
-    write_markers_yaml(out / "markers.yaml", mm, run_info)
-    if loc.located.sum() >= 1:
-        write_tum(out / "camera.tum", loc.camera_trajectory())
-        write_tum(out / "base.tum", loc.base_trajectory())
-    if not args.no_bag:
-        write_marker_map_bag(out / "bag", mm, float(obs.stamps[0]) if obs.n_frames else 0.0, loc)
+    run_info["warnings"] = warnings
+    with atomic_path(out, directory=True) as tmp:  # only once there is something to write
+        tmp.mkdir()
+        write_markers_csv(tmp / "markers.csv", mm)
+        write_markers_yaml(tmp / "markers.yaml", mm, run_info)
+        if loc.located.sum() >= 1:
+            write_tum(tmp / "camera.tum", loc.camera_trajectory())
+            write_tum(tmp / "base.tum", loc.base_trajectory())
+        if not args.no_bag:
+            write_marker_map_bag(tmp / "bag", mm, float(obs.stamps[0]) if obs.n_frames else 0.0, loc)
     print(f"{len(mm)} markers ({mm.method}), {int(loc.located.sum())}/{obs.n_frames} frames located → {out}")
     for msg in run_info.get("inconsistent", []):
         print(f"warning: {msg}", file=sys.stderr)

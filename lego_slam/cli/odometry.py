@@ -14,9 +14,12 @@ from ..io import open_recording
 from ..odometry import DiffDriveParams, WheelReadings, odometry_from_joints
 from ..odometry.calibration import calibrate_wheels
 from ..odometry.gyro import GyroReadings, fuse_heading, imu_yaw
+from ._checks import increasing, read_input, warn_recording
 
 COMMAND = "odometry"
 HELP = "integrate wheel encoders (optionally fused with the gyro) of a recording into a TUM trajectory"
+INPUTS = ("source", "robot")
+OUTPUTS = ("out", "save_robot")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -58,12 +61,15 @@ def run(args: argparse.Namespace) -> int:
         if path:
             check_target(path)
     rec = open_recording(args.source)
+    warnings = warn_recording(COMMAND, rec)
     params = (
-        DiffDriveParams.from_yaml(args.robot, which=args.robot_which) if args.robot else DiffDriveParams()
+        read_input(lambda p: DiffDriveParams.from_yaml(p, which=args.robot_which), args.robot, "a robot file")
+        if args.robot
+        else DiffDriveParams()
     )
     joints = rec.joints(args.joints)
     wheels = WheelReadings.from_joints(joints, args.left, args.right)
-    summary: dict = {"source": str(args.source), "poses": len(joints)}
+    summary: dict = {"source": str(args.source), "poses": len(joints), "warnings": warnings}
     if args.calibrate:
         if rec.ground_truth is None:
             raise RecordingError(
@@ -79,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
         summary["gyro"] = fused.to_dict()
     else:
         traj = odometry_from_joints(joints, params, method=args.method, left=args.left, right=args.right)
+    traj, dropped = increasing(COMMAND, traj, args.source)
+    warnings += dropped
     write_tum(args.out, traj)
     if args.save_robot:
         params.to_yaml(args.save_robot)

@@ -12,9 +12,11 @@ from __future__ import annotations
 import argparse
 
 from ..ros2.entry import NODES, node_defaults, parse_param, run_node
+from ._checks import float_in, int_in, positive_float_up_to
 
 COMMAND = "ros"
 HELP = "run a live ROS 2 node (icp, map, aruco) or play a recording onto ROS topics (play)"
+INPUTS = ("bag",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,9 +25,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         p = sub.add_parser(kind, help=what, description=what)
         if kind == "play":
             p.add_argument("bag", help="recording: ROS 2 bag folder (mcap/sqlite3) or ROS 1 .bag")
-            p.add_argument("--rate", type=float, help="speed factor (default 1; 0: as fast as possible)")
-            p.add_argument("--start", type=float, help="start this many seconds into the recording")
-            p.add_argument("--duration", type=float, help="play only this many seconds")
+            p.add_argument(
+                "--rate", type=float_in(0.0, 1e6), help="speed factor (default 1; 0: as fast as possible)"
+            )
+            p.add_argument(
+                "--start", type=float_in(0.0, 1e9), help="start this many seconds into the recording"
+            )
+            p.add_argument("--duration", type=positive_float_up_to(1e9), help="play only this many seconds")
         p.add_argument(
             "-p",
             "--param",
@@ -34,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             metavar="NAME:=VALUE",
             help="node parameter (repeatable)",
         )
-        p.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID for this node")
+        p.add_argument("--domain-id", type=int_in(0, 232), help="ROS_DOMAIN_ID for this node")
         p.add_argument(
             "--localhost",
             action="store_true",

@@ -8,10 +8,12 @@ import shlex
 from ..core import data
 from ..sim.record import check_replaceable, record
 from ..sim.world import load_world
-from ._checks import at_least, positive
+from ._checks import at_least, non_negative_int, positive, positive_float_up_to, read_input
 
 COMMAND = "simulate"
 HELP = "simulate the EV3 robot in a world file and record a ROS 2 bag (or calibration images)"
+INPUTS = ("world",)
+FOLDERS = ("out",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -24,16 +26,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="loop (1.5-3 min drive), spin (380 deg on the spot), short (a few seconds) "
         "or calibration (board images, not a bag); default loop",
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of every random process, >= 0 (default 0)")
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seed of every random process, >= 0 (default 0)"
+    )
     parser.add_argument("--out", required=True, help="output folder (a bag folder with truth.yaml inside)")
     parser.add_argument("--no-camera", action="store_true", help="leave out the camera (much faster)")
     parser.add_argument(
-        "--camera-fps", type=float, default=None, help="override the scenario's frame rate, Hz (> 0)"
+        "--camera-fps",
+        type=positive_float_up_to(1000.0),
+        default=None,
+        help="override the scenario's frame rate, Hz (0 < fps <= 1000)",
     )
     parser.add_argument(
         "--storage", default="mcap", choices=["mcap", "sqlite3"], help="bag storage (default mcap)"
     )
-    parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
 
 
 def _command_line(args: argparse.Namespace) -> str:
@@ -56,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     positive("--camera-fps", args.camera_fps, allow_inf=False)
 
     world_path = args.world or data.path("worlds/room.yaml")
-    world = load_world(world_path)
+    world = read_input(load_world, world_path, "a world file")
     command = _command_line(args)
     if args.scenario == "calibration":
         from ..sim.boards import write_calibration_set  # cv2: slow to import

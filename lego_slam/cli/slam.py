@@ -11,7 +11,9 @@ Writes into ``DIR``:
 * ``params.yaml`` — the source, every parameter used, and a summary (scans,
   keyframes, loop closures, times).
 
-Every file is written atomically.  Works on the kit's bags, ROS 1 bags and
+The folder is written as a whole: built beside ``DIR`` and renamed into place, so a
+failed run leaves an earlier output as it was.  An existing ``DIR`` that is not an
+earlier output (no ``params.yaml``) is refused.  Works on the kit's bags, ROS 1 bags and
 CARMEN logs (ACES, Intel): the settings come from
 :func:`lego_slam.slam.pipeline.default_config`; the front end (wheels + gyro when
 the recording has joint states and an IMU, lidar odometry otherwise) can be forced
@@ -27,15 +29,17 @@ from pathlib import Path
 
 import yaml
 
-from ..core.atomic import write_text
-from ..core.errors import MapError
+from ..core.atomic import atomic_path, check_output_folder
 from ..core.trajectory import write_tum
 from ..grid import save_map
 from ..io import open_recording
 from ..slam.output import write_slam_bag
+from ._checks import int_in, positive_float, warn_recording
 
 COMMAND = "slam"
 HELP = "lidar pose-graph SLAM: trajectory (TUM), map (PGM + YAML), a ROS 2 bag and the parameters"
+INPUTS = ("source",)
+FOLDERS = ("out",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,25 +48,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     parser.add_argument("--topic", help="scan topic (default: the recording's only/primary scan stream)")
-    parser.add_argument("--resolution", type=float, default=0.05, help="map metres per cell (default 0.05)")
-    parser.add_argument("--scans", type=int, metavar="N", help="use only the first N scans (a quick look)")
+    parser.add_argument(
+        "--resolution", type=positive_float, default=0.05, help="map metres per cell (default 0.05)"
+    )
+    parser.add_argument(
+        "--scans", type=int_in(2), metavar="N", help="use only the first N scans (a quick look)"
+    )
     parser.add_argument("--front-end", choices=("auto", "lidar", "wheel+gyro"), default="auto",
                         help="odometry under the pose graph (auto: wheels + gyro when present, else lidar)")  # fmt: skip
     parser.add_argument("--no-bag", action="store_true", help="skip the ROS 2 bag")
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars (warnings still show)")
 
 
 def run(args: argparse.Namespace) -> int:
     from ..slam.pipeline import default_config, run_slam, slam_map  # scipy: slow to import
 
-    if not args.resolution > 0:
-        raise MapError(f"--resolution must be positive, got {args.resolution}")
-    if args.scans is not None and args.scans < 2:
-        raise MapError(f"--scans must be at least 2, got {args.scans}")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise MapError(f"{out}: --out must be a folder, and this is a file")
+    out = check_output_folder(args.out, ("params.yaml",))
     rec = open_recording(args.source)
+    warnings = warn_recording(COMMAND, rec)
     progress = not args.quiet
     config = replace(default_config(rec), front_end=args.front_end)
     slam = run_slam(rec, topic=args.topic, config=config, progress=progress, n_scans=args.scans)
@@ -71,7 +74,27 @@ def run(args: argparse.Namespace) -> int:
     t_map = time.perf_counter() - t0
     occ = mapped.grid.to_occupancy()
     spec = mapped.grid.spec
-    out.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out, directory=True) as tmp:
+        tmp.mkdir()
+        made = {"occ": occ, "spec": spec, "t_map": t_map, "integrated": int(mapped.integrated.sum())}
+        _write(tmp, args, rec, slam, {**made, "warnings": warnings})
+    print(
+        f"slam: {len(slam.trajectory)} scans, {len(slam.slam.keyframes)} keyframes, {slam.slam.n_loops} loop "
+        f"closures, {slam.trajectory.path_length:.1f} m in {slam.trajectory.duration:.0f} s, "
+        f"{slam.wall_time:.1f} s wall ({slam.trajectory.duration / max(slam.wall_time, 1e-9):.0f}x real time) "
+        f"-> {out}"
+    )
+    return 0
+
+
+def _write(out: Path, args: argparse.Namespace, rec, slam, made: dict) -> None:
+    """Write every output file into the (temporary) folder ``out``.
+
+    ``made`` holds the map (``occ``, ``spec``), the seconds it took (``t_map``),
+    the scans it integrated (``integrated``) and the reader's ``warnings``.
+    """
+    occ, spec, t_map = made["occ"], made["spec"], made["t_map"]
+    progress = not args.quiet
     write_tum(out / "trajectory.tum", slam.trajectory)
     save_map(out / "map.yaml", occ, spec)
     if not args.no_bag:
@@ -101,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
         "realtime_factor": round(
             float(traj.duration / max(slam.wall_time, 1e-9)), 2
         ),  # odometry + pose graph
-        "map_scans_integrated": int(mapped.integrated.sum()),
+        "map_scans_integrated": made["integrated"],
     }
     params = {
         "source": str(rec.path),
@@ -122,11 +145,6 @@ def run(args: argparse.Namespace) -> int:
             "sensor_model": "sick_lms" if rec.format == "carmen" else "urg",
         },
         "summary": summary,
+        "warnings": made["warnings"],
     }
-    write_text(out / "params.yaml", yaml.safe_dump(params, sort_keys=False))
-    print(
-        f"slam: {summary['scans']} scans, {summary['keyframes']} keyframes, {summary['loop_closures']} loop "
-        f"closures, {traj.path_length:.1f} m in {traj.duration:.0f} s, {slam.wall_time:.1f} s wall "
-        f"({summary['realtime_factor']:.0f}x real time) -> {out}"
-    )
-    return 0
+    (out / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))

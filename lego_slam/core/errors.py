@@ -52,3 +52,7 @@ class OutputPathError(LegoSlamError, OSError):
 
     Also an :class:`OSError`, as the failed rename it replaces would have been.
     """
+
+
+class InputFileError(LegoSlamError):
+    """An input file is not of the kind expected: binary where text is, YAML that does not parse."""

@@ -1,6 +1,7 @@
 """The real robot: the EV3 brick program, its TCP protocol, the laptop client and ROS 2 driver.
 
 * :mod:`.protocol` — framing and message types (also runs on the brick);
+* :mod:`.auth` — the shared token file and the HMAC challenge–response (also runs on the brick);
 * :mod:`.brick_server` — the brick's server loop: handshake, STATE stream, commands, watchdog;
 * :mod:`.brick` — the program that runs on the EV3 (ev3dev, python-ev3dev2);
 * :mod:`.sim_brick` — the same program over the kit's simulated robot, on 127.0.0.1;

@@ -4,7 +4,10 @@
 """The brick's TCP server loop, independent of the hardware: handshake, STATE stream, CMDs, watchdog.
 
 :class:`BrickServer` serves one laptop at a time over :mod:`protocol`.  It
-answers HELLO with WELCOME (geometry, rates, watchdog timeout), sends a STATE
+answers HELLO with a CHALLENGE, accepts the laptop only if its AUTH proves
+it holds the shared token (:mod:`auth`; a wrong or missing one: ERROR
+``ERR_AUTH``, connection closed, logged), then sends WELCOME (geometry,
+rates, watchdog timeout), sends a STATE
 frame ``rate`` times a second and applies every CMD (wheel speeds, clipped to
 ``max_wheel_speed`` keeping their ratio, so the robot's curve is kept).
 
@@ -14,7 +17,13 @@ Safety: the motors stop when
   e.g. the laptop hung, the Wi-Fi dropped or the laptop program was killed;
 * the connection closes or breaks (BYE, EOF, reset, garbage, a frame left
   half-sent for ``frame_timeout`` seconds, a wrong protocol version, no HELLO);
-* the server closes.
+* a CMD arrives whose payload is malformed (it is logged and dropped, the
+  link stays up: the next good CMD drives again);
+* the server closes (:meth:`BrickServer.close` stops the motors first).
+
+Every limit (rate, watchdog, speed limit, timeouts) must be a positive finite
+number (:func:`check_limit`): a negative speed limit would turn the clipping
+into a sign flip, an infinite watchdog would never fire.
 
 A laptop that stops *reading* does not block the brick: STATE frames beyond
 ``out_limit`` unsent bytes are dropped (and counted in the log); the
@@ -28,18 +37,45 @@ The real robot runs it over :class:`brick.EV3Hardware`; the simulated brick
 """
 
 import logging
+import math
 import random
 import select
 import socket
 import time
 
 try:  # inside the kit
+    from . import auth
     from . import protocol as P
-except (ImportError, SystemError):  # on the brick, side by side with protocol.py
+except (ImportError, SystemError):  # on the brick, side by side with protocol.py and auth.py
     # (Python 3.5 raises SystemError for a relative import in a script)
+    import auth  # type: ignore[no-redef]
     import protocol as P  # type: ignore[no-redef]
 
 LOG = logging.getLogger("lego_slam.ev3.brick")
+
+#: malformed frames logged one by one before the log keeps to every 100th
+MALFORMED_LOGGED = 3
+
+
+def check_limit(name, value):
+    """``float(value)`` if it is a positive finite number, else ``ValueError`` naming ``name``.
+
+    Examples
+    --------
+    >>> check_limit("max_wheel_speed", 900)
+    900.0
+    >>> check_limit("max_wheel_speed", -900.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: max_wheel_speed must be a positive finite number, got -900.0
+    """
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError("%s must be a positive finite number, got %r" % (name, value)) from None
+    if not (v > 0 and math.isfinite(v)):
+        raise ValueError("%s must be a positive finite number, got %r" % (name, value))
+    return v
 
 
 class Watchdog:
@@ -54,9 +90,7 @@ class Watchdog:
     """
 
     def __init__(self, timeout):
-        if not timeout > 0:
-            raise ValueError("watchdog timeout must be positive, got %r" % (timeout,))
-        self.timeout = float(timeout)
+        self.timeout = check_limit("watchdog timeout", timeout)
         self.last = None
 
     def feed(self, t):
@@ -80,6 +114,9 @@ def limit_command(left, right, max_speed):
     >>> limit_command(-100.0, 50.0, 900.0)
     (-100.0, 50.0)
     """
+    max_speed = check_limit("max_speed", max_speed)
+    if not (math.isfinite(left) and math.isfinite(right)):
+        return 0.0, 0.0  # never passed to the motors (decode_cmd refuses them first)
     peak = max(abs(left), abs(right))
     if peak <= max_speed:
         return float(left), float(right)
@@ -106,6 +143,8 @@ class BrickServer:
         Motors stop after this much silence from the laptop.
     max_wheel_speed : float
         Set-point limit, ticks/s (an EV3 large motor manages about 1000).
+    token : bytes
+        The shared token (:mod:`auth`); required: a laptop must prove it holds it.
     handshake_timeout, frame_timeout : float
         Seconds allowed for the HELLO and for completing a started frame.
     out_limit : int
@@ -122,7 +161,7 @@ class BrickServer:
         self,
         hardware,
         geometry,
-        host="0.0.0.0",
+        host="127.0.0.1",
         port=P.DEFAULT_PORT,
         rate=50.0,
         watchdog_s=0.5,
@@ -134,14 +173,21 @@ class BrickServer:
         on_state=None,
         sndbuf=None,
         name="ev3",
+        token=None,
     ):
+        if token is None or len(token) < auth.MIN_TOKEN_LENGTH:
+            raise ValueError(
+                "BrickServer needs the shared token (at least %d bytes, see auth.load_or_create_token)"
+                % auth.MIN_TOKEN_LENGTH
+            )
+        self.token = bytes(token)
         self.hw = hardware
-        self.rate = float(rate)
+        self.rate = check_limit("rate", rate)
         self.watchdog = Watchdog(watchdog_s)
-        self.max_wheel_speed = float(max_wheel_speed)
-        self.handshake_timeout = handshake_timeout
-        self.frame_timeout = frame_timeout
-        self.out_limit = out_limit
+        self.max_wheel_speed = check_limit("max_wheel_speed", max_wheel_speed)
+        self.handshake_timeout = check_limit("handshake_timeout", handshake_timeout)
+        self.frame_timeout = check_limit("frame_timeout", frame_timeout)
+        self.out_limit = int(check_limit("out_limit", out_limit))
         self.clock = clock
         self.on_state = on_state
         self.sndbuf = sndbuf
@@ -169,6 +215,9 @@ class BrickServer:
         self.last_trip = None  # (time of the trip, time of the last frame before it), brick clock
         self.dropped = 0
         self.connections = 0
+        self.malformed = 0  # well-framed frames whose payload did not decode (dropped)
+        self.last_drop = None  # why the last connection was closed
+        self.auth_failures = 0
         self.seq = 0
         self._reset_link()
 
@@ -176,6 +225,7 @@ class BrickServer:
     def _reset_link(self):
         self.decoder = P.FrameDecoder()
         self.ready = False
+        self.nonce = None  # the CHALLENGE sent to this connection (None: no HELLO yet)
         self.out = b""
         self.partial_since = None
         self.accepted_at = None
@@ -190,6 +240,7 @@ class BrickServer:
         if self.conn is None:
             return
         LOG.log(level, "laptop %s: %s; motors stopped, waiting for a new connection", self.peer, reason)
+        self.last_drop = reason
         self._stop_motors()
         if code is not None:
             try:
@@ -273,6 +324,59 @@ class BrickServer:
 
     def _handle(self, frame, now):
         if not self.ready:
+            self._handshake(frame, now)
+            return
+        t = frame.type
+        if t == P.MSG_CMD:
+            cmd = self._decode(frame, P.decode_cmd)
+            if cmd is None:
+                if self.driving:
+                    self._stop_motors()
+                    LOG.warning(
+                        "laptop %s: a malformed CMD; motors stopped until the next good one", self.peer
+                    )
+                return
+            left, right = limit_command(cmd[1], cmd[2], self.max_wheel_speed)
+            self.watchdog.feed(now)
+            if (left, right) != self.setpoint:
+                # a zero command is an ordinary set-point (the hardware ramps or holds);
+                # only the safety stops (watchdog, link lost) brake
+                self.hw.drive(left, right)
+            self.setpoint = (left, right)
+            self.driving = (left, right) != (0.0, 0.0)
+            self.watchdog_tripped = False
+        elif t == P.MSG_PING:
+            ping = self._decode(frame, P.decode_ping)
+            if ping is not None:
+                self.watchdog.feed(now)
+                self.out += P.encode_pong(ping[0], ping[1], now)
+        elif t == P.MSG_PONG:
+            if self._decode(frame, P.decode_pong) is not None:
+                self.watchdog.feed(now)
+        elif t == P.MSG_BYE:
+            self._drop("said BYE", logging.INFO)
+        elif t == P.MSG_ERROR:
+            code, text = P.decode_error(frame.payload)
+            self._drop("sent ERROR %d (%s)" % (code, text))
+        else:
+            raise P.ProtocolError("unexpected %s frame from the laptop" % frame.name, P.ERR_UNKNOWN_TYPE)
+
+    def _decode(self, frame, decode):
+        """``decode(frame.payload)``, or None after logging a malformed payload (the frame is dropped)."""
+        try:
+            return decode(frame.payload)
+        except P.ProtocolError as exc:
+            self.malformed += 1
+            if self.malformed <= MALFORMED_LOGGED or self.malformed % 100 == 0:
+                LOG.warning(
+                    "laptop %s: dropped a malformed %s frame (%s); %d so far",
+                    self.peer, frame.name, exc, self.malformed,
+                )  # fmt: skip
+            return None
+
+    def _handshake(self, frame, now):
+        """HELLO → CHALLENGE, AUTH → WELCOME; anything else, or a wrong token, closes the connection."""
+        if self.nonce is None:
             if frame.type != P.MSG_HELLO:
                 raise P.ProtocolError("expected HELLO first, got %s" % frame.name, P.ERR_HANDSHAKE)
             if frame.version != P.PROTOCOL_VERSION:
@@ -286,35 +390,28 @@ class BrickServer:
             LOG.info(
                 "laptop %s is %r (protocol v%d)", self.peer, P.decode_hello(frame.payload), frame.version
             )
-            self.out += P.encode_welcome(self.welcome)
-            self.ready = True
-            self.watchdog.feed(now)
+            self.nonce = auth.new_nonce()
+            self.out += P.encode_challenge(self.nonce)
             return
-        t = frame.type
-        if t == P.MSG_CMD:
-            _, left, right = P.decode_cmd(frame.payload)
-            left, right = limit_command(left, right, self.max_wheel_speed)
-            self.watchdog.feed(now)
-            if (left, right) != self.setpoint:
-                # a zero command is an ordinary set-point (the hardware ramps or holds);
-                # only the safety stops (watchdog, link lost) brake
-                self.hw.drive(left, right)
-            self.setpoint = (left, right)
-            self.driving = (left, right) != (0.0, 0.0)
-            self.watchdog_tripped = False
-        elif t == P.MSG_PING:
-            seq, t_sent = P.decode_ping(frame.payload)
-            self.watchdog.feed(now)
-            self.out += P.encode_pong(seq, t_sent, now)
-        elif t == P.MSG_PONG:
-            self.watchdog.feed(now)
-        elif t == P.MSG_BYE:
-            self._drop("said BYE", logging.INFO)
-        elif t == P.MSG_ERROR:
-            code, text = P.decode_error(frame.payload)
-            self._drop("sent ERROR %d (%s)" % (code, text))
-        else:
-            raise P.ProtocolError("unexpected %s frame from the laptop" % frame.name, P.ERR_UNKNOWN_TYPE)
+        if frame.type != P.MSG_AUTH:
+            self._refuse("sent %s instead of AUTH (no token)" % frame.name)
+            return
+        answer = P.decode_auth(frame.payload)
+        if not auth.verify(self.token, self.nonce, answer):
+            self._refuse("wrong token (HMAC mismatch)")
+            return
+        LOG.info("laptop %s authenticated", self.peer)
+        self.out += P.encode_welcome(self.welcome)
+        self.ready = True
+        self.watchdog.feed(now)
+
+    def _refuse(self, why):
+        self.auth_failures += 1
+        self._drop(
+            "refused: %s; connection closed" % why,
+            code=P.ERR_AUTH,
+            text="authentication failed: the laptop needs the brick's token file",
+        )
 
     # -- periodic work -----------------------------------------------------------
     def tick(self, now):
@@ -412,15 +509,18 @@ class BrickServer:
                     next_tick = now + period
 
     def close(self):
-        """Stop the motors, say BYE, close every socket."""
-        if self.conn is not None:
-            try:
-                self.conn.setblocking(True)
-                self.conn.settimeout(0.2)
-                self.conn.sendall(P.encode_bye())
-            except OSError:
-                pass
-            self._drop("brick program stopping", logging.INFO)
-        self._stop_motors()
-        self.listener.close()
-        self.hw.close()
+        """Stop the motors (first, whatever fails after), say BYE, close every socket."""
+        try:
+            self._stop_motors()
+            LOG.info("brick program stopping: motors stopped")
+        finally:
+            if self.conn is not None:
+                try:
+                    self.conn.setblocking(True)
+                    self.conn.settimeout(0.2)
+                    self.conn.sendall(P.encode_bye())
+                except OSError:
+                    pass
+                self._drop("brick program stopping", logging.INFO)
+            self.listener.close()
+            self.hw.close()

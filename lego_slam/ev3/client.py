@@ -15,22 +15,36 @@ does the HELLO/WELCOME handshake, then
 * declares the link lost when the brick has been silent for
   ``silence_timeout`` s (or on EOF, an ERROR, garbage), logs it, resets the
   command to zero and reconnects every ``reconnect_delay`` s.  A protocol
-  version mismatch is not retried (:attr:`EV3Client.fatal`).
+  version mismatch or a refused token is not retried (:attr:`EV3Client.fatal`);
+* zeroes the command when :meth:`EV3Client.set_twist` has not been called
+  for ``command_timeout`` s (the ``/cmd_vel`` watchdog: a hung teleop or
+  planner stops the robot, the brick's own watchdog only sees the link);
+* drops (and logs) a well-framed frame whose payload does not decode, and
+  goes on; any other error ends the connection (the brick stops) and the
+  thread calls again: it never dies of a bad frame.
+
+The handshake answers the brick's CHALLENGE with ``HMAC-SHA256(token,
+nonce)`` (:mod:`.auth`); the token comes from the ``token`` argument or the
+token file (:func:`load_token`).
 
 Twist: ``v`` m/s forward, ``w`` rad/s counter-clockwise, in ``base_link``.
 """
 
 from __future__ import annotations
 
+import atexit
 import collections
 import logging
 import math
+import os
 import select
 import socket
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
+from ..core.errors import ConfigError
+from . import auth
 from . import protocol as P
 
 LOG = logging.getLogger("lego_slam.ev3.client")
@@ -44,6 +58,47 @@ class Limits:
     max_turn_rate: float = 2.0
     accel: float = 0.5
     turn_accel: float = 3.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            check_positive(f.name, getattr(self, f.name))
+
+
+def check_positive(name: str, value: float) -> float:
+    """``float(value)`` if it is a positive finite number; else :class:`ConfigError` naming ``name``.
+
+    Examples
+    --------
+    >>> check_positive("max_speed", 0.3)
+    0.3
+    >>> Limits(max_speed=-0.3)
+    Traceback (most recent call last):
+    ...
+    lego_slam.core.errors.ConfigError: max_speed must be a positive finite number, got -0.3
+    """
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a positive finite number, got {value!r}") from None
+    if not (v > 0 and math.isfinite(v)):
+        raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
+    return v
+
+
+def load_token(path: str | os.PathLike[str] | None = None, wait: float = 0.0) -> bytes:
+    """The shared token from ``path`` (None: :func:`auth.default_token_path`); ConfigError naming the file.
+
+    ``wait``: seconds to wait for a missing file to appear (a simulated brick started at
+    the same moment, as by the launch file's ``sim:=true``, creates it within a second).
+    """
+    where = os.fspath(path) if path is not None else auth.default_token_path()
+    deadline = time.monotonic() + wait
+    while not os.path.exists(where) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    try:
+        return auth.read_token(where)
+    except auth.TokenError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 @dataclass(frozen=True)
@@ -116,8 +171,12 @@ class EV3Client:
     ----------
     host, port : str, int
     limits : Limits
+    token : bytes or None
+        The shared token (None: read the token file, :func:`load_token`).
     cmd_rate : float
         CMD frames per second (also the keepalive).
+    command_timeout : float
+        Seconds without :meth:`set_twist` before the command is zeroed (the ``/cmd_vel`` watchdog).
     silence_timeout : float
         Seconds without any frame from the brick before the link counts as lost.
     connect_timeout, reconnect_delay, ping_interval : float
@@ -134,7 +193,9 @@ class EV3Client:
         port: int = P.DEFAULT_PORT,
         *,
         limits: Limits | None = None,
+        token: bytes | None = None,
         cmd_rate: float = 20.0,
+        command_timeout: float = 0.5,
         silence_timeout: float = 0.5,
         connect_timeout: float = 2.0,
         reconnect_delay: float = 0.5,
@@ -144,23 +205,32 @@ class EV3Client:
         name: str = "lego-slam",
     ) -> None:
         self.host, self.port = host, int(port)
+        if not 0 <= self.port <= 65535:
+            raise ConfigError(f"port must be a TCP port 0..65535, got {port}")
         self.limits = limits or Limits()
-        self.cmd_period = 1.0 / cmd_rate
-        self.silence_timeout = silence_timeout
-        self.connect_timeout = connect_timeout
-        self.reconnect_delay = reconnect_delay
-        self.ping_interval = ping_interval
+        self.token = bytes(token) if token is not None else load_token()
+        self.cmd_period = 1.0 / check_positive("cmd_rate", cmd_rate)
+        self.command_timeout = check_positive("command_timeout", command_timeout)
+        self.silence_timeout = check_positive("silence_timeout", silence_timeout)
+        self.connect_timeout = check_positive("connect_timeout", connect_timeout)
+        self.reconnect_delay = check_positive("reconnect_delay", reconnect_delay)
+        self.ping_interval = check_positive("ping_interval", ping_interval)
+        if int(queue_size) < 1:
+            raise ConfigError(f"queue_size must be at least 1, got {queue_size}")
         self.rcvbuf = rcvbuf
         self.name = name
         self.geometry: dict | None = None
         self.connections = 0
         self.link_drops = 0
         self.dropped_states = 0
+        self.malformed = 0  # frames from the brick whose payload did not decode (dropped)
+        self.command_timeouts = 0
         self.fatal: str | None = None
         self.rtt: float | None = None
         self.connected = threading.Event()
         self._target = (0.0, 0.0)
         self._current = (0.0, 0.0)
+        self._last_twist = time.monotonic()
         self._lock = threading.Lock()
         self._queue: collections.deque[BrickState] = collections.deque(maxlen=queue_size)
         self._overflowing = False
@@ -170,17 +240,26 @@ class EV3Client:
 
     # -- public API --------------------------------------------------------------------
     def start(self) -> EV3Client:
+        """Start the network thread; a client still running when the interpreter exits is stopped then."""
         self._thread = threading.Thread(target=self._run, name="ev3-client", daemon=True)
+        atexit.register(self._stop_at_exit)  # a program that forgot stop() (or never got there) says BYE
         self._thread.start()
         return self
 
     def stop(self, timeout: float = 3.0) -> None:
         """Send a zero command and BYE, close, join the thread."""
+        atexit.unregister(self._stop_at_exit)
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout)
             if self._thread.is_alive():
                 raise RuntimeError("EV3 client thread did not stop")
+
+    def _stop_at_exit(self) -> None:
+        try:
+            self.stop()
+        except RuntimeError as exc:
+            LOG.error("at exit: %s", exc)
 
     def __enter__(self) -> EV3Client:
         return self.start()
@@ -198,6 +277,7 @@ class EV3Client:
             return
         lim = self.limits
         with self._lock:
+            self._last_twist = time.monotonic()
             self._target = (
                 max(-lim.max_speed, min(lim.max_speed, v)),
                 max(-lim.max_turn_rate, min(lim.max_turn_rate, w)),
@@ -235,17 +315,33 @@ class EV3Client:
                     "cannot reach the brick %s:%d (%s); retrying in %.1f s",
                     self.host, self.port, exc, self.reconnect_delay,
                 )  # fmt: skip
+            except Exception as exc:  # a bug or a surprise: end this connection safely, call again
+                self.link_drops += 1
+                LOG.exception(
+                    "link to the brick %s:%d failed (%s: %s); motors stopped, reconnecting",
+                    self.host, self.port, type(exc).__name__, exc,
+                )  # fmt: skip
             finally:
                 self.connected.clear()
                 with self._lock:
                     self._target = self._current = (0.0, 0.0)
                 if self._sock is not None:
+                    self._goodbye(self._sock)
                     self._sock.close()
                     self._sock = None
             if self.fatal is not None:
                 LOG.error("giving up on the brick %s:%d: %s", self.host, self.port, self.fatal)
                 return
             self._stop.wait(self.reconnect_delay)
+
+    @staticmethod
+    def _goodbye(sock: socket.socket) -> None:
+        """Best effort: a zero command and BYE (the brick stops the motors on either)."""
+        try:
+            sock.settimeout(0.2)
+            sock.sendall(P.encode_cmd(0, 0.0, 0.0) + P.encode_bye())
+        except OSError:
+            pass
 
     def _handshake(self, sock: socket.socket, dec: P.FrameDecoder) -> list[P.Frame]:
         sock.sendall(P.encode_hello(self.name))
@@ -265,7 +361,16 @@ class EV3Client:
                         self.fatal = (
                             f"protocol version mismatch: {text} (copy this kit's brick.py to the brick)"
                         )
+                    if code == P.ERR_AUTH:
+                        self.fatal = (
+                            f"the brick refused this laptop's token ({text}): copy the brick's token "
+                            f"file to {auth.default_token_path()} (docs/robot.md)"
+                        )
                     raise LinkLost(f"brick refused the connection: {text}")
+                if f.type == P.MSG_CHALLENGE:
+                    nonce = P.decode_challenge(f.payload)
+                    sock.sendall(P.encode_auth(auth.response(self.token, nonce)))
+                    continue
                 if f.type == P.MSG_WELCOME:
                     if f.version != P.PROTOCOL_VERSION:
                         self.fatal = (
@@ -362,6 +467,14 @@ class EV3Client:
     def _next_wheel_command(self, g: dict) -> tuple[float, float]:
         lim = self.limits
         with self._lock:
+            silent = time.monotonic() - self._last_twist
+            if silent > self.command_timeout and self._target != (0.0, 0.0):
+                self._target = (0.0, 0.0)
+                self.command_timeouts += 1
+                LOG.warning(
+                    "no new twist command for %.2f s (command_timeout %.2f s): stopping",
+                    silent, self.command_timeout,
+                )  # fmt: skip
             v, w = self._current
             tv, tw = self._target
             v = ramp(v, tv, lim.accel * self.cmd_period)
@@ -375,6 +488,17 @@ class EV3Client:
         return left, right
 
     def _on_frame(self, f: P.Frame, conn: int) -> None:
+        try:
+            self._apply(f, conn)
+        except P.ProtocolError as exc:  # a well-framed frame with a bad payload: log, drop, go on
+            self.malformed += 1
+            if self.malformed <= 3 or self.malformed % 100 == 0:
+                LOG.warning(
+                    "dropped a malformed %s frame from the brick (%s); %d so far",
+                    f.name, exc, self.malformed,
+                )  # fmt: skip
+
+    def _apply(self, f: P.Frame, conn: int) -> None:
         if f.type == P.MSG_STATE:
             s = P.decode_state(f.payload)
             st = BrickState(s[0], s[1], time.time(), (s[2], s[3]), (s[4], s[5]), s[6], s[7], s[8], conn)

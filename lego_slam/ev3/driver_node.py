@@ -18,10 +18,19 @@ nodes: a normal ``/tf`` on a native ROS 2 install; with the PyPI rclpy (no
 ``tf2_msgs``/``tf2_ros``) one ``geometry_msgs/TransformStamped`` per message
 on ``/lego_slam/tf``.
 
-Parameters (ROS parameters, ``-p name:=value``): see :data:`DRIVER_DEFAULTS`.
-``cmd_timeout`` > 0 zeroes the command when ``/cmd_vel`` has been silent that
-long; the default 0 keeps the last command, as ``teleop_twist_keyboard``
-publishes only on key presses (the brick's watchdog still guards the link).
+Parameters (ROS parameters, ``-p name:=value``): see :data:`DRIVER_DEFAULTS`;
+:func:`check_params` refuses a limit that is not a positive finite number
+(before anything connects).  ``cmd_timeout`` (default 0.5 s) is the
+``/cmd_vel`` watchdog: the client zeroes the command when ``/cmd_vel`` has
+been silent that long (``teleop_twist_keyboard`` publishes on key presses:
+hold the key, its auto-repeat keeps the robot going).  The brick's own
+watchdog guards the link.  The token file (``token_file``, empty: the
+default path of :func:`lego_slam.ev3.auth.default_token_path`) holds the
+brick's shared token.
+
+Every way the node ends stops the robot: Ctrl-C, SIGTERM (rclpy shuts down),
+SIGHUP, an exception in a callback: :meth:`LegoDriver.destroy_node` sends a
+zero command and BYE, and the brick brakes when the link goes quiet anyway.
 
 rclpy is imported lazily: the module imports without ROS.
 """
@@ -30,14 +39,16 @@ from __future__ import annotations
 
 import functools
 import logging
-import time
+import math
+import signal
 
 from ..core import geometry as geo
+from ..core.errors import ConfigError
 from ..ros2.convert import to_stamp
 from ..ros2.runtime import INSTALL_HINT, ROSUnavailableError
 from ..ros2.tf import TransformSink
 from . import convert as cov  # the covariances of the simulated bags (as `lego-slam ev3 record` writes)
-from .client import EV3Client, Limits
+from .client import EV3Client, Limits, load_token
 from .convert import Sample, StateConverter
 from .protocol import DEFAULT_PORT
 
@@ -54,14 +65,47 @@ DRIVER_DEFAULTS = {
     "cmd_rate": 20.0,  # CMD frames per second (the keepalive)
     "silence_timeout": 0.5,  # s without a STATE before the link counts as lost
     "reconnect_delay": 0.5,  # s
-    "cmd_timeout": 0.0,  # s without /cmd_vel before stopping (0: keep the last command)
+    "cmd_timeout": 0.5,  # s without /cmd_vel before stopping (the /cmd_vel watchdog)
     "wheel_radius": 0.0,  # m; 0: the brick's nominal value (WELCOME)
     "track_width": 0.0,  # m; 0: the brick's nominal value
     "odom_frame": "odom",
     "base_frame": "base_link",
     "imu_frame": "imu_link",
     "publish_tf": True,
+    "token_file": "",  # the brick's shared token; empty: $LEGO_SLAM_EV3_TOKEN_FILE or ~/.config/lego-slam
 }
+
+#: parameters that must be positive finite numbers (the limits and timeouts)
+POSITIVE = (
+    "max_speed", "max_turn_rate", "accel", "turn_accel", "cmd_rate", "silence_timeout",
+    "reconnect_delay", "cmd_timeout",
+)  # fmt: skip
+#: geometry overrides: 0 means the brick's nominal value
+NON_NEGATIVE = ("wheel_radius", "track_width")
+
+
+def check_params(params: dict) -> dict:
+    """``params`` if every limit is valid; else :class:`ConfigError` naming the parameter.
+
+    Examples
+    --------
+    >>> check_params(dict(DRIVER_DEFAULTS))["max_speed"]
+    0.3
+    >>> check_params(dict(DRIVER_DEFAULTS, max_speed=-0.3))
+    Traceback (most recent call last):
+    ...
+    lego_slam.core.errors.ConfigError: lego_driver parameter max_speed must be a positive finite number, got -0.3
+    """
+    for key in POSITIVE + NON_NEGATIVE:
+        v = params[key]
+        ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+        if not ok or not (v > 0 if key in POSITIVE else v >= 0):
+            what = "a positive finite number" if key in POSITIVE else "a finite number >= 0 (0: the brick's)"
+            raise ConfigError(f"lego_driver parameter {key} must be {what}, got {v!r}")
+    port = params["port"]
+    if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
+        raise ConfigError(f"lego_driver parameter port must be a TCP port 1..65535, got {port!r}")
+    return params
 
 
 @functools.cache
@@ -88,18 +132,19 @@ def _make_node_class():
                     f"unknown lego_driver parameter(s) {unknown}; known: {sorted(DRIVER_DEFAULTS)}"
                 )
             self.params = p = declared(self, {k: overrides.get(k, v) for k, v in DRIVER_DEFAULTS.items()})
+            check_params(p)
             self.client = EV3Client(
                 p["host"], int(p["port"]),
                 limits=Limits(p["max_speed"], p["max_turn_rate"], p["accel"], p["turn_accel"]),
-                cmd_rate=p["cmd_rate"], silence_timeout=p["silence_timeout"],
-                reconnect_delay=p["reconnect_delay"], name="lego_driver",
+                token=load_token(p["token_file"] or None, wait=5.0),
+                cmd_rate=p["cmd_rate"], command_timeout=p["cmd_timeout"],
+                silence_timeout=p["silence_timeout"], reconnect_delay=p["reconnect_delay"],
+                name="lego_driver",
             )  # fmt: skip
             self.converter: StateConverter | None = None
             self.link_up = False
             self.published = 0
             self._watchdog = False
-            self._last_cmd = time.monotonic()
-            self._moving_cmd = False
             self.pub_joints = self.create_publisher(JointState, "/joint_states", 50)
             self.pub_odom = self.create_publisher(Odometry, "/odom", 50)
             self.pub_imu = self.create_publisher(Imu, "/imu", 50)
@@ -107,11 +152,15 @@ def _make_node_class():
             self.sub = self.create_subscription(Twist, "/cmd_vel", self._on_cmd_vel, 10)
             self.timer = self.create_timer(0.01, self._pump)
             self.client.start()
-            self.get_logger().info(f"lego_driver: connecting to the brick at {p['host']}:{int(p['port'])}")
+            try:
+                self.get_logger().info(
+                    f"lego_driver: connecting to the brick at {p['host']}:{int(p['port'])}"
+                )
+            except BaseException:  # a signal during start-up: the caller never gets the node to destroy
+                self.client.stop()
+                raise
 
         def _on_cmd_vel(self, msg) -> None:
-            self._last_cmd = time.monotonic()
-            self._moving_cmd = msg.linear.x != 0.0 or msg.angular.z != 0.0
             self.client.set_twist(float(msg.linear.x), float(msg.angular.z))
 
         def _pump(self) -> None:
@@ -134,11 +183,6 @@ def _make_node_class():
                     if self.params[key] > 0:
                         g[key] = float(self.params[key])
                 self.converter = StateConverter(g)
-            timeout = self.params["cmd_timeout"]
-            if timeout > 0 and self._moving_cmd and time.monotonic() - self._last_cmd > timeout:
-                self.get_logger().warning(f"/cmd_vel silent for {timeout:.2f} s: stopping")
-                self.client.set_twist(0.0, 0.0)
-                self._moving_cmd = False
             for state in self.client.states():
                 self.publish(self.converter.update(state))
 
@@ -198,6 +242,10 @@ def make_driver(*, context=None, **overrides):
     return _make_node_class()(context=context, **overrides)
 
 
+def _hangup(signum, frame) -> None:
+    raise KeyboardInterrupt  # the terminal closed: end like Ctrl-C (the finally stops the robot)
+
+
 def main(argv: list[str] | None = None, **overrides) -> int:
     """Run ``lego_driver`` until Ctrl-C (``argv``: ROS arguments, e.g. ``--ros-args -p host:=ev3dev``)."""
     try:
@@ -205,14 +253,18 @@ def main(argv: list[str] | None = None, **overrides) -> int:
     except ImportError as exc:
         raise ROSUnavailableError(f"lego_driver needs rclpy ({exc}): {INSTALL_HINT}") from None
 
-    rclpy.init(args=argv)
+    from rclpy.executors import ExternalShutdownException  # optional ROS 2 extra
+
+    rclpy.init(args=argv)  # rclpy's own handlers: SIGINT, SIGTERM shut the context down
+    previous = signal.signal(signal.SIGHUP, _hangup)
     node = None
     try:
         node = make_driver(**overrides)
         rclpy.spin(node)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        signal.signal(signal.SIGHUP, previous)
         if node is not None:
             node.destroy_node()
         if rclpy.ok():

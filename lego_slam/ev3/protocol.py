@@ -8,9 +8,14 @@ Every message is one **frame**: a fixed 6-byte little-endian header followed by
 
     offset  size  field
     0       2     magic   b"L3"
-    2       1     version PROTOCOL_VERSION (1)
+    2       1     version PROTOCOL_VERSION (2)
     3       1     type    one of the MSG_* codes below
     4       2     length  payload bytes, 0..MAX_PAYLOAD (uint16)
+
+The handshake: the laptop sends HELLO, the brick answers CHALLENGE (a random
+nonce), the laptop AUTH (``HMAC-SHA256(token, nonce)``, :mod:`.auth`), the
+brick WELCOME, or ERROR ``ERR_AUTH`` and closes.  Version 2 added the
+CHALLENGE/AUTH step (version 1 had none).
 
 Units on the wire are the brick's own: encoder positions in **ticks** (one tick
 = one degree of an EV3 large motor), speeds in ticks (degrees) per second, the
@@ -34,7 +39,7 @@ Examples
 
 import struct
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 MAGIC = b"L3"
 HEADER = struct.Struct("<2sBBH")
 HEADER_SIZE = HEADER.size  # 6
@@ -43,6 +48,8 @@ DEFAULT_PORT = 8757
 
 MSG_HELLO = 0x01  # laptop -> brick: client name (utf-8)
 MSG_WELCOME = 0x02  # brick -> laptop: geometry, rates, watchdog
+MSG_CHALLENGE = 0x03  # brick -> laptop: a random nonce (after HELLO)
+MSG_AUTH = 0x04  # laptop -> brick: HMAC-SHA256(token, nonce)
 MSG_STATE = 0x10  # brick -> laptop: encoders, speeds, gyro, flags
 MSG_CMD = 0x20  # laptop -> brick: wheel speed set-points
 MSG_PING = 0x30  # either way: keepalive / round-trip time
@@ -53,6 +60,8 @@ MSG_BYE = 0x7F  # either way: orderly goodbye (the brick stops the motors)
 MSG_NAMES = {
     MSG_HELLO: "HELLO",
     MSG_WELCOME: "WELCOME",
+    MSG_CHALLENGE: "CHALLENGE",
+    MSG_AUTH: "AUTH",
     MSG_STATE: "STATE",
     MSG_CMD: "CMD",
     MSG_PING: "PING",
@@ -69,6 +78,7 @@ ERR_BUSY = 3  # another laptop is connected
 ERR_HANDSHAKE = 4  # first frame was not HELLO, or HELLO came too late
 ERR_UNKNOWN_TYPE = 5
 ERR_TIMEOUT = 6  # a frame was left half-sent
+ERR_AUTH = 7  # no AUTH, or a wrong one (the laptop does not have the brick's token)
 
 #: WELCOME: wheel_radius m, track_width m, ticks_per_rev, state_rate_hz, watchdog_s,
 #: max_wheel_speed deg/s, session id; then the brick's name (utf-8)
@@ -223,10 +233,32 @@ def decode_welcome(payload):
     keys = ("wheel_radius", "track_width", "ticks_per_rev", "state_rate_hz", "watchdog_s")
     out = dict(zip(keys + ("max_wheel_speed", "session"), values))
     out["name"] = _text(payload[WELCOME.size :], "WELCOME")
-    for k in ("wheel_radius", "track_width", "ticks_per_rev", "state_rate_hz", "watchdog_s"):
-        if not out[k] > 0:
-            raise ProtocolError("WELCOME field %s must be positive, got %r" % (k, out[k]))
+    for k in keys + ("max_wheel_speed",):
+        if not 0 < out[k] < float("inf"):
+            raise ProtocolError("WELCOME field %s must be positive and finite, got %r" % (k, out[k]))
     return out
+
+
+def encode_challenge(nonce):
+    return encode(MSG_CHALLENGE, bytes(nonce))
+
+
+def decode_challenge(payload):
+    """The nonce (16..MAX_PAYLOAD bytes)."""
+    if len(payload) < 16:
+        raise ProtocolError("CHALLENGE nonce of %d bytes, expected at least 16" % len(payload))
+    return bytes(payload)
+
+
+def encode_auth(answer):
+    return encode(MSG_AUTH, bytes(answer))
+
+
+def decode_auth(payload):
+    """The laptop's HMAC (32 bytes)."""
+    if len(payload) != 32:
+        raise ProtocolError("AUTH payload of %d bytes, expected 32" % len(payload), ERR_AUTH)
+    return bytes(payload)
 
 
 def encode_state(seq, t, left, right, left_speed, right_speed, gyro_angle, gyro_rate, flags):

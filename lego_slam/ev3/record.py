@@ -150,8 +150,9 @@ def drive_script(
     conv = StateConverter(client.geometry)
     out = Drive()
 
-    def pump(until: float) -> None:
+    def pump(until: float, v: float = 0.0, w: float = 0.0) -> None:
         while True:
+            client.set_twist(v, w)  # held like a key: feeds the client's command watchdog
             for s in client.states():
                 out.states.append(s)
                 out.samples.append(conv.update(s))
@@ -160,9 +161,7 @@ def drive_script(
             time.sleep(0.01)
 
     for seg in segments:
-        client.set_twist(seg.v, seg.w)
-        pump(time.monotonic() + seg.duration)
-    client.set_twist(0.0, 0.0)
+        pump(time.monotonic() + seg.duration, seg.v, seg.w)
     pump(time.monotonic() + settle)
     # one clock mapping per connection (a restarted brick has a new clock): the least-delayed frame's
     # offset, applied afterwards to every frame of that connection; stamps kept strictly increasing
@@ -203,7 +202,7 @@ def record_sim(
     limits = limits or Limits(robot.max_speed, robot.max_turn_rate, robot.accel, robot.turn_accel)
     brick = SimBrick(robot, seed=seed, start=world.start).start()
     try:
-        client = EV3Client("127.0.0.1", brick.port, limits=limits).start()
+        client = EV3Client("127.0.0.1", brick.port, limits=limits, token=brick.token).start()
         try:
             drive = drive_script(client, segments)
         finally:
@@ -264,11 +263,15 @@ def record_brick(
     segments: list[Segment],
     *,
     storage: str = "mcap",
-    limits: Limits | None = None,
+    **client_kw,
 ) -> tuple[Path, Drive]:
-    """Drive the brick at ``host:port`` with ``segments`` and write its streams (no scans, no truth)."""
+    """Drive the brick at ``host:port`` with ``segments`` and write its streams (no scans, no truth).
+
+    ``client_kw`` go to :class:`~lego_slam.ev3.client.EV3Client`: ``limits``, ``token`` (None:
+    the token file, :func:`~lego_slam.ev3.client.load_token`), ...
+    """
     check_replaceable(out, ("metadata.yaml",))
-    client = EV3Client(host, port, limits=limits).start()
+    client = EV3Client(host, port, **client_kw).start()
     try:
         drive = drive_script(client, segments)
     finally:

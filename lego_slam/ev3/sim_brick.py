@@ -19,7 +19,7 @@ within a few hundredths of a second).
 :class:`SimBrick` runs the server in a background thread::
 
     with SimBrick(seed=1) as brick:          # listening on 127.0.0.1:brick.port
-        ...                                  # connect an EV3Client / lego_driver
+        ...                                  # EV3Client("127.0.0.1", brick.port, token=brick.token)
     brick.hardware.drive_log()               # the true motion (DriveLog)
 """
 
@@ -32,6 +32,7 @@ import numpy as np
 
 from ..sim.params import RobotParams
 from ..sim.robot import DriveLog
+from . import auth
 from .brick_server import BrickServer
 
 DEG = np.pi / 180.0
@@ -200,11 +201,14 @@ class SimBrick:
         0 picks a free port (see :attr:`port`).
     start : (3,) float
         True start pose in ``map``.
+    token : bytes or None
+        The shared token a laptop must prove it holds (None: a fresh random one, see :attr:`token`).
     **server_kw
         Passed to :class:`BrickServer` (``rate``, ``watchdog_s``, ``max_wheel_speed``, ...).
 
     Attributes
     ----------
+    token : bytes
     hardware : SimulatedEV3
     server : BrickServer
     states : list of tuple
@@ -219,9 +223,11 @@ class SimBrick:
         host: str = "127.0.0.1",
         port: int = 0,
         start=(0.0, 0.0, 0.0),
+        token: bytes | None = None,
         **server_kw,
     ) -> None:
         robot = robot or RobotParams()
+        self.token = bytes(token) if token is not None else auth.random_bytes(32).hex().encode()
         self.hardware = SimulatedEV3(robot, np.random.default_rng(seed), start=start)
         self.states: list[tuple] = []
         geometry = {
@@ -232,7 +238,7 @@ class SimBrick:
         server_kw.setdefault("name", "sim-ev3")
         self.server = BrickServer(
             _TimedHardware(self.hardware, time.monotonic), geometry, host, port,
-            on_state=self.states.append, **server_kw,
+            on_state=self.states.append, token=self.token, **server_kw,
         )  # fmt: skip
         self.port = self.server.port
         self._stop = threading.Event()

@@ -17,6 +17,35 @@ import numpy as np
 
 from ..core.errors import MapError
 
+#: most cells a grid may have: the log-odds layer (float32) plus the map (int8)
+#: and its scratch copies take about 16 bytes a cell, so this is about 4 GiB
+MAX_CELLS = 2**28
+_BYTES_PER_CELL = 16
+
+
+def check_cells(width: float, height: float, resolution: float) -> None:
+    """Raise :class:`MapError` if a ``width`` x ``height`` grid would need more memory than allowed.
+
+    Called before any array is allocated; the message says how much the grid
+    would need, so that a coarser resolution or a smaller size can be chosen.
+
+    Examples
+    --------
+    >>> check_cells(400, 400, 0.05)
+    >>> check_cells(2e7, 2e7, 1e-6)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    lego_slam.core.errors.MapError: a 2e+07 x 2e+07 cell grid at 1e-06 m per cell would need ... GiB ...
+    """
+    cells = float(width) * float(height)
+    if not cells <= MAX_CELLS:
+        need = cells * _BYTES_PER_CELL / 2**30
+        raise MapError(
+            f"a {float(width):.3g} x {float(height):.3g} cell grid at {resolution:g} m per cell would need "
+            f"{need:.3g} GiB of memory (at most {MAX_CELLS * _BYTES_PER_CELL / 2**30:g} GiB allowed); "
+            "choose a coarser resolution or a smaller grid"
+        )
+
 
 @dataclass(frozen=True)
 class GridSpec:
@@ -55,6 +84,7 @@ class GridSpec:
             raise MapError(f"grid resolution must be a positive number of metres, got {self.resolution}")
         if len(self.origin) != 3 or not all(math.isfinite(v) for v in self.origin):
             raise MapError(f"grid origin must be three finite numbers (x, y, yaw), got {self.origin}")
+        check_cells(self.width, self.height, self.resolution)
         object.__setattr__(self, "width", int(self.width))
         object.__setattr__(self, "height", int(self.height))
         object.__setattr__(self, "resolution", float(self.resolution))
@@ -69,8 +99,16 @@ class GridSpec:
         frame_id: str = "map",
     ) -> GridSpec:
         """A grid of ``size = (sx, sy)`` metres centred on ``centre``."""
+        if not (math.isfinite(resolution) and resolution > 0):
+            raise MapError(f"grid resolution must be a positive number of metres, got {resolution}")
+        check_cells(size[0] / resolution, size[1] / resolution, resolution)
         w = int(round(size[0] / resolution))
         h = int(round(size[1] / resolution))
+        if w <= 0 or h <= 0:
+            raise MapError(
+                f"a {size[0]:g} x {size[1]:g} m grid at {resolution:g} m per cell has no cells; "
+                "choose a finer resolution or a larger grid"
+            )
         ox = centre[0] - w * resolution / 2
         oy = centre[1] - h * resolution / 2
         return cls(w, h, resolution, (ox, oy, 0.0), frame_id)
@@ -95,6 +133,9 @@ class GridSpec:
             raise MapError("GridSpec.covering: no finite point to cover")
         lo = np.floor((p.min(axis=0) - margin) / snap) * snap
         hi = np.ceil((p.max(axis=0) + margin) / snap) * snap
+        if not (math.isfinite(resolution) and resolution > 0):
+            raise MapError(f"grid resolution must be a positive number of metres, got {resolution}")
+        check_cells((hi[0] - lo[0]) / resolution, (hi[1] - lo[1]) / resolution, resolution)
         w, h = np.ceil((hi - lo) / resolution - 1e-9).astype(int)
         return cls(int(w), int(h), resolution, (float(lo[0]), float(lo[1]), 0.0), frame_id)
 

@@ -102,6 +102,10 @@ class RobotParams:
     gyro_mount : (6,) list
         Pose of ``imu_link`` in ``base_link``.
     gyro : GyroParams
+    footprint_radius : float
+        Radius of the disc around ``base_link`` that holds the whole robot (wheels,
+        brick, lidar), metres: routes keep this far from every wall and obstacle
+        (:mod:`lego_slam.sim.routecheck`).
     """
 
     wheel_radius: float = 0.028
@@ -122,6 +126,7 @@ class RobotParams:
     base_height: float = 0.0
     gyro_mount: list = field(default_factory=lambda: [-0.02, 0.03, 0.09, 0.0, 0.0, 0.0])
     gyro: GyroParams = field(default_factory=GyroParams)
+    footprint_radius: float = 0.1
 
     @property
     def true_wheel_radius_left(self) -> float:
@@ -260,7 +265,7 @@ def robot_from_mapping(mapping: Any, *, source: str = "<robot>") -> RobotParams:
     params = dataclass_from_mapping(RobotParams, mapping, source=source, section="robot")
     _check_positive(
         params,
-        ["wheel_radius", "track_width", "ticks_per_rev", "odom_rate_hz", "joint_rate_hz"],
+        ["wheel_radius", "track_width", "ticks_per_rev", "odom_rate_hz", "joint_rate_hz", "footprint_radius"],
         source,
         "robot",
     )

@@ -11,6 +11,12 @@ short      a few seconds: 0.5 m ahead, a quarter turn left (tests, quick looks)
 
 The ``calibration`` scenario (board images, not a bag) lives in
 :mod:`lego_slam.sim.boards`.
+
+Every scenario is checked against the world's walls and obstacles along its
+whole way, not only at its waypoints: :func:`make_scenario` refuses one whose
+straight leg between two waypoints would bring the robot's footprint
+(``RobotParams.footprint_radius``) into a wall or obstacle
+(:func:`lego_slam.sim.routecheck.check_route`), naming the leg.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.errors import ConfigError, WorldError
+from .routecheck import check_route
 from .teleop import TeleopConfig, loop_plan, spin_plan
 from .world import World
 
@@ -72,7 +79,8 @@ def make_scenario(
     Raises
     ------
     WorldError
-        Unknown scenario, or the world lacks what it needs (``routes.loop``).
+        Unknown scenario, the world lacks what it needs (``routes.loop``), or a leg of
+        the route would hit a wall or an obstacle (the message names the leg).
     ConfigError
         ``camera_fps`` is not a finite positive rate (None: the scenario's own rate).
     """
@@ -89,6 +97,7 @@ def make_scenario(
                 f"{world.path}: scenario 'loop' needs 'routes: {{loop: [[x, y], ...]}}' in the world file"
             )
         route = world.routes["loop"]
+        check_route(world, "loop", route, world.robot.footprint_radius)
         start = np.array([route[0][0], route[0][1], world.start[2]])
         if np.linalg.norm(route[0] - world.start[:2]) < 1e-6:
             start = world.start.copy()
@@ -98,11 +107,13 @@ def make_scenario(
         )
     if name == "spin":
         where = world.spin_at if world.spin_at is not None else _free_centre(world)
+        check_route(world, "spin", np.array([where, where]), world.robot.footprint_radius)
         start = np.array([where[0], where[1], world.start[2]])
         return Scenario("spin", start, spin_plan(380.0), fps(15.0), 70, "380 deg turn on the spot")
     if name == "short":
         start = world.start.copy()
         ahead = start[:2] + 0.5 * np.array([np.cos(start[2]), np.sin(start[2])])
+        check_route(world, "short", np.array([start[:2], ahead]), world.robot.footprint_radius)
         plan = [("pause", 1.0), ("goto", ahead), ("turn_to", start[2] + np.pi / 2), ("pause", 1.0)]
         return Scenario("short", start, plan, fps(5.0), 70, "0.5 m ahead, a quarter turn left")
     raise WorldError(f"unknown scenario {name!r} (known: {', '.join(SCENARIO_NAMES)})")

@@ -282,7 +282,7 @@ def parse_world(path: str | os.PathLike[str]) -> World:
         raise WorldError(f"{src}: 'start' must be [x, y, yaw_deg], got {start!r}") from None
     start_arr[2] = np.radians(start_arr[2])
 
-    clearance = robot.track_width / 2
+    clearance = robot.footprint_radius  # the whole body, turning on the spot, must fit
     spin_at = None
     if "spin_at" in d:
         spin_at = _points([d["spin_at"]], f"{src}: 'spin_at'", min_points=1)[0]
