@@ -191,3 +191,21 @@ def test_icp_matcher_with_the_kit_icp_closes_a_loop_in_the_room():
     plain_dcs = optimize(graph, kernel="dcs", kernel_anneal=None)
     assert np.all(plain_dcs.weights[[c.edge for c in ok]] < 1e-6)
     assert np.abs(plain_dcs.poses[:, :2] - truth[:, :2]).max() > 0.9 * before
+
+
+def test_submap_points_places_neighbours_in_the_centre_frame():
+    from lego_slam.core.geometry import inverse, transform_points
+    from lego_slam.posegraph.loop_closure import submap_points
+
+    rng = np.random.default_rng(3)
+    world = rng.uniform(-5, 5, (30, 2))
+    poses = np.array([[0.0, 0.0, 0.0], [1.0, 0.5, 0.3], [2.0, -0.5, -0.4], [3.0, 0.0, 1.0]])
+    # each keyframe sees the same world points in its own frame
+    local = [transform_points(inverse(p), world) for p in poses]
+    sub = submap_points(local, poses, 1, 1)
+    assert sub.shape == (90, 2)  # keyframes 0, 1, 2
+    expect = local[1]
+    for k in range(3):
+        np.testing.assert_allclose(sub[30 * k : 30 * (k + 1)], expect, atol=1e-12)
+    assert submap_points(local, poses, 0, 0).shape == (30, 2)
+    assert submap_points(local, poses, 3, 5).shape == (120, 2)  # clipped at both ends

@@ -10,7 +10,7 @@ import pytest
 from lego_slam.core.errors import RecordingError
 from lego_slam.core.trajectory import Trajectory
 from lego_slam.evaluation import relations_error
-from lego_slam.evaluation.reference_log import match_scans, reference_relations
+from lego_slam.evaluation.reference_log import match_scans, reference_pairs, reference_relations
 from lego_slam.io import open_recording
 from lego_slam.slam.pipeline import usable_scans
 
@@ -57,3 +57,20 @@ def test_errors():
     b = NS(ranges=np.full((1, 3), 5.0), stamps=np.zeros(1), poses=np.zeros((1, 3)))
     with pytest.raises(RecordingError, match="only 0"):
         reference_relations(b, NS(ranges=np.ones((3, 3)) * np.arange(3)[:, None], stamps=np.arange(3.0)))
+
+
+def test_reference_pairs_by_distance_and_interval():
+    # five scans along x, 0.5 m and 10 s apart
+    ranges = np.arange(10.0).reshape(5, 2)
+    raw = NS(ranges=ranges, stamps=100.0 + 10.0 * np.arange(5))
+    poses = np.column_stack([0.5 * np.arange(5), np.zeros(5), np.zeros(5)])
+    ref = NS(ranges=ranges, stamps=np.zeros(5), poses=poses)
+    by_d = reference_pairs(ref, raw, distance=1.0)
+    assert by_d.t1.tolist() == [100.0, 110.0, 120.0] and by_d.t2.tolist() == [120.0, 130.0, 140.0]
+    np.testing.assert_allclose(by_d.motion[:, 0], 1.0)
+    by_t = reference_pairs(ref, raw, interval=25.0)
+    assert by_t.t1.tolist() == [100.0, 110.0] and by_t.t2.tolist() == [130.0, 140.0]
+    with pytest.raises(RecordingError, match="exactly one"):
+        reference_pairs(ref, raw)
+    with pytest.raises(RecordingError, match="no pair"):
+        reference_pairs(ref, raw, distance=5.0)

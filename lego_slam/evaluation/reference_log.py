@@ -35,7 +35,7 @@ from ..core.errors import RecordingError
 from ..core.geometry import relative
 from . import Relations
 
-__all__ = ["match_scans", "reference_relations"]
+__all__ = ["match_scans", "reference_pairs", "reference_relations"]
 
 
 def _key(ranges: np.ndarray, decimals: int) -> bytes:
@@ -99,3 +99,49 @@ def reference_relations(reference, scans, *, step: int = 1, source: str = "") ->
     t = np.asarray(scans.stamps, dtype=float)
     motion = relative(poses[a], poses[b])
     return Relations(t[idx[a]], t[idx[b]], motion, np.zeros((len(a), 3)), source or "reference log")
+
+
+def reference_pairs(
+    reference, scans, *, distance: float | None = None, interval: float | None = None
+) -> Relations:
+    """Relations between matched reference scans a path ``distance`` or a time ``interval`` apart.
+
+    Each matched reference scan is paired with the first later one at least
+    ``distance`` metres further along the reference path (e.g. 1 m: local
+    accuracy) or at least ``interval`` seconds later by the raw log's stamps
+    (e.g. 100 s: consistency over loops).  Give exactly one of the two.
+
+    Parameters
+    ----------
+    reference : ScanStream-like with ``.ranges``, ``.poses (K, 3)``
+    scans : ScanStream-like with ``.ranges``, ``.stamps (N,)`` — the raw log
+    distance, interval : float, optional — metres / seconds
+
+    Raises
+    ------
+    RecordingError
+        Neither or both limits given, or no pair found.
+    """
+    if (distance is None) == (interval is None):
+        raise RecordingError("reference_pairs needs exactly one of distance and interval")
+    idx = match_scans(reference, scans)
+    ok = np.flatnonzero(idx >= 0)
+    poses = np.asarray(reference.poses, dtype=float)[ok]
+    t = np.asarray(scans.stamps, dtype=float)[idx[ok]]
+    order = np.argsort(t, kind="stable")
+    poses, t = poses[order], t[order]
+    if distance is not None:
+        key = np.r_[0.0, np.cumsum(np.hypot(*np.diff(poses[:, :2], axis=0).T))]
+        step = float(distance)
+    else:
+        key, step = t, float(interval)
+    a = np.arange(len(t))
+    b = np.searchsorted(key, key + step, side="left")
+    keep = b < len(t)
+    a, b = a[keep], b[keep]
+    if not len(a):
+        raise RecordingError(f"no pair of reference scans {step:g} apart among {len(t)} found in the log")
+    what = f"{step:g} m apart" if distance is not None else f"{step:g} s apart"
+    return Relations(
+        t[a], t[b], relative(poses[a], poses[b]), np.zeros((len(a), 3)), f"reference pairs {what}"
+    )

@@ -42,6 +42,7 @@ __all__ = [
     "add_loop_closures",
     "icp_matcher",
     "proximity_candidates",
+    "submap_points",
     "verify_candidates",
 ]
 
@@ -269,6 +270,11 @@ class LoopMatchConfig:
         Added to every ICP covariance before inversion (m², m·rad, rad²):
         residual-based ICP covariances are optimistic (sub-millimetre on a good
         match), and a floor keeps loop edges from overruling the odometry.
+    wide_icp : ICPConfig, optional
+        When the registration fails the fitness test, register again with these
+        settings (a wider correspondence distance: a larger basin for a guess that
+        drifted metres) and refine the result with ``icp``; the refined match
+        takes the same fitness test.
     """
 
     icp: ICPConfig | None = None
@@ -276,6 +282,41 @@ class LoopMatchConfig:
     min_inlier_fraction: float = 0.5
     min_variance: float = 1e-8
     covariance_floor: ArrayLike | None = None
+    wide_icp: ICPConfig | None = None
+
+
+def submap_points(points: Sequence[ArrayLike], poses: ArrayLike, i: int, half: int) -> FloatArray:
+    """The scans of keyframes ``i - half .. i + half`` in the frame of keyframe ``i``, ``(M, 2)``.
+
+    A loop closure registered against one keyframe scan needs the two views to
+    overlap; a 180° laser passing a place at a right angle to its first visit
+    shares few points with any single earlier scan.  The neighbours of ``i`` in
+    time (placed by the current pose estimates, which are locally accurate) show
+    the place from the directions the robot turned through, as a Cartographer
+    submap does.
+
+    Parameters
+    ----------
+    points : sequence of (M_k, 2) float — each keyframe's points in its own frame, metres
+    poses : (K, 3) float — keyframe pose estimates ``[x, y, yaw]``
+    i : int — the centre keyframe
+    half : int — neighbours on each side (0: keyframe ``i`` alone)
+
+    Examples
+    --------
+    >>> pts = [np.array([[1.0, 0.0]]), np.array([[1.0, 0.0]])]
+    >>> submap_points(pts, np.array([[0, 0, 0], [1.0, 0, np.pi / 2]]), 0, 1).round(6).tolist()
+    [[1.0, 0.0], [1.0, 1.0]]
+    """
+    p = np.asarray(poses, dtype=float)
+    lo, hi = max(0, i - half), min(len(points), i + half + 1)
+    rel = relative(p[i], p[lo:hi])
+    out = []
+    for k, (dx, dy, th) in zip(range(lo, hi), rel):
+        q = np.asarray(points[k], dtype=float).reshape(-1, 2)
+        c, s = np.cos(th), np.sin(th)
+        out.append(q @ np.array([[c, s], [-s, c]]) + [dx, dy])
+    return np.concatenate(out) if out else np.zeros((0, 2))
 
 
 def icp_matcher(
@@ -283,6 +324,7 @@ def icp_matcher(
     config: LoopMatchConfig | None = None,
     *,
     icp: Callable | None = None,
+    target: Callable[[int], ArrayLike] | None = None,
 ) -> Matcher:
     """A :data:`Matcher` that registers keyframe scans with ICP.
 
@@ -299,6 +341,9 @@ def icp_matcher(
         ``.inlier_fraction`` (:class:`lego_slam.icp.ICPResult`); default
         :func:`lego_slam.icp.icp`.  The fitness test passes when it converged,
         is not degenerate, gives no reason for distrust, and meets the two limits.
+    target : callable, optional
+        ``target(i) -> (M, 2)`` points to register onto for keyframe ``i``, in its
+        frame (e.g. :func:`submap_points`); default ``points[i]``.
 
     Returns
     -------
@@ -315,17 +360,32 @@ def icp_matcher(
     if floor.shape != (3, 3):
         raise PoseGraphError(f"covariance_floor must be 3x3, got shape {floor.shape}")
 
-    def match(i: int, j: int, guess: FloatArray):
-        res = icp(points[j], points[i], init=guess, config=cfg.icp)
+    def verdict(res) -> tuple[FloatArray, bool]:
         T = getattr(res, "T", None)
-        T = res.transform if T is None else T
+        T = np.asarray(res.transform if T is None else T, dtype=float)
+        if not np.all(np.isfinite(res.covariance)):  # too few correspondences: a failed match, not an error
+            return T, False
         ok = bool(getattr(res, "converged", True)) and not bool(getattr(res, "degenerate", False))
         ok &= not getattr(res, "reason", "")
         if cfg.max_rmse is not None:
             ok &= float(res.rmse) <= cfg.max_rmse
         ok &= float(getattr(res, "inlier_fraction", 1.0)) >= cfg.min_inlier_fraction
-        cov = np.asarray(res.covariance, dtype=float) + floor
-        info = information_from_covariance(cov, min_variance=cfg.min_variance)
-        return matrix_to_se2(np.asarray(T, dtype=float)), info, ok
+        return T, bool(ok)
+
+    def match(i: int, j: int, guess: FloatArray):
+        dst = points[i] if target is None else target(i)
+        res = icp(points[j], dst, init=guess, config=cfg.icp)
+        T, ok = verdict(res)
+        if not ok and cfg.wide_icp is not None:  # drifted further than the ICP's basin: widen, then refine
+            wide = icp(points[j], dst, init=guess, config=cfg.wide_icp)
+            if np.all(np.isfinite(wide.covariance)):
+                res = icp(points[j], dst, init=matrix_to_se2(verdict(wide)[0]), config=cfg.icp)
+                T, ok = verdict(res)
+        if not np.all(np.isfinite(res.covariance)):
+            return matrix_to_se2(T), np.eye(3), False
+        info = information_from_covariance(
+            np.asarray(res.covariance, dtype=float) + floor, min_variance=cfg.min_variance
+        )
+        return matrix_to_se2(T), info, ok
 
     return match

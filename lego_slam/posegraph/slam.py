@@ -40,6 +40,7 @@ from .loop_closure import (
     add_loop_closures,
     icp_matcher,
     proximity_candidates,
+    submap_points,
 )
 from .optimize import OptimizationResult, OptimizerConfig, optimize
 
@@ -83,6 +84,12 @@ class SlamConfig:
         Reject loop matches that moved farther than this from the guess.
     loop_sigma_floor : (3,) float
         Standard deviations added (in quadrature) to loop-closure ICP covariances.
+    loop_wide_icp : ICPConfig or None
+        Second try of a failed loop registration with a wider basin (see
+        :class:`LoopMatchConfig`); None: no second try.
+    loop_submap : int
+        Register a loop candidate's later scan onto the scans of the earlier keyframe
+        and this many neighbours on each side (:func:`submap_points`; 0: the one scan).
     optimize_every : int
         Keyframes between loop searches (and optimisations, when loops were found).
     icp : ICPConfig or None
@@ -108,6 +115,8 @@ class SlamConfig:
     loop_min_inlier_fraction: float = 0.5
     loop_max_correction: tuple[float, float] | None = (1.5, 0.6)
     loop_sigma_floor: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    loop_submap: int = 0
+    loop_wide_icp: ICPConfig | None = None
     optimize_every: int = 10
     icp: ICPConfig | None = None
     loop_icp: ICPConfig | None = None
@@ -212,6 +221,11 @@ def posegraph_slam(
     kf_points = [np.asarray(points[k], dtype=float) for k in keys]
     floor = np.diag(np.square(cfg.sigma_floor))
     odo_cov = np.diag(np.square(cfg.odometry_sigma))
+    graph = PoseGraph()
+
+    def target(i: int) -> FloatArray:
+        return submap_points(kf_points, graph.poses, i, cfg.loop_submap)
+
     matcher = match or icp_matcher(
         kf_points,
         LoopMatchConfig(
@@ -219,7 +233,9 @@ def posegraph_slam(
             max_rmse=cfg.loop_max_rmse,
             min_inlier_fraction=cfg.loop_min_inlier_fraction,
             covariance_floor=np.diag(np.square(cfg.loop_sigma_floor)),
+            wide_icp=cfg.loop_wide_icp,
         ),
+        target=target if cfg.loop_submap > 0 else None,
     )
     search = LoopSearchConfig(
         max_distance=cfg.loop_max_distance,
@@ -228,7 +244,6 @@ def posegraph_slam(
         path_growth=cfg.loop_path_growth,
         max_radius=cfg.loop_max_radius,
     )
-    graph = PoseGraph()
     graph.add_node(p[keys[0]], stamp=t[keys[0]], scan_index=int(keys[0]), fixed=True)
     initial = [p[keys[0]].copy()]
     closures: list[LoopClosure] = []

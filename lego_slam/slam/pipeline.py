@@ -74,7 +74,9 @@ CARMEN_ODOMETRY = LidarOdometryConfig(
     submap_radius=0.0,
     map_voxel=0.04,
     max_correction=0.5,
-    multi_start=False,
+    # a second start from the constant-velocity prediction when the wheels disagree with it: the
+    # wheel increments of CSAIL's log jump by tens of degrees between two scans at times
+    multi_start=True,
     prior_sigma=(0.0, 0.0),
     icp=ICPConfig(
         method="p2l",
@@ -107,6 +109,14 @@ CARMEN_SLAM = SlamConfig(
     loop_max_rmse=0.06,
     loop_max_correction=(4.0, 0.6),
     loop_min_gap=10,
+    # ICP covariances are optimistic; with hundreds of closures the floor keeps them from
+    # overruling the local odometry
+    loop_sigma_floor=(0.02, 0.02, float(np.deg2rad(1.0))),
+    # a 180° laser revisiting a corridor crossing at a right angle shares too few points with any
+    # one earlier scan; the earlier keyframe's neighbours in time show the place from all sides
+    loop_submap=5,
+    # a loop registration that fails from the drifted guess gets a second try with a 3 m basin
+    loop_wide_icp=ICPConfig(max_distance=3.0),
 )
 #: pose graph for the URG in a small room (the bundled bags): the gyro-fused odometry is trusted
 #: more in heading (0.2° per keyframe step) than a loop closure (floor 2 cm / 2°), which keeps
