@@ -64,7 +64,7 @@ ROLES: dict[str, dict[str, str]] = {
     "info": {"source": REC},
     "icp": {"source": REC, "out": OUT_FILE, "save_config": OUT_FILE},
     "map": {"source": REC, "out": OUT_FILE, "poses": TRAJ, "world": WORLD, "bag": OUT_FOLDER},
-    "slam": {"source": REC, "out": OUT_FOLDER},
+    "slam": {"source": REC, "out": OUT_FOLDER, "robot": ROBOT},
     "odometry": {"source": REC, "out": OUT_FILE, "robot": ROBOT, "save_robot": OUT_FILE},
     "groundtruth": {"source": REC, "out": OUT_FILE},
     "evaluate": {"estimates": TRAJ, "gt": REF, "relations": RELATIONS, "plot": OUT_FILE},
@@ -81,6 +81,7 @@ ROLES: dict[str, dict[str, str]] = {
 #: string options that are not paths
 NOT_PATHS = {"topic", "dictionary", "board", "camera_name", "flags", "scenario", "joints", "imu", "left"}
 NOT_PATHS |= {"right", "param", "only"}
+NOT_PATHS |= {"odom_topic", "joints_topic", "image_topic", "camera_info_topic", "base_frame"}
 #: extra arguments that make the baseline run small and fast
 EXTRA = {
     "icp": ["--max-iterations", "10"],

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import yaml
 
 from lego_slam.core import data
 from lego_slam.core import geometry as geo
@@ -79,8 +80,8 @@ def test_wheel_prior_is_used_and_bad_registrations_fall_back():
 
 
 def test_corridor_needs_the_wheel_prior():
-    """In a featureless corridor every registration is degenerate: without a prior each scan falls
-    back to the wheels; with ``prior_sigma`` the scan fixes y and yaw and the wheels only x."""
+    """In a featureless corridor every registration is degenerate: without remapping or a prior each
+    scan falls back to the wheels; with either the scan fixes y and yaw and the wheels only x."""
     k = np.arange(15)
     truth = np.column_stack([0.1 * k, 0.2 + 0.01 * k, 0.01 * np.sin(k)])
     angles = np.linspace(-np.pi, np.pi, 360, endpoint=False)
@@ -92,14 +93,14 @@ def test_corridor_needs_the_wheel_prior():
     wheels = truth.copy()
     wheels[:, 1:] = truth[0, 1:]  # the wheels: straight ahead, no drift sideways or in heading
     base = LidarOdometryConfig(mode="scan2scan", voxel=0.0)
-    without = lidar_odometry(scans, odom_poses=wheels, config=base)
+    no_remap = replace(base, icp=base.icp.with_(degeneracy_remap=False))
+    without = lidar_odometry(scans, odom_poses=wheels, config=no_remap)
     assert without.fallback[1:].all() and "degenerate" in without.reasons[1]
-    with_prior = lidar_odometry(scans, odom_poses=wheels, config=replace(base, prior_sigma=(0.05, 0.2)))
-    assert not with_prior.fallback.any()
-    np.testing.assert_allclose(with_prior.poses[:, 1], truth[:, 1], atol=5e-3)  # sideways from the scan
-    np.testing.assert_allclose(
-        with_prior.poses[:, 0], truth[:, 0], atol=5e-3
-    )  # along: the wheels (exact here)
+    for cfg in (base, replace(no_remap, prior_sigma=(0.05, 0.2)), replace(base, prior_sigma=(0.05, 0.2))):
+        res = lidar_odometry(scans, odom_poses=wheels, config=cfg)
+        assert not res.fallback.any()
+        np.testing.assert_allclose(res.poses[:, 1], truth[:, 1], atol=5e-3)  # sideways from the scan
+        np.testing.assert_allclose(res.poses[:, 0], truth[:, 0], atol=5e-3)  # along: the wheels (exact)
 
 
 def test_odom_at_interpolates_yaw_across_the_wrap():
@@ -147,6 +148,17 @@ def test_room_loop_ate_a_third_of_wheel_odometry(room_loop):
     # cross-check the evaluation module with a plain SE(2)-aligned ATE on the scan stamps
     ref = gt.interpolate(np.clip(res.trajectory.stamps, gt.stamps[0], gt.stamps[-1])).se2
     assert abs(_simple_ate(res.poses, ref) - ate_icp) < 0.01
+    # the online wheel calibration against the simulator's truth: radii ~1 % below nominal, track wider
+    truth = yaml.safe_load(data.path("bags/room_loop/truth.yaml").read_text())
+    t, nominal = truth["true"], truth["nominal"]
+    scale = (t["wheel_radius_left"] + t["wheel_radius_right"]) / 2 / nominal["wheel_radius"]
+    rotation = scale * nominal["track_width"] / t["track_width"]
+    ws = res.wheel_scale
+    assert ws.n_translation >= 15 and ws.n_rotation >= 10
+    # the lidar odometry's own 0.3 m segments err by some tenths of a percent here: 1.5 % bounds
+    assert abs(ws.scale - scale) < 0.015 and abs(ws.rotation_scale - rotation) < 0.015, ws
+    assert ws.rotation_scale < 0.98  # the wider track is seen: the wheels over-report the turns
+    assert res.trajectory.meta["wheel_scale"]["scale"] == ws.scale
 
 
 @pytest.mark.slow

@@ -181,3 +181,48 @@ def test_format_found_from_content(tmp_path):
     for p in (plain, xz):
         assert detect_format(p) == "carmen"
         assert open_recording(p).scan().ranges.shape == (5, 8)
+
+
+def _robotlaser_line(n: int, start_deg: float, step_deg: float, stamp: float, max_range: float = 30.0) -> str:
+    """A ROBOTLASER1 line whose beam ``i`` reads ``1 + angle/100`` (angle in degrees): its angle is checkable."""
+    ranges = " ".join(f"{1.0 + (start_deg + i * step_deg) / 100:.6f}" for i in range(n))
+    return (
+        f"ROBOTLASER1 0 {np.radians(start_deg):.12f} {np.radians(n * step_deg):.12f} "
+        f"{np.radians(step_deg):.12f} {max_range} 0.01 0 {n} {ranges} 0 "
+        f"0.1 0.2 0.3 1.1 1.2 1.3 0.0 0.0 0.5 0.5 0.0 {stamp} host {stamp}"
+    )
+
+
+def test_robotlaser1_alternating_layouts_keep_every_scan(tmp_path):
+    """A log alternating 180- and 181-beam lines (1° apart, both from -90°): no scan and no beam lost."""
+    lines = [_robotlaser_line(180 + k % 2, -90.0, 1.0, 10.0 + k) for k in range(8)]
+    path = tmp_path / "alt.clf"
+    path.write_text("\n".join(lines) + "\n")
+    rec = open_recording(path)
+    s = rec.scan("ROBOTLASER1")
+    assert s.ranges.shape == (8, 181)
+    np.testing.assert_allclose(np.degrees(s.angles), np.arange(-90.0, 91.0), atol=1e-6)
+    np.testing.assert_allclose(s.stamps, 10.0 + np.arange(8))
+    # every beam sits at its own angle; the 180-beam lines have no +90° beam
+    expect = 1.0 + np.degrees(s.angles) / 100
+    np.testing.assert_allclose(s.ranges[1], expect, atol=1e-5)
+    np.testing.assert_allclose(s.ranges[0, :180], expect[:180], atol=1e-5)
+    assert np.isnan(s.ranges[::2, 180]).all() and not np.isnan(s.ranges[1::2]).any()
+    assert s.metadata["layout"].tolist() == [0, 1] * 4
+    assert [lay["n_beams"] for lay in s.metadata["layouts"]] == [180, 181]
+    warning = [w for w in rec.warnings if "ROBOTLASER1" in w]
+    assert len(warning) == 1 and "2 beam layouts" in warning[0] and "4 lines of 180 beams" in warning[0]
+
+
+def test_robotlaser1_layouts_off_the_lattice_map_where_angles_coincide(tmp_path):
+    """181 beams at 1° (most lines) and 361 at 0.5°: the finer lines keep the beams at whole degrees."""
+    lines = [_robotlaser_line(181, -90.0, 1.0, 1.0 + k) for k in range(3)]
+    lines += [_robotlaser_line(361, -90.0, 0.5, 5.0 + k, max_range=20.0) for k in range(2)]
+    path = tmp_path / "mixed.clf"
+    path.write_text("\n".join(lines) + "\n")
+    rec = open_recording(path)
+    s = rec.scan()
+    assert s.ranges.shape == (5, 181) and s.range_max == 30.0
+    np.testing.assert_allclose(s.ranges[3], 1.0 + np.degrees(s.angles) / 100, atol=1e-5)
+    warning = [w for w in rec.warnings if "ROBOTLASER1" in w]
+    assert len(warning) == 1 and "coincide" in warning[0] and "360 beams of 2 lines" in warning[0]

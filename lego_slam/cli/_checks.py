@@ -329,3 +329,51 @@ def warn_recording(command: str, rec) -> list[str]:
     for line in lines:
         print(f"lego-slam {command}: warning: {line}", file=sys.stderr)
     return lines
+
+
+# ------------------------------------------------------------ robot options
+#: topic options: kind → (flags, dest, help)
+TOPIC_OPTIONS = {
+    "scan": (("--scan-topic", "--topic"), "topic", "sensor_msgs/LaserScan topic"),
+    "odom": (("--odom-topic",), "odom_topic", "nav_msgs/Odometry topic of the robot's own odometry"),
+    "joints": (("--joints-topic",), "joints_topic", "sensor_msgs/JointState topic of the wheels"),
+    "image": (("--image-topic",), "image_topic", "camera image topic (Image or CompressedImage)"),
+    "camera_info": (("--camera-info-topic",), "camera_info_topic", "sensor_msgs/CameraInfo topic"),
+}
+
+
+def add_topic_options(parser, kinds: tuple[str, ...]) -> None:
+    """``--scan-topic`` (alias ``--topic``), ``--odom-topic``, ... for the ``kinds`` a command reads.
+
+    Each defaults to the recording's only topic of that type; of several, the
+    command stops listing them.
+    """
+    for kind in kinds:
+        flags, dest, what = TOPIC_OPTIONS[kind]
+        parser.add_argument(*flags, dest=dest, metavar="TOPIC",
+                            help=f"{what} (default: the only one; several: stop and list them)")  # fmt: skip
+
+
+def add_frame_options(parser, *, robot: bool = False) -> None:
+    """``--base-frame`` (and ``--robot PROFILE`` when ``robot``) for commands that place sensors on the robot."""
+    parser.add_argument(
+        "--base-frame",
+        metavar="FRAME",
+        help="the robot's base frame in the recording's TF (default: the frame under odom, "
+        "base_link or base_footprint)",
+    )
+    if robot:
+        parser.add_argument(
+            "--robot",
+            metavar="PROFILE",
+            help="robot profile for the wheel joints and geometry: a name (ev3, turtlebot3_burger, "
+            "turtlebot3_waffle) or a YAML file (default: the profile of the recording's joint names)",
+        )
+
+
+def warn_notes(command: str, notes) -> list[str]:
+    """Print each of ``notes`` (choices the run made for the user) to stderr as a warning; return them."""
+    lines = [str(n) for n in notes if n]
+    for line in lines:
+        print(f"lego-slam {command}: warning: {line}", file=sys.stderr)
+    return lines

@@ -10,7 +10,10 @@ from ..core.atomic import check_target, write_text
 from ..core.errors import ConfigError
 from ..core.trajectory import write_tum
 from ..io import open_recording
+from ..io.frames import mount_note, robot_scans
 from ._checks import (
+    add_frame_options,
+    add_topic_options,
     at_least,
     increasing,
     int_in,
@@ -18,6 +21,7 @@ from ._checks import (
     non_negative_float,
     positive,
     positive_float_or_inf,
+    warn_notes,
     warn_recording,
 )
 
@@ -69,14 +73,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="auto",
         help="initial guess: wheel odometry when present (auto), constant velocity, or none",
     )
-    parser.add_argument("--topic", help="scan topic (default: the only or primary one)")
+    add_topic_options(parser, ("scan", "odom"))
+    add_frame_options(parser)
     parser.add_argument("--save-config", help="write the parameters used to this JSON file")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar (warnings still show)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary instead of text")
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..icp.odometry import LidarOdometryConfig, odometry_from_recording  # scipy: slow to import
+    from ..icp.odometry import LidarOdometryConfig, lidar_odometry  # scipy: slow to import
+    from ..slam.pipeline import odometry_prior  # scipy: slow to import
 
     check_target(args.out)
     if args.save_config:
@@ -106,13 +112,11 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:  # LidarOdometryConfig's own checks raise a plain ValueError
         raise ConfigError(str(exc)) from None
 
-    res = odometry_from_recording(
-        rec,
-        topic=args.topic,
-        config=cfg,
-        progress=not args.quiet,
-        use_odometry=args.prior != "constant_velocity",
-    )
+    scans = rec.scan(args.topic)
+    upright, mount = robot_scans(rec, scans, args.base_frame)
+    warnings += warn_notes(COMMAND, [mount_note(rec, scans, args.base_frame)])
+    prior = odometry_prior(rec, scans, args.odom_topic) if args.prior != "constant_velocity" else None
+    res = lidar_odometry(upright, odom_poses=prior, mount=mount, config=cfg, progress=not args.quiet)
     traj, dropped = increasing(
         COMMAND, res.trajectory.with_name(f"icp {args.method} {args.mode}"), args.source
     )

@@ -8,8 +8,10 @@ Poses, in order of preference:
 - default: the recording's wheel odometry (``rec.odom()``), or the pose fields
   of CARMEN ``FLASER`` lines (already laser poses).
 
-The base_link → laser mount comes from the recording's TF (identity when it
-has none).  Besides ``MAP.yaml`` + ``MAP.pgm`` (exactly as ``map_saver``
+The laser's mount on the robot is the recording's TF chain from the base frame
+(``--base-frame``, or the frame under ``odom``, ``base_link``, ``base_footprint``) to the
+laser frame, any depth and orientation (a laser upside down is mirrored); a bag with TF
+but no such chain is refused, one without any TF gets the identity with a warning.  Besides ``MAP.yaml`` + ``MAP.pgm`` (exactly as ``map_saver``
 writes them) ``MAP.params.yaml`` records how the map was made: source,
 poses, grid, sensor model, skipped scans, and the score with ``--world``.
 The grid is the report's 20 × 20 m at 5 cm centred on the frame's
@@ -43,8 +45,11 @@ from ..grid import (
     write_map_bag,
 )
 from ..io import open_recording
+from ..io.frames import mount_note, robot_scans
 from ..sim.world import load_world
 from ._checks import (
+    add_frame_options,
+    add_topic_options,
     non_negative,
     non_negative_float_or_inf,
     positive,
@@ -52,6 +57,7 @@ from ._checks import (
     positive_float_or_inf,
     read_input,
     refuse_overlap,
+    warn_notes,
     warn_recording,
 )
 
@@ -74,7 +80,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="TUM|ground-truth",
         help="base_link trajectory (TUM file) or 'ground-truth' (default: wheel odometry / FLASER poses)",
     )
-    parser.add_argument("--topic", help="scan topic (default: the recording's only/primary scan stream)")
+    add_topic_options(parser, ("scan", "odom"))
+    add_frame_options(parser)
     parser.add_argument(
         "--resolution", type=positive_float, default=0.05, help="metres per cell (default 0.05)"
     )
@@ -107,19 +114,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar (warnings still show)")
 
 
-def _poses(args, rec, scans):
-    """Laser poses (start, end-or-None), the grid frame, and a description."""
-    mount = None
-    try:
-        if scans.frame_id and "base_link" in rec.tf.frames() and scans.frame_id != "base_link":
-            mount = rec.tf.lookup("base_link", scans.frame_id)
-    except RecordingError:
-        mount = None
+def _poses(args, rec, scans, mount):
+    """Laser poses (start, end-or-None), the grid frame, and a description (``mount``: ``T_base_laser``)."""
     if args.poses is None and scans.poses is not None:
         return np.asarray(scans.poses, dtype=float), None, "odom", f"{scans.topic} pose fields"
     if args.poses is None:
         try:
-            odom = rec.odom()
+            odom = rec.odom(args.odom_topic)
         except RecordingError as exc:
             raise RecordingError(
                 f"{exc}; give the poses with --poses TRAJ.tum (e.g. ICP's trajectory)"
@@ -157,8 +158,10 @@ def run(args: argparse.Namespace) -> int:
     world = read_input(load_world, args.world, "a world file") if args.world else None
     rec = open_recording(args.source)
     warnings = warn_recording(COMMAND, rec)
-    scans = rec.scan(args.topic)
-    start, end, frame, what = _poses(args, rec, scans)
+    recorded = rec.scan(args.topic)
+    scans, mount = robot_scans(rec, recorded, args.base_frame)
+    warnings += warn_notes(COMMAND, [mount_note(rec, recorded, args.base_frame)])
+    start, end, frame, what = _poses(args, rec, scans, mount)
     sick = args.model == "sick" or (args.model == "auto" and rec.format == "carmen")
     model = SensorModel.sick_lms() if sick else SensorModel()
     over = {}

@@ -29,8 +29,10 @@ from ..core.atomic import atomic_path, check_output_folder
 from ..core.errors import ConfigError
 from ..core.trajectory import write_tum
 from ..io import open_recording
-from ..odometry import odometry_from_joints
-from ._checks import at_least, positive, positive_float_up_to, positive_int, warn_recording
+from ..io.frames import robot_scans
+from ..io.robots import profile_for_joints
+from ..odometry import DiffDriveParams, odometry_from_joints
+from ._checks import add_topic_options, at_least, positive, positive_float_up_to, positive_int, warn_recording
 
 COMMAND = "markers"
 HELP = "map ArUco markers from a recording's camera and localise the camera/robot against them"
@@ -66,6 +68,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-smooth", action="store_true",
                         help="6-DOF poses frame by frame only (no constant-velocity smoother over all frames)")  # fmt: skip
     parser.add_argument("--no-bag", action="store_true", help="do not write the bag")
+    add_topic_options(parser, ("image",))
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar (warnings still show)")
 
 
@@ -94,7 +97,9 @@ def run(args: argparse.Namespace) -> int:
     at_least("--keyframe-step", args.keyframe_step, 1)
     rec = open_recording(args.source)
     warnings = warn_recording(COMMAND, rec)
-    obs = observe_recording(rec, args.size, args.dictionary, step=args.step, progress=not args.quiet)
+    obs = observe_recording(
+        rec, args.size, args.dictionary, step=args.step, topic=args.image_topic, progress=not args.quiet
+    )
     out = Path(args.out)
     run_info = {"source": str(args.source), "frames": obs.n_frames, "sightings": len(obs), "step": args.step}
     if args.baseline:
@@ -149,7 +154,15 @@ def _motion(rec, obs, source: str):
 
         return camera_motion(obs, wheel_gyro_odometry(rec)), WHEELS_GYRO
     if source == "wheels":
-        return camera_motion(obs, odometry_from_joints(rec.joints())), WHEELS
-    from ..icp.odometry import odometry_from_recording  # scipy: slow to import
+        joints = rec.joints()
+        profile = profile_for_joints(joints.names, source=rec.path.name)
+        params = DiffDriveParams.from_yaml(profile.path)
+        left, right = profile.joints
+        return camera_motion(obs, odometry_from_joints(joints, params, left=left, right=right)), WHEELS
+    from ..icp.odometry import lidar_odometry  # scipy: slow to import
+    from ..slam.pipeline import odometry_prior  # scipy: slow to import
 
-    return camera_motion(obs, odometry_from_recording(rec).trajectory), LIDAR
+    scans = rec.scan()
+    upright, mount = robot_scans(rec, scans)
+    lidar = lidar_odometry(upright, odom_poses=odometry_prior(rec, scans), mount=mount)
+    return camera_motion(obs, lidar.trajectory), LIDAR

@@ -11,6 +11,7 @@ from ..core.atomic import check_target
 from ..core.errors import RecordingError
 from ..core.trajectory import write_tum
 from ..io import open_recording
+from ..io.robots import DEFAULT_JOINTS, load_profile, profile_for_joints
 from ..odometry import DiffDriveParams, WheelReadings, odometry_from_joints
 from ..odometry.calibration import calibrate_wheels
 from ..odometry.gyro import GyroReadings, fuse_heading, imu_yaw
@@ -27,7 +28,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "source", metavar="SOURCE", help="recording: ROS 2 bag folder, ROS 1 .bag, BreezySLAM .dat"
     )
     parser.add_argument("--out", required=True, help="output TUM file (written atomically)")
-    parser.add_argument("--robot", help="robot geometry YAML (DiffDriveParams, robot file or truth.yaml)")
+    parser.add_argument(
+        "--robot",
+        help="robot profile (ev3, turtlebot3_burger, turtlebot3_waffle) or geometry YAML (DiffDriveParams, "
+        "robot file or truth.yaml); default: the profile of the recording's wheel joint names",
+    )
     parser.add_argument(
         "--robot-which", choices=("nominal", "true"), default="nominal", help="which geometry of --robot"
     )
@@ -45,14 +50,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="calibrate wheel radii and track width against the recording's ground truth first",
     )
     parser.add_argument("--save-robot", help="write the geometry used (e.g. calibrated) to this YAML file")
-    parser.add_argument("--joints", help="joint-state topic (default: the only one)")
+    parser.add_argument("--joints-topic", "--joints", dest="joints", metavar="TOPIC",
+                        help="joint-state topic (default: the only one)")  # fmt: skip
     parser.add_argument("--imu", help="IMU topic (default: the only one)")
-    parser.add_argument(
-        "--left", default="left_wheel_joint", help="left wheel joint name (default %(default)s)"
-    )
-    parser.add_argument(
-        "--right", default="right_wheel_joint", help="right wheel joint name (default %(default)s)"
-    )
+    parser.add_argument("--left", help="left wheel joint name (default: the robot profile's)")
+    parser.add_argument("--right", help="right wheel joint name (default: the robot profile's)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary instead of text")
 
 
@@ -62,13 +64,22 @@ def run(args: argparse.Namespace) -> int:
             check_target(path)
     rec = open_recording(args.source)
     warnings = warn_recording(COMMAND, rec)
+    profile = read_input(load_profile, args.robot, "a robot file") if args.robot else None
     params = (
-        read_input(lambda p: DiffDriveParams.from_yaml(p, which=args.robot_which), args.robot, "a robot file")
-        if args.robot
-        else DiffDriveParams()
+        read_input(
+            lambda p: DiffDriveParams.from_yaml(p, which=args.robot_which), profile.path, "a robot file"
+        )
+        if profile
+        else None
     )
     joints = rec.joints(args.joints)
-    wheels = WheelReadings.from_joints(joints, args.left, args.right)
+    left, right = _wheel_joints(args, rec, joints, profile)
+    if params is None:
+        found = (
+            profile_for_joints(joints.names, source=rec.path.name) if not (args.left or args.right) else None
+        )
+        params = DiffDriveParams.from_yaml(found.path) if found else DiffDriveParams()
+    wheels = WheelReadings.from_joints(joints, left, right)
     summary: dict = {"source": str(args.source), "poses": len(joints), "warnings": warnings}
     if args.calibrate:
         if rec.ground_truth is None:
@@ -84,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
         traj = fused.trajectory
         summary["gyro"] = fused.to_dict()
     else:
-        traj = odometry_from_joints(joints, params, method=args.method, left=args.left, right=args.right)
+        traj = odometry_from_joints(joints, params, method=args.method, left=left, right=right)
     traj, dropped = increasing(COMMAND, traj, args.source)
     warnings += dropped
     write_tum(args.out, traj)
@@ -111,3 +122,17 @@ def run(args: argparse.Namespace) -> int:
             f"b={params.track_width:.6f} m ticks/rev={params.ticks_per_rev:g}"
         )
     return 0
+
+
+def _wheel_joints(args, rec, joints, profile) -> tuple[str, str]:
+    """Left and right wheel joint names: ``--left``/``--right``, else the robot profile's (checked)."""
+    if args.left or args.right:
+        left, right = args.left or DEFAULT_JOINTS[0], args.right or DEFAULT_JOINTS[1]
+        missing = [j for j in (left, right) if j not in joints.names]
+        if missing:
+            raise RecordingError(
+                f"{rec.path.name}: no wheel joint {missing[0]!r} in {joints.topic}; its joints: {joints.names}"
+            )
+        return left, right
+    found = profile_for_joints(joints.names, None if profile is None else str(profile.path), rec.path.name)
+    return found.joints

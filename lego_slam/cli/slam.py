@@ -33,8 +33,17 @@ from ..core.atomic import atomic_path, check_output_folder
 from ..core.trajectory import write_tum
 from ..grid import save_map
 from ..io import open_recording
+from ..io.robots import load_profile
 from ..slam.output import write_slam_bag
-from ._checks import int_in, positive_float, warn_recording
+from ._checks import (
+    add_frame_options,
+    add_topic_options,
+    int_in,
+    positive_float,
+    read_input,
+    warn_notes,
+    warn_recording,
+)
 
 COMMAND = "slam"
 HELP = "lidar pose-graph SLAM: trajectory (TUM), map (PGM + YAML), a ROS 2 bag and the parameters"
@@ -47,7 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "source", metavar="SOURCE", help="recording: ROS 2 bag folder, ROS 1 .bag, CARMEN log"
     )
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
-    parser.add_argument("--topic", help="scan topic (default: the recording's only/primary scan stream)")
+    add_topic_options(parser, ("scan", "odom", "joints"))
+    add_frame_options(parser, robot=True)
     parser.add_argument(
         "--resolution", type=positive_float, default=0.05, help="map metres per cell (default 0.05)"
     )
@@ -64,11 +74,17 @@ def run(args: argparse.Namespace) -> int:
     from ..slam.pipeline import default_config, run_slam, slam_map  # scipy: slow to import
 
     out = check_output_folder(args.out, ("params.yaml",))
+    if args.robot is not None:
+        read_input(load_profile, args.robot, "a robot profile")  # a bad profile stops before the run
     rec = open_recording(args.source)
     warnings = warn_recording(COMMAND, rec)
     progress = not args.quiet
-    config = replace(default_config(rec), front_end=args.front_end)
+    config = replace(
+        default_config(rec), front_end=args.front_end, base_frame=args.base_frame, robot=args.robot,
+        odom_topic=args.odom_topic, joints_topic=args.joints_topic,
+    )  # fmt: skip
     slam = run_slam(rec, topic=args.topic, config=config, progress=progress, n_scans=args.scans)
+    warnings += warn_notes(COMMAND, slam.notes)
     t0 = time.perf_counter()
     mapped = slam_map(rec, slam, topic=args.topic, resolution=args.resolution, progress=progress)
     t_map = time.perf_counter() - t0

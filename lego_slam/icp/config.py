@@ -51,6 +51,13 @@ class ICPConfig:
     degeneracy_threshold : float
         A result whose constraint-Hessian eigenvalue ratio is below this is
         flagged degenerate.
+    degeneracy_remap : bool
+        Point-to-line only: every Gauss–Newton step leaves out the directions
+        whose eigenvalue ratio (same scaling as ``degeneracy_threshold``) is
+        below ``degeneracy_threshold`` (solution remapping), so along them the
+        result keeps the initial guess, or follows the prior of
+        :func:`~lego_slam.icp.icp` when one is given, instead of drifting on
+        noise.  Well-constrained registrations are not affected.
     normal_k : int
         Neighbours for PCA normals of the target.
     normal_radius : float
@@ -83,6 +90,7 @@ class ICPConfig:
     eps_error: float = 0.0
     min_points: int = 10
     degeneracy_threshold: float = 2e-3
+    degeneracy_remap: bool = True
     normal_k: int = 7
     normal_radius: float = 0.5
     normal_flatness: float = 0.3
@@ -181,6 +189,17 @@ class ICPResult:
         Parameters that produced the result.
     history : list of IterationState or None
         Per-iteration states when requested (``history=True``).
+    eigenvalues : (3,) float
+        Eigenvalues of ``hessian``, ascending (NaN when there were too few correspondences).
+    degenerate_directions : (3, k) float
+        Unit eigenvectors of ``hessian`` (columns, in ``[dx, dy, ρ·dθ]``, ``ρ``
+        the point spread) whose eigenvalue ratio is below
+        ``config.degeneracy_threshold``: the motions the scan does not fix
+        (``[±1, 0, 0]`` along a corridor on the x axis); ``k = 0`` when none.
+    remapped : bool
+        The geometry is degenerate and the solution was remapped
+        (``config.degeneracy_remap``): along ``degenerate_directions`` the
+        result is the initial guess or the prior, along the others the scan's.
     """
 
     T: np.ndarray
@@ -196,6 +215,9 @@ class ICPResult:
     reason: str
     config: ICPConfig = field(repr=False)
     history: list[IterationState] | None = field(default=None, repr=False)
+    eigenvalues: np.ndarray = field(default_factory=lambda: np.full(3, np.nan), repr=False)
+    degenerate_directions: np.ndarray = field(default_factory=lambda: np.zeros((3, 0)), repr=False)
+    remapped: bool = False
 
     @property
     def pose(self) -> np.ndarray:

@@ -24,7 +24,9 @@ A last pass at the final estimate (:func:`_result`) gives the RMSE, inlier
 fraction, covariance (residual variance × inverse Gauss–Newton Hessian) and
 the degeneracy test: the eigenvalue ratio of the point-to-line constraint
 Hessian, which collapses when the scene leaves a direction unconstrained (a
-featureless corridor).
+featureless corridor).  With ``degeneracy_remap`` (point-to-line) every step
+already leaves such directions out (:func:`~lego_slam.icp.steps.remap_degenerate`),
+so the result keeps the initial guess, or the prior, along them.
 
 Examples
 --------
@@ -299,7 +301,8 @@ def _iterate(stage: _Stage, target: ICPTarget, cfg: ICPConfig, est: _Estimate, h
             shift = math.hypot(*(R @ centroid + t - centroid))
         else:
             prior = None if stage.prior is None else (*stage.prior, (est.x, est.y, est.yaw))
-            theta, t, shift = p2l_step(m.points, m.partners, m.residual, w, prior)
+            remap = cfg.degeneracy_threshold if cfg.degeneracy_remap else 0.0
+            theta, t, shift = p2l_step(m.points, m.partners, m.residual, w, prior, remap)
         est.update(theta, t)
         est.step = (shift, abs(theta))
         if shift < stage.eps_translation and abs(theta) < stage.eps_rotation:
@@ -449,9 +452,10 @@ def _result(src, tgt: ICPTarget, cfg: ICPConfig, est: _Estimate, iterations: int
     spread = float(np.sqrt(np.mean(np.sum((p - centre) ** 2, axis=1)))) or 1.0
     S = np.diag([1.0, 1.0, 1.0 / spread])
     Hn = S @ Hl @ S / max(len(si), 1)
-    eig = np.linalg.eigvalsh(Hn)
+    eig, vec = np.linalg.eigh(Hn)
     condition = float(eig[0] / eig[-1]) if eig[-1] > 0 else 0.0
     degenerate = condition < cfg.degeneracy_threshold
+    weak = eig < cfg.degeneracy_threshold * eig[-1] if eig[-1] > 0 else np.ones(3, bool)
     if degenerate and not reason:
         reason = (
             f"degenerate geometry: constraint eigenvalue ratio {condition:.2e} below "
@@ -487,4 +491,7 @@ def _result(src, tgt: ICPTarget, cfg: ICPConfig, est: _Estimate, iterations: int
         reason=reason,
         config=cfg,
         history=states,
+        eigenvalues=eig,
+        degenerate_directions=vec[:, weak] if degenerate else np.zeros((3, 0)),
+        remapped=bool(degenerate and cfg.degeneracy_remap and cfg.method == "p2l"),
     )

@@ -18,6 +18,15 @@ geometry) falls back to that prediction, and is counted.
 
 The trajectory is the pose of ``base_link`` in the odometry frame, starting
 at the first wheel-odometry pose (or the origin), stamped with the scan times.
+
+Wheel self-calibration: over segments of wheel motion (``calibration_segment``)
+whose registrations all succeeded and were well constrained, the lidar's
+increment is compared with the wheels' (:mod:`lego_slam.odometry.self_calibration`);
+the resulting wheel scale and rotation scale are always reported
+(:attr:`LidarOdometryResult.wheel_scale`), and with ``wheel_calibration`` the
+prior of every later registration uses the corrected wheel increments.  That
+matters wherever the prior decides: fallbacks, and the directions a degenerate
+scan (a corridor) leaves open.
 """
 
 from __future__ import annotations
@@ -32,7 +41,9 @@ from numpy.typing import ArrayLike
 from ..core import geometry as geo
 from ..core.errors import RecordingError, RegistrationError
 from ..core.trajectory import Trajectory
+from ..io.frames import robot_scans
 from ..io.types import OdometryStream, ScanStream
+from ..odometry.self_calibration import WheelScale, WheelScaleEstimator
 from .config import ICPConfig
 from .core import ICPTarget, icp
 from .scan import mount_pose, ranges_to_points, to_base, voxel_downsample
@@ -93,6 +104,15 @@ class LidarOdometryConfig:
         When the wheel-odometry and constant-velocity predictions disagree
         (by 2 cm or 1°), register from both and keep the result with more
         inliers (guards against a wheel prior that lags a fast turn).
+    wheel_calibration : bool
+        Correct the wheel-odometry prior by the online wheel scale and
+        rotation scale once ``calibration_min_segments`` segments were seen.
+    calibration_segment : (float, float)
+        Wheel translation (metres) or rotation (radians) that closes a
+        calibration segment; half of each is the least a segment needs to
+        enter the translation or rotation fit.
+    calibration_min_segments : int
+        Segments each fit needs before its factor is applied.
     """
 
     mode: str = "scan2map"
@@ -122,6 +142,9 @@ class LidarOdometryConfig:
     multi_start: bool = False
     prior_sigma: tuple[float, float] = (0.0, 0.0)
     scan_sigma: float = 0.02
+    wheel_calibration: bool = False
+    calibration_segment: tuple[float, float] = (0.3, 0.3)
+    calibration_min_segments: int = 10
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -178,6 +201,9 @@ class LidarOdometryResult:
     cpu_elapsed : float
         CPU seconds spent by this process (not inflated by other processes).
     config : LidarOdometryConfig
+    wheel_scale : WheelScale
+        Online wheel calibration at the end of the recording (NaN factors
+        without wheel odometry or enough well-constrained motion).
     """
 
     trajectory: Trajectory
@@ -190,6 +216,7 @@ class LidarOdometryResult:
     elapsed: float
     cpu_elapsed: float
     config: LidarOdometryConfig
+    wheel_scale: WheelScale = field(default_factory=WheelScale)
 
     @property
     def realtime_factor(self) -> float:
@@ -322,6 +349,9 @@ class LidarOdometry:
         self._local = _LocalMap(cfg.submap_keyframes, cfg.map_voxel, cfg.submap_radius)
         self._key_pose: np.ndarray | None = None
         self._info = None  # information of the Gaussian prior of each registration (prior_sigma)
+        d_seg, a_seg = cfg.calibration_segment
+        self.calibration = WheelScaleEstimator(d_seg / 2, a_seg / 2)
+        self._segment: tuple[np.ndarray, np.ndarray, bool] | None = None  # (odom, pose, clean) at its start
         if min(cfg.prior_sigma) > 0 and cfg.icp.method == "p2l":
             sxy, syaw = cfg.prior_sigma
             self._info = cfg.scan_sigma**2 * np.diag([1 / sxy**2, 1 / sxy**2, 1 / syaw**2])
@@ -379,7 +409,7 @@ class LidarOdometry:
         prev, velocity, info = self.pose, self._velocity, self._info
         with_odom = odom is not None and self._prev_odom is not None
         if with_odom:
-            delta = geo.relative(self._prev_odom, odom)
+            delta = self._wheel_prior(geo.relative(self._prev_odom, odom))
         elif cfg.prior == "none":
             delta = np.zeros(3)
         else:
@@ -413,7 +443,10 @@ class LidarOdometry:
                 if best is None or (r.n_inliers, -r.rmse) > (best[0].n_inliers, -best[0].rmse):
                     best = (r, e)
             res, est = best
-            if (res.degenerate and info is None) or (not res.converged and res.reason and not res.degenerate):
+            # a degenerate registration is used when the prediction fills its open directions:
+            # a Gaussian prior (prior_sigma) or solution remapping (the ICP's degeneracy_remap)
+            filled = info is not None or res.remapped
+            if (res.degenerate and not filled) or (not res.converged and res.reason and not res.degenerate):
                 raise RegistrationError(res.reason or "did not converge")
             if np.hypot(*(est[:2] - guess[:2])) > cfg.max_correction:
                 raise RegistrationError(
@@ -421,12 +454,15 @@ class LidarOdometry:
                 )
             pose = est
             rmse, iters = float(res.rmse), int(res.iterations)
+            constrained = not res.degenerate
         except RegistrationError as exc:
             pose, fallback, reason = guess, True, str(exc)
             self.n_fallbacks += 1
+            constrained = False
         self._velocity = geo.relative(prev, pose)
         self.pose = np.asarray(pose, dtype=float)
         self._prev_odom = odom
+        self._calibrate(odom, constrained)
         keyframe = False
         if cfg.mode == "scan2scan":
             self._prev_pts = pts
@@ -443,6 +479,40 @@ class LidarOdometry:
         return OdometryStep(
             self.pose.copy(), rmse, iters, fallback, reason, keyframe, time.perf_counter() - t0
         )
+
+    @property
+    def wheel_scale(self) -> WheelScale:
+        """The online wheel calibration so far."""
+        return self.calibration.estimate()
+
+    def _wheel_prior(self, delta: np.ndarray) -> np.ndarray:
+        """The wheel increment, corrected by the calibration once it has enough segments."""
+        if not self.config.wheel_calibration:
+            return delta
+        ws, need = self.calibration.estimate(), self.config.calibration_min_segments
+        return WheelScale(
+            ws.scale if ws.n_translation >= need else np.nan,
+            ws.rotation_scale if ws.n_rotation >= need else np.nan,
+        ).correct(delta)
+
+    def _calibrate(self, odom: np.ndarray | None, constrained: bool) -> None:
+        """Grow the current calibration segment by one scan; close it once the wheels moved enough."""
+        if odom is None:
+            self._segment = None
+            return
+        if self._segment is None:
+            self._segment = (odom, self.pose.copy(), True)
+            return
+        start_odom, start_pose, clean = self._segment
+        clean = clean and constrained
+        wheel = geo.relative(start_odom, odom)
+        d_seg, a_seg = self.config.calibration_segment
+        if np.hypot(wheel[0], wheel[1]) < d_seg and abs(wheel[2]) < a_seg:
+            self._segment = (start_odom, start_pose, clean)
+            return
+        if clean:
+            self.calibration.add(wheel, geo.relative(start_pose, self.pose))
+        self._segment = (odom, self.pose.copy(), True)
 
 
 def lidar_odometry(
@@ -510,9 +580,10 @@ def lidar_odometry(
     elapsed = time.perf_counter() - t0
     cpu = time.process_time() - c0
     traj = Trajectory.from_se2(scans.stamps, poses, frame_id="odom", name=name)
-    traj.meta.update({"config": cfg.to_dict(), "fallbacks": int(fallback.sum())})
+    ws = odometry.wheel_scale
+    traj.meta.update({"config": cfg.to_dict(), "fallbacks": int(fallback.sum()), "wheel_scale": ws.to_dict()})
     return LidarOdometryResult(
-        traj, poses, rmse, iters, fallback, reasons, odometry.n_keyframes, elapsed, cpu, cfg
+        traj, poses, rmse, iters, fallback, reasons, odometry.n_keyframes, elapsed, cpu, cfg, ws
     )
 
 
@@ -528,20 +599,20 @@ def odometry_from_recording(
 
     Picks the scan stream (``topic`` or the primary one), the wheel odometry
     prior (``rec.odom()`` for bags, the ``FLASER`` pose fields for CARMEN logs)
-    and the laser mount (``rec.tf.lookup("base_link", laser_frame)`` when the
-    recording has it, else identity).
+    and the laser mount: the recording's TF chain from its base frame to the laser, a laser
+    upside down turned upright (:func:`lego_slam.io.frames.robot_scans`); none for a log
+    without TF.
+
+    Raises
+    ------
+    RecordingError
+        The recording has TF but no chain from its base frame to the laser.
     """
-    scans = rec.scan(topic)
+    scans, mount = robot_scans(rec, rec.scan(topic))
     odom_poses = None
     if use_odometry:
         if scans.poses is not None:
             odom_poses = scans.poses
         elif rec.odometry:
             odom_poses = odom_at(rec.odom(), scans.stamps)
-    mount = None
-    try:
-        if scans.frame_id and "base_link" in rec.tf.frames():
-            mount = rec.tf.lookup("base_link", scans.frame_id)
-    except RecordingError:
-        mount = None
     return lidar_odometry(scans, odom_poses=odom_poses, mount=mount, config=config, progress=progress)

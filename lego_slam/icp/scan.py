@@ -80,6 +80,9 @@ def mount_pose(mount: ArrayLike | None) -> np.ndarray:
 
     ``mount`` is ``None`` (laser at the base origin), a pose ``(3,)``, a 3×3
     SE(2) matrix or a 4×4 transform ``T_base_laser`` (its planar part is used).
+    A 4×4 mount of a laser upside down (z axis towards the floor) is refused: its
+    scan is mirrored, which no planar pose can express —
+    :func:`lego_slam.io.frames.upright_scans` turns scan and mount upright first.
     """
     if mount is None:
         return np.zeros(3)
@@ -89,6 +92,11 @@ def mount_pose(mount: ArrayLike | None) -> np.ndarray:
     if m.shape == (3, 3):
         return geo.matrix_to_se2(m)
     if m.shape == (4, 4):
+        if m[2, 2] < 0:
+            raise ValueError(
+                "the laser is mounted upside down (its z axis points down): mirror the scan first "
+                "(lego_slam.io.frames.upright_scans)"
+            )
         return geo.se2_from_transform(m)
     raise ValueError(f"mount must be a pose (3,), a 3x3 or a 4x4 transform, got shape {m.shape}")
 

@@ -11,6 +11,13 @@ Two error metrics, one function each:
 
 :func:`p2l_system` and :func:`p2p_hessian` are also the Hessians the final
 covariance of :func:`lego_slam.icp.icp` is built from.
+
+Degenerate geometry (a featureless corridor leaves the motion along it
+unconstrained) is handled by *solution remapping* (Zhang, Kaess & Singh 2016):
+:func:`remap_degenerate` removes from the normal equations every eigen-direction
+whose eigenvalue, relative to the largest, is below a threshold, so the update
+has no component along it and the estimate keeps its initial guess (the wheel
+odometry prediction) there, or follows a prior where one is given.
 """
 
 from __future__ import annotations
@@ -21,7 +28,16 @@ import numpy as np
 
 from ..core.geometry import rot2, wrap_angle
 
-__all__ = ["add_prior", "p2l_step", "p2l_system", "p2p_hessian", "p2p_step", "solve3"]
+__all__ = [
+    "add_prior",
+    "p2l_step",
+    "p2l_system",
+    "p2p_hessian",
+    "p2p_step",
+    "remap_degenerate",
+    "solve3",
+    "spread_scale",
+]
 
 
 def p2p_step(
@@ -157,12 +173,66 @@ def add_prior(
     return H + AtI @ A, g + AtI @ e
 
 
+def spread_scale(p: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """``diag(1, 1, 1/ρ)`` with ``ρ`` the RMS distance of ``p`` from ``centre``: gives ``dθ`` metres."""
+    d = p - centre
+    rho = math.sqrt(float(np.mean(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]))) if len(p) else 0.0
+    return np.diag([1.0, 1.0, 1.0 / (rho or 1.0)])
+
+
+def remap_degenerate(
+    H: np.ndarray, g: np.ndarray, S: np.ndarray, threshold: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Normal equations restricted to the directions the scan constrains (solution remapping).
+
+    The eigen-decomposition of the scaled Hessian ``S H S`` (``S`` from
+    :func:`spread_scale`, so that translation and rotation share units) splits
+    the update space into well-constrained directions and degenerate ones,
+    whose eigenvalue is below ``threshold`` times the largest.  The scan's
+    information and gradient along the degenerate directions are dropped.
+
+    Parameters
+    ----------
+    H, g : (3, 3), (3,) float
+        Normal equations ``H δ = −g`` (:func:`p2l_system`).
+    S : (3, 3) float
+        Diagonal scaling of ``δ = [dx, dy, dθ]``.
+    threshold : float
+        Smallest eigenvalue ratio that still counts as constrained.
+
+    Returns
+    -------
+    H, g : (3, 3), (3,) float
+        The restricted normal equations (unchanged when nothing is degenerate).
+    step : (3,) float or None
+        ``δ`` of the restricted equations with no step along the degenerate
+        directions; None when nothing is degenerate.
+    """
+    Hs = S @ H @ S
+    (a, b, c), (_, e, f), (_, _, i) = Hs.tolist()
+    trace = a + e + i
+    det = a * (e * i - f * f) - b * (b * i - c * f) + c * (b * f - c * e)
+    if trace > 0 and det > threshold * trace**3:  # λmin/λmax ≥ det/trace³: surely constrained
+        return H, g, None
+    lam, V = np.linalg.eigh(Hs)
+    bad = lam <= threshold * lam[-1] if lam[-1] > 0 else np.ones(3, bool)
+    if not bad.any():
+        return H, g, None
+    Vf, lf = V[:, ~bad], lam[~bad]
+    Si = np.diag(1.0 / np.diag(S))
+    Hs = (Vf * lf) @ Vf.T
+    gs = Vf @ (Vf.T @ (S @ g))
+    step = -(S @ (Vf @ ((Vf.T @ (S @ g)) / lf))) if len(lf) else np.zeros(3)
+    return Si @ Hs @ Si, Si @ gs, step
+
+
 def p2l_step(
     p: np.ndarray,
     n: np.ndarray,
     r: np.ndarray,
     w: np.ndarray | None = None,
     prior: tuple[np.ndarray, np.ndarray, tuple[float, float, float]] | None = None,
+    degeneracy: float = 0.0,
 ) -> tuple[float, np.ndarray, float]:
     """One Gauss–Newton step of point-to-line ICP.
 
@@ -172,6 +242,10 @@ def p2l_step(
         As in :func:`p2l_system`.
     prior : (prior pose (3,), information (3, 3), current pose (x, y, yaw)), optional
         A Gaussian prior on the pose (see :func:`add_prior`).
+    degeneracy : float
+        When positive, directions whose scaled eigenvalue ratio is below it
+        take no step from the scan (:func:`remap_degenerate`); along them the
+        estimate keeps its value, or moves towards the prior when one is given.
 
     Returns
     -------
@@ -184,9 +258,13 @@ def p2l_step(
     """
     centre = p.mean(0)
     H, g = p2l_system(p, n, r, w, centre)
+    step = None
+    if degeneracy > 0:
+        H, g, step = remap_degenerate(H, g, spread_scale(p, centre), degeneracy)
     if prior is not None:
         H, g = add_prior(H, g, prior[:2], prior[2], centre)
-    dx, dy, theta = solve3(H, g)
+        step = None
+    dx, dy, theta = solve3(H, g) if step is None else (float(step[0]), float(step[1]), float(step[2]))
     cs, sn = math.cos(theta), math.sin(theta)
     R = np.array([[cs, -sn], [sn, cs]])
     t = centre + (dx, dy) - R @ centre

@@ -20,7 +20,14 @@ from numpy.typing import ArrayLike
 
 from ..core import geometry as geo
 
-__all__ = ["ROOM_SEGMENTS", "CORRIDOR_SEGMENTS", "cast_rays", "room_scan", "corridor_scan"]
+__all__ = [
+    "ROOM_SEGMENTS",
+    "CORRIDOR_SEGMENTS",
+    "cast_rays",
+    "room_scan",
+    "corridor_scan",
+    "scan_ranges",
+]
 
 
 def _polyline(points: list[tuple[float, float]], closed: bool = True) -> np.ndarray:
@@ -57,6 +64,28 @@ def cast_rays(segments: ArrayLike, origin: ArrayLike, directions: ArrayLike) -> 
         u = (d[:, None, 0] * a[None, :, 1] - d[:, None, 1] * a[None, :, 0]) / den
     hit = (np.abs(den) > 1e-12) & (s > 1e-9) & (u >= 0) & (u <= 1)
     return np.where(hit, s, np.inf).min(axis=1)
+
+
+def scan_ranges(
+    segments: ArrayLike,
+    pose: ArrayLike,
+    angles: ArrayLike,
+    noise: float = 0.0,
+    rng: np.random.Generator | None = None,
+) -> np.ndarray:
+    """Ranges ``(B,)`` of the beams ``angles`` (laser frame) of a laser at ``pose`` among ``segments``.
+
+    ``inf`` where a beam hits nothing; ``noise`` (metres, needs ``rng``) adds
+    Gaussian range noise to the hits.
+    """
+    pose = np.asarray(pose, dtype=float).reshape(3)
+    a = np.asarray(angles, dtype=float).reshape(-1) + pose[2]
+    r = cast_rays(segments, pose[:2], np.column_stack([np.cos(a), np.sin(a)]))
+    if noise > 0:
+        if rng is None:
+            raise ValueError("range noise needs a numpy Generator (rng)")
+        r = r + rng.normal(0.0, noise, size=r.shape)
+    return r
 
 
 def beam_angles(n_beams: int, fov: float = 2 * np.pi) -> np.ndarray:

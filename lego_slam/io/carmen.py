@@ -15,6 +15,11 @@ Records read
     centred one (-89.5°..+89.5°) or shifted the other way.
 ``ROBOTLASER1``
     Carries its own ``start_angle``, ``angular_resolution`` and ``maximum_range``.
+    Lines of several layouts (a log alternating 180- and 181-beam lines) all
+    stay in the stream, with a warning: layouts on one angle lattice share the
+    union of their beams, others go onto the most common layout's angles where
+    the angles coincide (NaN elsewhere).  ``metadata["layouts"]`` then lists
+    the layouts and ``metadata["layout"]`` gives each scan's.
 ``ODOM``
     ``ODOM x y theta tv rv accel ipc_timestamp hostname logger_timestamp``.
 
@@ -145,7 +150,6 @@ def _flat_scan_stream(name: str, n: int, v: np.ndarray) -> tuple[ScanStream, flo
 def _parse_robotlaser(lines: list[tuple[int, str]], warnings: list[str]) -> ScanStream | None:
     rows: list[tuple] = []
     bad: list[int] = []
-    layout = None
     for lineno, line in lines:
         tok = line.split()
         try:
@@ -158,35 +162,112 @@ def _parse_robotlaser(lines: list[tuple[int, str]], warnings: list[str]) -> Scan
             laser_pose = [float(x) for x in tok[k : k + 3]]
             robot_pose = [float(x) for x in tok[k + 3 : k + 6]]
             stamp = float(tok[k + 11])
-            if len(ranges) != n or len(robot_pose) != 3:
+            if len(ranges) != n or len(robot_pose) != 3 or n < 1:
                 raise ValueError
         except (IndexError, ValueError):
             bad.append(lineno)
             continue
-        if layout is None:
-            layout = (n, start, res, maxr)
-        if (n, start, res) != layout[:3]:
-            bad.append(lineno)
-            continue
-        rows.append((stamp, ranges, laser_pose, robot_pose))
+        rows.append((stamp, ranges, laser_pose, robot_pose, (n, start, res, maxr)))
     if bad:
-        warnings.append(
-            f"ROBOTLASER1: skipped {len(bad)} malformed or differently laid-out lines (first at line {min(bad)})"
-        )
+        warnings.append(f"ROBOTLASER1: skipped {len(bad)} malformed lines (first at line {min(bad)})")
     if not rows:
         return None
-    n, start, res, maxr = layout
-    ranges = np.asarray([r[1] for r in rows], dtype=np.float32).reshape(-1, n)
-    return ScanStream(
+    grid = _common_grid([r[4] for r in rows], warnings)
+    layouts = sorted({r[4] for r in rows}, key=[r[4] for r in rows].index)  # in order of appearance
+    ranges = np.full((len(rows), len(grid.angles)), np.nan, dtype=np.float32)
+    layout_of = np.empty(len(rows), dtype=np.int16)
+    for i, row in enumerate(rows):
+        lay = row[4]
+        cols, src = grid.columns[lay]
+        r = np.asarray(row[1], dtype=np.float32)
+        if lay[3] < grid.range_max:  # beyond this layout's own maximum range: no return
+            r = np.where(r > lay[3], np.float32(np.inf), r)
+        ranges[i, cols] = r[src]
+        layout_of[i] = layouts.index(lay)
+    stream = ScanStream(
         stamps=np.asarray([r[0] for r in rows]),
         ranges=ranges,
-        angles=start + np.arange(n) * res,
+        angles=grid.angles,
         range_min=0.0,
-        range_max=maxr,
+        range_max=grid.range_max,
         frame_id="laser",
         topic="ROBOTLASER1",
         poses=np.asarray([r[2] for r in rows]),
         odom_poses=np.asarray([r[3] for r in rows]),
+    )
+    if len(layouts) > 1:
+        stream.metadata["layouts"] = [
+            {"n_beams": n, "start_angle": a, "angular_resolution": d, "maximum_range": m}
+            for n, a, d, m in layouts
+        ]
+        stream.metadata["layout"] = layout_of
+    return stream
+
+
+class _Grid:
+    """A stream's beam angles and, per line layout, where its beams go: ``{layout: (columns, beams)}``."""
+
+    def __init__(self, angles: np.ndarray, range_max: float) -> None:
+        self.angles = angles
+        self.range_max = range_max
+        self.columns: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _common_grid(layouts: list[tuple], warnings: list[str]) -> _Grid:
+    """One beam grid for ROBOTLASER1 lines of several layouts ``(n, start, resolution, max_range)``.
+
+    Layouts on one angle lattice (same resolution, starts a whole number of
+    beams apart) share the union of their beams: no beam is lost, and a scan
+    is NaN where its layout has no beam.  Otherwise every layout is mapped
+    onto the most common layout's angles, beam by beam where the angles
+    coincide (to a thousandth of a beam), NaN elsewhere, and the beams with
+    no place are counted in a warning.
+    """
+    counts = Counter(layouts)
+    ref = max(counts, key=lambda lay: (counts[lay], -layouts.index(lay)))
+    n0, a0, d0, _ = ref
+    range_max = max(lay[3] for lay in counts)
+    tol = 1e-3
+    offsets = {}
+    for n, a, d, _ in counts:
+        k = (a - a0) / d0
+        if abs(d - d0) <= tol * abs(d0) / max(n, n0) and abs(k - round(k)) <= tol:
+            offsets[(n, a, d)] = round(k)
+    if all((n, a, d) in offsets for n, a, d, _ in counts):
+        lo = min(offsets[(n, a, d)] for n, a, d, _ in counts)
+        hi = max(offsets[(n, a, d)] + n for n, a, d, _ in counts)
+        grid = _Grid(a0 + np.arange(lo, hi) * d0, range_max)
+        for lay in counts:
+            k = offsets[lay[:3]] - lo
+            grid.columns[lay] = (np.arange(k, k + lay[0]), np.arange(lay[0]))
+        if len(counts) > 1:
+            warnings.append(
+                f"ROBOTLASER1: lines of {len(counts)} beam layouts ({_describe(counts)}): every scan kept on "
+                f"a common {len(grid.angles)}-beam grid, NaN where a scan's layout has no beam"
+            )
+        return grid
+    grid = _Grid(a0 + np.arange(n0) * d0, range_max)
+    lost = Counter()
+    for lay in counts:
+        n, a, d, _ = lay
+        k = (a + np.arange(n) * d - a0) / d0
+        col = np.rint(k).astype(int)
+        ok = (np.abs(k - col) <= tol) & (col >= 0) & (col < n0)
+        grid.columns[lay] = (col[ok], np.flatnonzero(ok))
+        if not ok.all():
+            lost[lay] = (n - int(ok.sum())) * counts[lay]
+    warnings.append(
+        f"ROBOTLASER1: lines of {len(counts)} beam layouts ({_describe(counts)}): every scan mapped onto the "
+        f"most common layout's {n0} beams where the angles coincide, NaN elsewhere; "
+        f"{sum(lost.values())} beams of {sum(counts[lay] for lay in lost)} lines had no matching angle (dropped)"
+    )
+    return grid
+
+
+def _describe(counts: Counter) -> str:
+    return ", ".join(
+        f"{c} lines of {n} beams from {np.degrees(a):.3f}° every {np.degrees(d):.4f}°"
+        for (n, a, d, _), c in counts.most_common()
     )
 
 

@@ -39,6 +39,19 @@ _PRIMARY = {
     "camera": ("/camera/camera/color/camera_info",),
 }
 
+#: the command-line option that chooses a topic of each kind
+_OPTIONS = {
+    "scan": "--scan-topic",
+    "odom": "--odom-topic",
+    "joints": "--joints-topic",
+    "imu": "--imu",
+    "image": "--image-topic",
+    "camera": "--camera-info-topic",
+}
+#: kinds whose several topics in a ROS bag are an error rather than a preference: two lasers are
+#: two sensors (a camera's raw and compressed images are one)
+_STRICT = {"scan"}
+
 _KIND_WORDS = {
     "scan": "laser scan",
     "odom": "odometry",
@@ -171,15 +184,18 @@ class Recording:
             )
         if len(streams) == 1:
             return next(iter(streams.values()))
-        for name in _PRIMARY[kind]:
-            if name in streams:
-                return streams[name]
+        if not (kind in _STRICT and self.format in ("ros1", "ros2")):
+            for name in _PRIMARY[kind]:
+                if name in streams:
+                    return streams[name]
         raise RecordingError(
-            f"{self.path.name}: several {word} topics ({', '.join(sorted(streams))}); pass topic= to choose one"
+            f"{self.path.name}: several {word} topics ({', '.join(sorted(streams))}); "
+            f"choose one with {_OPTIONS[kind]} (topic= in Python)"
         )
 
     def scan(self, topic: str | None = None) -> ScanStream:
-        """The laser scans of ``topic`` (default: the only or primary scan topic).
+        """The laser scans of ``topic`` (default: the only scan topic; of several, a ROS bag's are an
+        error listing them, a CARMEN log's primary record is taken).
 
         Raises RecordingError when there is no such topic, or when not one beam
         of the stream is valid (every range NaN, inf, 0 or outside the limits).

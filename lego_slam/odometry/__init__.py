@@ -5,7 +5,8 @@
 * :mod:`.covariance` — first-order pose covariance with wheel-travel noise;
 * :mod:`.motion_model` — the odometry motion model of Probabilistic Robotics (sampling, likelihood);
 * :mod:`.calibration` — wheel radii and track width from a reference trajectory; UMBmark;
-* :mod:`.gyro` — heading from wheels and gyro with bias estimation (Kalman filter).
+* :mod:`.gyro` — heading from wheels and gyro with bias estimation (Kalman filter);
+* :mod:`.self_calibration` — wheel scale and track width online from scan matching.
 """
 
 from __future__ import annotations
@@ -32,15 +33,19 @@ from .motion_model import (
     sample_motion_model_odometry,
 )
 from .params import DiffDriveParams
+from .self_calibration import WheelScale, WheelScaleEstimator, fit_scale
 
 __all__ = [
     "DiffDriveParams",
     "OdometryAlphas",
     "WheelNoise",
     "WheelReadings",
+    "WheelScale",
+    "WheelScaleEstimator",
     "body_increments",
     "compare_integrators",
     "decompose",
+    "fit_scale",
     "integrate",
     "local_increments",
     "motion_model_odometry",

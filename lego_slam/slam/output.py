@@ -62,7 +62,7 @@ def write_slam_bag(
     traj = run.trajectory
     n = len(traj)
     stamps = traj.stamps
-    mount = laser_mount(rec, scans)
+    mount = laser_mount(rec, scans, run.config.base_frame)
     T_base_laser = np.eye(4) if mount is None else np.asarray(mount, dtype=float)
     laser = (scans.frame_id or "laser").lstrip("/") or "laser"  # ROS 1 bags say "/laser"; tf2 refuses it
     m2o = run.map_to_odom()

@@ -19,8 +19,12 @@ of its points with a scan 1.5 m away, so the loop-closure inlier test asks for
 30 % of them).
 
 Which front end: ``front_end="auto"`` takes wheels + gyro when the recording has
-joint states and an IMU (the kit's EV3 bags), lidar odometry otherwise (CARMEN
-logs, the ROS 1 demo bag).  On the kit's bags the gyro-fused odometry is the
+joint states, an IMU and a robot profile for its wheel joints (the kit's EV3 bags;
+:mod:`lego_slam.io.robots`), lidar odometry otherwise (CARMEN logs, the ROS 1 demo
+bag, a robot whose joints no profile knows: then seeded by its own ``/odom``, and
+:attr:`SlamRun.notes` says so).  The laser's mount is the recording's TF chain from
+the robot's base frame (:mod:`lego_slam.io.frames`; a laser upside down is turned
+upright first).  On the kit's bags the gyro-fused odometry is the
 better local estimate, and the pose graph closes its loops with the lidar (the
 figures: ``docs/benchmarks/slam.md``, :mod:`lego_slam.report.comparison`).
 
@@ -41,8 +45,10 @@ from ..core.geometry import compose, inverse
 from ..core.trajectory import Trajectory
 from ..grid import GridSpec, MappingConfig, SensorModel, build_map, scan_poses
 from ..icp import ICPConfig
-from ..icp.odometry import LidarOdometryConfig, LidarOdometryResult, odometry_from_recording
+from ..icp.odometry import LidarOdometryConfig, LidarOdometryResult, lidar_odometry, odom_at
 from ..icp.scan import mount_pose, ranges_to_points, to_base, voxel_downsample
+from ..io.frames import laser_mount, mount_note, robot_scans
+from ..io.robots import profile_for_joints
 from ..odometry import DiffDriveParams, WheelReadings
 from ..odometry.gyro import GyroReadings, fuse_heading, imu_yaw
 from ..posegraph.slam import SlamConfig, SlamResult, posegraph_slam
@@ -54,7 +60,11 @@ __all__ = [
     "SlamRun",
     "default_config",
     "keyframe_points",
+    "choose_front_end",
     "laser_mount",
+    "mount_note",
+    "odometry_prior",
+    "robot_scans",
     "run_slam",
     "slam_map",
     "usable_scans",
@@ -153,6 +163,13 @@ class PipelineConfig:
         Voxel filter of the keyframe scans given to the pose graph, metres.
     max_range : float
         Beams beyond this are not used by the pose graph, metres.
+    base_frame : str, optional
+        The robot's base frame (default: found in the TF tree, see :func:`laser_mount`).
+    robot : str, optional
+        Robot profile name or file for the wheel joints and geometry (default: the
+        profile whose joint names the recording holds, see :mod:`lego_slam.io.robots`).
+    odom_topic, joints_topic : str, optional
+        The ``nav_msgs/Odometry`` and ``sensor_msgs/JointState`` topics (default: the only one).
     """
 
     front_end: str = "auto"
@@ -160,6 +177,10 @@ class PipelineConfig:
     slam: SlamConfig = BAG_SLAM
     voxel: float = 0.03
     max_range: float = 30.0
+    base_frame: str | None = None
+    robot: str | None = None
+    odom_topic: str | None = None
+    joints_topic: str | None = None
 
     def to_dict(self) -> dict:
         """Plain types only (YAML-safe): tuples become lists, nested configs dicts."""
@@ -209,6 +230,9 @@ class SlamRun:
         optimisation).
     index : (N,) int
         Which scans of the recording's stream were used (see :func:`usable_scans`).
+    notes : list of str
+        What the run chose for the user to know (a front end other than asked for, a laser
+        taken at the base origin).
     """
 
     trajectory: Trajectory
@@ -219,6 +243,7 @@ class SlamRun:
     config: PipelineConfig
     elapsed: dict
     index: np.ndarray
+    notes: list = field(default_factory=list)
 
     def scans(self, rec, topic: str | None = None):
         """The recording's scan stream restricted to the scans of this run."""
@@ -257,16 +282,6 @@ def keyframe_points(scans, mount, *, voxel: float, max_range: float) -> list[np.
     return out
 
 
-def laser_mount(rec, scans) -> np.ndarray | None:
-    """``T_base_laser`` (4, 4) from the recording's TF, or None when it has no ``base_link``."""
-    try:
-        if scans.frame_id and "base_link" in rec.tf.frames() and scans.frame_id != "base_link":
-            return rec.tf.lookup("base_link", scans.frame_id)
-    except RecordingError:
-        pass
-    return None
-
-
 def run_slam(
     rec,
     *,
@@ -302,25 +317,62 @@ def run_slam(
     if len(index) < len(scans):
         rec = _ScanView(rec, scans.topic, index)
         scans = rec.scan(scans.topic)
-    front = cfg.front_end
-    if front == "auto":
-        front = "wheel+gyro" if (rec.joint_states and rec.imu) else "lidar"
+    front, notes = choose_front_end(rec, cfg)
+    note = mount_note(rec, scans, cfg.base_frame)
+    notes += [note] if note else []
+    upright, mount = robot_scans(rec, scans, cfg.base_frame)
     t0 = time.perf_counter()
     lo = None
     if front == "lidar":
-        lo = odometry_from_recording(rec, topic=scans.topic, config=cfg.odometry, progress=progress)
+        prior = odometry_prior(rec, scans, cfg.odom_topic)
+        lo = lidar_odometry(upright, odom_poses=prior, mount=mount, config=cfg.odometry, progress=progress)
         odo = lo.trajectory
     else:
-        odo = wheel_gyro_odometry(rec, scans.stamps)
+        odo = wheel_gyro_odometry(rec, scans.stamps, robot=cfg.robot, joints_topic=cfg.joints_topic)
     t1 = time.perf_counter()
-    pts = keyframe_points(scans, laser_mount(rec, scans), voxel=cfg.voxel, max_range=cfg.max_range)
+    pts = keyframe_points(upright, mount, voxel=cfg.voxel, max_range=cfg.max_range)
     res = posegraph_slam(pts, odo.se2, scans.stamps, config=cfg.slam, progress=progress)
     dense = res.dense_poses(odo.se2)
     t2 = time.perf_counter()
     traj = Trajectory.from_se2(
         scans.stamps, dense, frame_id="map", child_frame_id="base_link", name="pose-graph SLAM"
     )
-    return SlamRun(traj, odo, front, lo, res, cfg, {"odometry": t1 - t0, "posegraph": t2 - t1}, index)
+    elapsed = {"odometry": t1 - t0, "posegraph": t2 - t1}
+    return SlamRun(traj, odo, front, lo, res, cfg, elapsed, index, notes)
+
+
+def choose_front_end(rec, cfg: PipelineConfig) -> tuple[str, list[str]]:
+    """The front end ``run_slam`` uses and, when it is not the one asked for, why.
+
+    ``"auto"``: wheels + gyro when the recording has joint states, an IMU and a robot
+    profile for its wheel joints; else lidar odometry, seeded by the robot's own
+    ``/odom`` where it has one.  Forcing ``"wheel+gyro"`` on joints no profile knows is
+    an error listing the joint names.
+    """
+    if cfg.front_end == "lidar":
+        return "lidar", []
+    if cfg.front_end == "wheel+gyro":
+        profile_for_joints(rec.joints(cfg.joints_topic).names, cfg.robot, source=rec.path.name)
+        return "wheel+gyro", []
+    if not (rec.joint_states and rec.imu):
+        return "lidar", []
+    try:
+        profile_for_joints(rec.joints(cfg.joints_topic).names, cfg.robot, source=rec.path.name)
+    except RecordingError as exc:
+        if cfg.robot is not None:
+            raise
+        seed = f"seeded by {rec.odom(cfg.odom_topic).topic}" if rec.odometry else "without a wheel prior"
+        return "lidar", [f"wheel joints not used ({exc}); lidar odometry {seed} instead"]
+    return "wheel+gyro", []
+
+
+def odometry_prior(rec, scans, topic: str | None = None) -> np.ndarray | None:
+    """The robot's own odometry at every scan (``(N, 3)``): the log's pose fields or ``/odom``; None without."""
+    if scans.poses is not None:
+        return scans.poses
+    if rec.odometry:
+        return odom_at(rec.odom(topic), scans.stamps)
+    return None
 
 
 def usable_scans(stamps: np.ndarray, n_scans: int | None = None) -> np.ndarray:
@@ -334,21 +386,28 @@ def usable_scans(stamps: np.ndarray, n_scans: int | None = None) -> np.ndarray:
     return np.flatnonzero(t > prev)
 
 
-def wheel_gyro_odometry(rec, stamps: np.ndarray | None = None, params=None) -> Trajectory:
+def wheel_gyro_odometry(
+    rec, stamps: np.ndarray | None = None, params=None, *, robot: str | None = None, joints_topic=None
+) -> Trajectory:
     """Wheel odometry with the gyro's heading (``base_link`` in ``odom``), at ``stamps`` if given.
 
-    Uses ``rec.joints()``, ``rec.imu_stream()`` and the robot's nominal
+    Uses ``rec.joints(joints_topic)``, ``rec.imu_stream()`` and the robot profile
+    ``robot`` (default: the one whose wheel joints the recording names, see
+    :func:`lego_slam.io.robots.profile_for_joints`) for the joint names and the nominal
     :class:`~lego_slam.odometry.DiffDriveParams` (or ``params``); stamps outside
     the wheel readings take the first / last pose.
 
     Raises
     ------
     RecordingError
-        No joint states or no IMU.
+        No joint states, no IMU, or joints no robot profile knows (the message lists them).
     """
-    wheels = WheelReadings.from_joints(rec.joints())
+    joints = rec.joints(joints_topic)
+    prof = profile_for_joints(joints.names, robot, source=rec.path.name)
+    wheels = WheelReadings.from_joints(joints, *prof.joints)
     gyro = GyroReadings(*imu_yaw(rec.imu_stream()))
-    fused = fuse_heading(wheels, params or DiffDriveParams(), gyro).trajectory
+    params = params or DiffDriveParams.from_mapping(prof.robot, source=str(prof.path))
+    fused = fuse_heading(wheels, params, gyro).trajectory
     if stamps is None:
         return fused
     t = np.clip(np.asarray(stamps, dtype=float), fused.stamps[0], fused.stamps[-1])
@@ -384,9 +443,9 @@ def slam_map(
     The grid covers the trajectory plus the sensor's reach (at most 10 m); CARMEN
     logs use the SICK sensor model.  Returns the :class:`~lego_slam.grid.MapResult`.
     """
-    scans = run.scans(rec, topic)
+    scans, mount = robot_scans(rec, run.scans(rec, topic), run.config.base_frame)
     model = SensorModel.sick_lms() if rec.format == "carmen" else SensorModel()
-    start, end = scan_poses(run.trajectory, scans, laser_mount(rec, scans))
+    start, end = scan_poses(run.trajectory, scans, mount)
     reach = min(model.max_range or scans.range_max, scans.range_max, 10.0)
     spec = GridSpec.covering(start[:, :2], resolution, margin=reach, frame_id="map")
     config = MappingConfig(spec=spec, model=model)
