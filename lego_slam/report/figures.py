@@ -122,7 +122,7 @@ def first_lidar_map(rec, *, progress: bool = False):
     The report's pipeline of day 3: point-to-point ICP with nearest-neighbour matches, each
     scan onto the previous one, from rest (no wheel prior), and the map of day 6 that marks
     free only the cells near each beam's end (:func:`lego_slam.grid.threshold_map`). Scans
-    are thinned to one point per 3 cm before matching.
+    are thinned to one point per 5 cm before matching.
 
     Parameters
     ----------
@@ -142,7 +142,7 @@ def first_lidar_map(rec, *, progress: bool = False):
     from ..slam.pipeline import laser_mount  # scipy: slow to import
 
     cfg = LidarOdometryConfig(
-        mode="scan2scan", prior="none", voxel=0.03,
+        mode="scan2scan", prior="none", voxel=0.05,
         icp=ICPConfig(method="p2p", correspondence="nn", max_distance=0.5, max_iterations=30),
     )  # fmt: skip
     lo = odometry_from_recording(rec, config=cfg, use_odometry=False, progress=progress)
