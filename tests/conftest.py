@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 
@@ -34,3 +35,20 @@ def shared_data():
         return p
 
     return get
+
+
+@pytest.fixture(autouse=True)
+def token_file(tmp_path, monkeypatch):
+    """No test reads or creates the real ``~/.config/lego-slam/ev3.token``: the EV3 token file is a temporary one."""
+    from lego_slam.ev3 import auth  # only its variable name; keeps conftest's imports light
+
+    path = tmp_path / "ev3.token"
+    monkeypatch.setenv(auth.TOKEN_ENV, str(path))
+    return path
+
+
+@pytest.fixture
+def caplog_info(caplog):
+    """``caplog`` recording the EV3 link's INFO messages."""
+    caplog.set_level(logging.INFO, logger="lego_slam.ev3")
+    return caplog

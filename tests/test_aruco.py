@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import cv2
 import numpy as np
 import pytest
@@ -10,6 +12,7 @@ from lego_slam.aruco import (
     MarkerDetector,
     PoseConfig,
     camera_in_marker,
+    camera_mount,
     estimate_pose,
     estimate_poses,
     get_dictionary,
@@ -420,3 +423,214 @@ def test_edges_refinement_without_camera_and_edge_cases():
     out, s1 = refine_corners_edges(img, tiny, np.array([11]), "DICT_4X4_100")
     np.testing.assert_array_equal(out, tiny.astype(np.float32))
     assert np.isnan(s1[0])
+
+
+# ---------------------------------------------------------------- any robot's camera
+def _relaid_camera_bag(
+    path, *, static, image_topics=("/cam/image_raw/compressed",), infos=("/cam/camera_info",)
+):
+    """A few room_spin frames re-laid under other frame and topic names (another robot's camera)."""
+    from lego_slam.core import data
+    from lego_slam.io import open_recording
+    from lego_slam.io.writer import BagWriter
+
+    src = open_recording(data.path("bags/room_spin"))
+    info = src.camera()
+    with BagWriter(path) as w:
+        if static:  # else a bag without TF
+            w.tf(0.0, static, static=True)
+            w.tf(0.0, [("odom", static[0][0], np.eye(4))])
+        for stamp, frame in src.image().frames(range(0, 40, 10)):
+            ok, jpg = cv2.imencode(".jpg", frame)
+            for topic in image_topics:
+                w.compressed_image(topic, float(stamp), jpg.tobytes(), frame_id="cam_optical")
+            for topic in infos:
+                w.camera_info(
+                    topic, float(stamp), dataclasses.replace(info, frame_id="cam_optical", topic=topic)
+                )
+    return path
+
+
+def _mount(xyz, rpy=(0.0, 0.0, 0.0)):
+    from lego_slam.core.geometry import rpy_to_matrix
+
+    return make_transform(rpy_to_matrix(*rpy), np.asarray(xyz, dtype=float))
+
+
+OPTICAL = np.array([[0.0, 0, 1], [-1, 0, 0], [0, -1, 0]])  # camera_link → optical (x right, y down, z ahead)
+
+
+def test_camera_mount_composes_another_robots_chain(tmp_path):
+    """base_footprint → base_link → camera_link → cam_optical: the mount is their product, in the base the
+    recording's TF names (not a hard-coded base_link); --base-frame picks another."""
+    from lego_slam.io import open_recording
+    from lego_slam.marker_slam.observe import recording_camera
+
+    chain = [
+        ("base_footprint", "base_link", _mount([0.0, 0.0, 0.01])),
+        ("base_link", "camera_link", _mount([0.05, 0.02, 0.2], (0.0, 0.1, 0.2))),
+        ("camera_link", "cam_optical", make_transform(OPTICAL, np.zeros(3))),
+    ]
+    rec = open_recording(_relaid_camera_bag(tmp_path / "bag", static=chain))
+    expect = chain[0][2] @ chain[1][2] @ chain[2][2]
+    np.testing.assert_allclose(camera_mount(rec), expect, atol=1e-9)
+    np.testing.assert_allclose(camera_mount(rec, "base_link"), chain[1][2] @ chain[2][2], atol=1e-9)
+    cam = recording_camera(rec)
+    assert cam.base_frame == "base_footprint" and cam.images.topic == "/cam/image_raw/compressed"
+    np.testing.assert_allclose(cam.T_base_cam, expect, atol=1e-9)
+
+
+def test_a_camera_without_a_chain_is_an_error_naming_both_frames(tmp_path, capsys):
+    from lego_slam.cli import main
+    from lego_slam.core.errors import RecordingError
+    from lego_slam.io import open_recording
+
+    static = [("base_link", "laser", _mount([0.04, 0.0, 0.2]))]  # the camera's frame is not in the tree
+    bag = _relaid_camera_bag(tmp_path / "bag", static=static)
+    with pytest.raises(RecordingError, match="base frame 'base_link' to the camera frame 'cam_optical'"):
+        camera_mount(open_recording(bag))
+    assert main(["markers", str(bag), "--out", str(tmp_path / "out"), "--size", "0.12"]) == 2
+    err = capsys.readouterr().err
+    assert "'base_link'" in err and "'cam_optical'" in err and err.count("\n") == 1
+    assert main(["markers", str(bag), "--out", str(tmp_path / "out"), "--base-frame", "nope"]) == 2
+    assert "base frame 'nope' is not in the TF tree" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_several_cameras_stop_listing_them(tmp_path, capsys):
+    """Two cameras: markers exits 2 listing their topics; --image-topic chooses one and its own camera info
+    (the one in its namespace) comes with it; --camera-info-topic overrides."""
+    from lego_slam.cli import main
+    from lego_slam.io import open_recording
+    from lego_slam.marker_slam.observe import recording_camera
+
+    chain = [("base_link", "cam_optical", _mount([0.07, 0.0, 0.16]) @ make_transform(OPTICAL, np.zeros(3)))]
+    bag = _relaid_camera_bag(
+        tmp_path / "bag",
+        static=chain,
+        image_topics=("/front/image_raw/compressed", "/front/image_raw", "/rear/image_raw/compressed"),
+        infos=("/front/camera_info", "/rear/camera_info"),
+    )
+    assert main(["markers", str(bag), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "several camera image topics" in err and "/rear/image_raw/compressed" in err
+    assert "--image-topic" in err and err.count("\n") == 1
+    rec = open_recording(bag)
+    cam = recording_camera(rec, "/rear/image_raw/compressed")
+    assert rec.camera(image="/rear/image_raw/compressed").topic == "/rear/camera_info"
+    assert rec.camera(image="/front/image_raw").topic == "/front/camera_info"
+    assert cam.images.topic == "/rear/image_raw/compressed"
+    with pytest.raises(Exception, match="several camera info topics.*--camera-info-topic"):
+        rec.camera()
+    assert recording_camera(rec, "/rear/image_raw/compressed", "/front/camera_info") is not None
+    args = ["markers", str(bag), "--out", str(tmp_path / "out"), "--camera-info-topic", "/nope"]
+    assert main([*args, "--image-topic", "/front/image_raw"]) == 2
+    assert "no camera info topic '/nope'" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_cameras_raw_and_compressed_topics_are_one_camera(tmp_path):
+    from lego_slam.io import open_recording
+
+    chain = [("base_link", "cam_optical", make_transform(OPTICAL, np.zeros(3)))]
+    bag = _relaid_camera_bag(
+        tmp_path / "bag", static=chain, image_topics=("/c/image_raw", "/c/image_raw/compressed")
+    )
+    assert open_recording(bag).image().topic == "/c/image_raw/compressed"
+
+
+# ---------------------------------------------------------------- the dictionary, when nobody said
+def _board(name, ids, shift=0):
+    img = np.full((240, 120 * len(ids) + 40), 255, np.uint8)
+    for k, i in enumerate(ids):
+        x = 30 + 120 * k + shift
+        img[60:160, x : x + 100] = cv2.aruco.generateImageMarker(get_dictionary(name), int(i), 100)
+    return img
+
+
+@pytest.mark.parametrize(("printed", "ids", "expect"), [
+    ("DICT_5X5_250", [0, 3, 7], "DICT_5X5_50"),  # the family ties: the smallest with room for the ids
+    ("DICT_4X4_100", [2, 40, 61], "DICT_4X4_250"),  # id 61: 4X4_100 has no room for twice as many
+    ("DICT_6X6_250", [1, 4], "DICT_6X6_50"),
+    ("DICT_APRILTAG_36h11", [5, 9], "DICT_APRILTAG_36H11"),
+])  # fmt: skip
+def test_detect_dictionary_names_the_printed_family(printed, ids, expect):
+    from lego_slam.aruco.choose import detect_dictionary
+
+    frames = [_board(printed, ids), _board(printed, ids, shift=3)]  # two neighbouring frames
+    choice = detect_dictionary(frames)
+    assert choice.name == expect and choice.ids == tuple(sorted(ids)), choice.scores
+    assert choice.sightings == len(ids) and choice.frames == 2
+
+
+def test_detect_dictionary_counts_only_markers_seen_in_both_frames_of_a_pair():
+    from lego_slam.aruco.choose import detect_dictionary, sample_pairs
+
+    blank = np.full((240, 400), 255, np.uint8)
+    once = [_board("DICT_4X4_50", [1, 2, 3]), blank]  # in one frame only: like a false detection
+    with pytest.raises(
+        MarkerError, match=r"no ArUco marker of any of \d+ dictionaries seen in 2 sample frames"
+    ):
+        detect_dictionary(once, source="bag")
+    assert sample_pairs(100, 4) == [0, 1, 33, 34, 65, 66, 98, 99]
+    assert sample_pairs(1) == [0] and sample_pairs(0) == []
+
+
+# ---------------------------------------------------------------- lego-slam markers: dictionary and size
+def _level_camera_bag(path):
+    chain = [("base_link", "cam_optical", _mount([0.07, 0.0, 0.16], (0, -0.035, 0)) @ make_transform(OPTICAL, np.zeros(3)))]  # fmt: skip
+    return _relaid_camera_bag(path, static=chain)
+
+
+def test_markers_refuses_an_unknown_size(tmp_path, capsys):
+    """No --size, no --world, no truth.yaml: exit 2 before any detection (a size cannot be seen)."""
+    from lego_slam.cli import main
+
+    bag = _level_camera_bag(tmp_path / "bag")
+    assert main(["markers", str(bag), "--out", str(tmp_path / "out"), "--dictionary", "DICT_4X4_100"]) == 2
+    err = capsys.readouterr().err
+    assert "bag: the marker size is not known" in err and "--size" in err and err.count("\n") == 1
+    walls = "walls:\n  - {name: w, closed: true, points: [[0, 0], [3, 0], [3, 3], [0, 3]], height: 2}\n"
+    (tmp_path / "empty.yaml").write_text(f"name: bare\nstart: [1, 1, 0]\n{walls}")
+    assert (
+        main(["markers", str(bag), "--out", str(tmp_path / "out"), "--world", str(tmp_path / "empty.yaml")])
+        == 2
+    )
+    assert "the world has no markers" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_markers_takes_size_and_dictionary_from_the_world_or_detects_the_dictionary(tmp_path, capsys):
+    import yaml
+
+    from lego_slam.cli import main
+    from lego_slam.core import data
+    from lego_slam.marker_slam.export import read_markers_yaml
+
+    bag = _level_camera_bag(tmp_path / "bag")
+    assert main(["markers", str(bag), "--out", str(tmp_path / "a"), "--size", "0.12", "-q", "--no-bag"]) == 0
+    err = capsys.readouterr().err
+    assert "ArUco dictionary DICT_4X4_100 detected" in err and err.count("\n") == 1
+    a = read_markers_yaml(tmp_path / "a" / "markers.yaml")
+    assert a.dictionary == "DICT_4X4_100" and a.size == pytest.approx(0.12) and len(a) >= 3
+    world = str(data.path("worlds/room.yaml"))
+    assert main(["markers", str(bag), "--out", str(tmp_path / "b"), "--world", world, "-q", "--no-bag"]) == 0
+    assert f"marker size 0.12 m and ArUco dictionary DICT_4X4_100 from {world}" in capsys.readouterr().err
+    # the simulator's truth.yaml beside the bag names its world
+    (bag / "truth.yaml").write_text(yaml.safe_dump({"world": "room.yaml"}))
+    assert main(["markers", str(bag), "--out", str(tmp_path / "c"), "-q", "--no-bag"]) == 0
+    assert "(the world of bag's truth.yaml)" in capsys.readouterr().err
+    np.testing.assert_allclose(read_markers_yaml(tmp_path / "c" / "markers.yaml").T, a.T, atol=1e-9)
+
+
+def test_a_bag_without_tf_takes_the_camera_as_the_base_and_says_so(tmp_path):
+    from lego_slam.core.errors import RecordingError
+    from lego_slam.io import open_recording
+    from lego_slam.marker_slam.observe import recording_camera
+
+    rec = open_recording(_relaid_camera_bag(tmp_path / "bag", static=[]))
+    cam = recording_camera(rec)
+    assert cam.T_base_cam is None and "has no TF" in cam.note and "'cam_optical'" in cam.note
+    with pytest.raises(RecordingError, match="bag: has no TF: cannot place the camera frame 'cam_optical'"):
+        camera_mount(rec)

@@ -10,16 +10,7 @@ from pathlib import Path
 import pytest
 
 from lego_slam.cli import main as cli_main
-from lego_slam.ev3 import auth
 from lego_slam.ev3.client import EV3Client
-
-
-@pytest.fixture(autouse=True)
-def token_file(tmp_path, monkeypatch):
-    """No test reads or creates the real ~/.config/lego-slam/ev3.token."""
-    path = tmp_path / "ev3.token"
-    monkeypatch.setenv(auth.TOKEN_ENV, str(path))
-    return path
 
 
 def test_files_lists_the_four_brick_files(capsys):

@@ -24,7 +24,6 @@ import numpy as np
 import pytest
 from ros2_support import own_process, require_ros
 
-from lego_slam.ev3 import auth
 from lego_slam.ev3.linkproxy import LinkProxy
 from lego_slam.ev3.sim_brick import SimBrick
 from lego_slam.sim.params import RobotParams
@@ -36,15 +35,6 @@ pytestmark = pytest.mark.slow
 require_ros()  # skip without rclpy; under CI=true a failure
 
 TOKEN = b"driver-test-token-0123456789abcdef"
-
-
-@pytest.fixture(autouse=True)
-def token_file(tmp_path, monkeypatch):
-    """The driver reads the shared token from a temporary file (never the real ~/.config)."""
-    path = tmp_path / "ev3.token"
-    path.write_bytes(TOKEN + b"\n")
-    monkeypatch.setenv(auth.TOKEN_ENV, str(path))
-    return path
 
 
 @pytest.fixture

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import logging
 import socket
 import threading
 import time
@@ -37,20 +36,6 @@ def logged(caplog, text):
 
 #: the token of the hand-made bricks below (they never check it)
 FAKE_TOKEN = b"f" * 32
-
-
-@pytest.fixture(autouse=True)
-def token_file(tmp_path, monkeypatch):
-    """No test reads the real ~/.config: the default token file is a temporary one."""
-    path = tmp_path / "ev3.token"
-    monkeypatch.setenv(auth.TOKEN_ENV, str(path))
-    return path
-
-
-@pytest.fixture
-def caplog_info(caplog):
-    caplog.set_level(logging.INFO, logger="lego_slam.ev3")
-    return caplog
 
 
 class RawLaptop:

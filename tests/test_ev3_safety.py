@@ -7,7 +7,6 @@ every wait is bounded and every process is ended in ``finally``.
 
 from __future__ import annotations
 
-import logging
 import math
 import os
 import select
@@ -34,20 +33,6 @@ from lego_slam.ev3.sim_brick import SimBrick, SimulatedEV3
 BAD = [-0.3, 0.0, math.nan, math.inf, -math.inf]
 GEOMETRY = {"wheel_radius": 0.028, "track_width": 0.125, "ticks_per_rev": 360}
 TOKEN = b"0123456789abcdef0123456789abcdef"
-
-
-@pytest.fixture(autouse=True)
-def token_file(tmp_path, monkeypatch):
-    """No test reads or creates the real ~/.config/lego-slam/ev3.token."""
-    path = tmp_path / "ev3.token"
-    monkeypatch.setenv(auth.TOKEN_ENV, str(path))
-    return path
-
-
-@pytest.fixture
-def caplog_info(caplog):
-    caplog.set_level(logging.INFO, logger="lego_slam.ev3")
-    return caplog
 
 
 def logged(caplog, text):

@@ -68,7 +68,7 @@ ROLES: dict[str, dict[str, str]] = {
     "odometry": {"source": REC, "out": OUT_FILE, "robot": ROBOT, "save_robot": OUT_FILE},
     "groundtruth": {"source": REC, "out": OUT_FILE},
     "evaluate": {"estimates": TRAJ, "gt": REF, "relations": RELATIONS, "plot": OUT_FILE},
-    "markers": {"source": REC, "out": OUT_FOLDER},
+    "markers": {"source": REC, "out": OUT_FOLDER, "world": WORLD},
     "calibrate": {"images": IMAGES, "out": OUT_FILE, "coverage": OUT_FILE},
     "figures": {"out": OUT_FOLDER},
     "simulate": {"world": WORLD, "out": OUT_FOLDER},

@@ -149,7 +149,9 @@ def test_round_trip_every_type(tmp_path, storage):
     assert (c.width, c.height, c.distortion_model) == (8, 6, "plumb_bob")
     np.testing.assert_array_equal(c.K, info.K)
     np.testing.assert_array_equal(c.D, info.D)
-    comp = rec.image()
+    with pytest.raises(RecordingError, match="several camera image topics.*/camera/mono16.*--image-topic"):
+        rec.image()  # four cameras: the user chooses
+    comp = rec.image("/camera/camera/color/image_raw/compressed")
     assert comp.compressed and len(comp) == 3 and comp.encoding == "png"
     np.testing.assert_array_equal(comp.frame(2), bgr)
     raw = rec.image("/camera/raw")
@@ -221,15 +223,18 @@ def test_latched_topics_are_recorded_transient_local(tmp_path, storage):
     volatile = {t for t, q in qos.items() if [p.durability for p in q] == [QosDurability.VOLATILE]}
     assert transient == {"/map", "/tf_static"} and volatile == {"/map_updates", "/tf"}
     assert qos["/map"][0].depth == 1 and qos["/tf"][0].depth == 10
-    # the QoS is in the bag's own metadata, where `ros2 bag play` reads it (rmw: 1 transient local, 2 volatile)
+    # the QoS is in the bag's own metadata, where `ros2 bag play` reads it (version 9: named policies)
     meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     durability = {
-        m["topic_metadata"]["name"]: yaml.safe_load(m["topic_metadata"]["offered_qos_profiles"])[0][
-            "durability"
-        ]
+        m["topic_metadata"]["name"]: m["topic_metadata"]["offered_qos_profiles"][0]["durability"]
         for m in meta["topics_with_message_count"]
     }
-    assert durability == {"/map": 1, "/tf_static": 1, "/map_updates": 2, "/tf": 2}
+    assert durability == {
+        "/map": "transient_local",
+        "/tf_static": "transient_local",
+        "/map_updates": "volatile",
+        "/tf": "volatile",
+    }
 
 
 def test_latched_topics_need_names(tmp_path):
@@ -360,3 +365,36 @@ def test_mcap_record_scan_reads_what_rosbags_reads(tmp_path):
     assert [(t.name, t.msgtype, t.count) for t in rec.topics] == [
         (t.name, t.msgtype, t.count) for t in good.topics
     ]
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_bags_are_written_in_jazzys_metadata_version_9(tmp_path, storage):
+    """Version 9 metadata (named QoS policies in a YAML list, ros_distro, custom_data): the kit's reader and
+    rosbags both read it back, latched QoS included."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import QosDurability
+    from rosbags.typesys import Stores, get_typestore
+
+    from lego_slam import __version__
+
+    path = tmp_path / "v9"
+    with BagWriter(path, storage=storage) as w:
+        w.scan("/scan", 1.5, np.ones(5), angle_min=-1.0, angle_increment=0.5, range_min=0.02, range_max=5.6)
+        w.tf(1.5, [("base_link", "laser", np.eye(4))], static=True)
+    meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9 and meta["ros_distro"]
+    assert meta["custom_data"] == {"lego_slam.version": __version__}
+    qos = {
+        t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
+        for t in meta["topics_with_message_count"]
+    }
+    assert (
+        qos["/tf_static"][0]["durability"] == "transient_local"
+        and qos["/scan"][0]["durability"] == "volatile"
+    )
+    rec = open_recording(path)
+    assert rec.scan().ranges.tolist() == [[1.0] * 5] and rec.tf.frames() == ["base_link", "laser"]
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        static = next(c for c in reader.connections if c.topic == "/tf_static")
+        assert static.ext.offered_qos_profiles[0].durability == QosDurability.TRANSIENT_LOCAL
+        assert sum(1 for _ in reader.messages()) == 2

@@ -200,13 +200,12 @@ def test_files_round_trip(tmp_path, circle, truth):
     import yaml
 
     meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    durability = {  # rmw: 1 transient local (latched), 2 volatile
-        m["topic_metadata"]["name"]: yaml.safe_load(m["topic_metadata"]["offered_qos_profiles"])[0][
-            "durability"
-        ]
+    durability = {  # metadata version 9: named policies (transient_local = latched)
+        m["topic_metadata"]["name"]: m["topic_metadata"]["offered_qos_profiles"][0]["durability"]
         for m in meta["topics_with_message_count"]
     }
-    assert durability["/markers"] == 1 and durability["/tf_static"] == 1 and durability["/camera_pose"] == 2
+    assert durability["/markers"] == durability["/tf_static"] == "transient_local"
+    assert durability["/camera_pose"] == "volatile"
 
 
 @pytest.mark.slow

@@ -157,7 +157,8 @@ def test_cli_markers_loop_with_motion(tmp_path, loop):
 def test_cli_wrong_dictionary_exits_2(tmp_path, capsys):
     bag = str(data.path("bags/room_spin"))
     code = main(
-        ["markers", bag, "--out", str(tmp_path / "x"), "--dictionary", "DICT_6X6_50", "--step", "24", "-q"]
+        ["markers", bag, "--out", str(tmp_path / "x"), "--dictionary", "DICT_6X6_50", "--size", "0.12"]
+        + ["--step", "24", "-q"]
     )
     assert code == 2
     err = capsys.readouterr().err

@@ -36,10 +36,12 @@ How well a single marker's tilt can be known at all is worked out in
 ``σ_θ = 2 σ Z² / (f s²)`` for corner noise ``σ`` px, distance ``Z``, focal
 ``f`` px and side ``s``; face-on, the width-to-height ratio makes it worse.
 
-Modules: :mod:`.dictionary` (OpenCV's dictionaries by name), :mod:`.detect`
+Modules: :mod:`.dictionary` (OpenCV's dictionaries by name), :mod:`.choose`
+(which dictionary a camera's images show), :mod:`.detect`
 (detector), :mod:`.refine` (edge-line corner refinement), :mod:`.edges`
 (corners from every black/white edge of a decoded marker,
-``refinement="edges"``), :mod:`.pose` (IPPE poses, covariance, frames),
+``refinement="edges"``), :mod:`.pose` (IPPE poses, covariance, the camera mount
+from the recording's TF),
 :mod:`.accuracy` (pose error against the simulator's ground truth, the tilt
 floor).
 """

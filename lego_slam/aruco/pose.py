@@ -15,6 +15,7 @@ import numpy as np
 from ..camera import CameraModel
 from ..core.errors import MarkerError, RecordingError
 from ..core.geometry import invert_transform, make_transform, rotation_angle
+from ..io import frames
 from .detect import MarkerDetection
 
 
@@ -276,19 +277,49 @@ def estimate_poses(
     return out
 
 
-def camera_mount(recording, base_frame: str = "base_link", optical_frame: str | None = None) -> np.ndarray:
-    """The static ``T_base_optical`` (4, 4) of a recording's camera, from its ``/tf_static``.
+def camera_mount(recording, base_frame: str | None = None, optical_frame: str | None = None) -> np.ndarray:
+    """``T_base_optical`` (4, 4): the recording's static TF chain from the robot's base frame to its camera.
 
-    ``optical_frame`` defaults to the frame of the recording's camera info
-    (``camera_color_optical_frame``).  The report found this transform was
-    needed before marker poses stopped "wandering" as the robot moved.
+    Parameters
+    ----------
+    recording : Recording
+    base_frame : str, optional
+        The robot's base frame (``--base-frame``); default the one
+        :func:`lego_slam.io.frames.base_frame` finds in the TF tree (the frame
+        under ``odom``, ``base_link`` or ``base_footprint``).
+    optical_frame : str, optional
+        The camera's optical frame; default the ``frame_id`` of the
+        recording's camera info (else of its images).
+
+    The chain may be of any depth (``base_footprint → base_link →
+    camera_link → camera_color_optical_frame``).  The report found this
+    transform was needed before marker poses stopped "wandering" as the robot
+    moved.
+
+    Raises
+    ------
+    RecordingError
+        The recording has no TF, or no static chain joins the two frames (the
+        message names both).
     """
     if optical_frame is None:
         try:
             optical_frame = recording.camera().frame_id
-        except RecordingError:  # no camera_info topic: fall back to the RealSense name
-            optical_frame = "camera_color_optical_frame"
-    return np.asarray(recording.tf.lookup(base_frame, optical_frame), dtype=np.float64)
+        except RecordingError:  # no camera_info topic: the images name their frame too
+            optical_frame = recording.image().frame_id
+    name = recording.path.name
+    try:
+        base = frames.base_frame(recording.tf, base_frame)
+        if base is None:
+            raise RecordingError(
+                f"{name}: has no TF: cannot place the camera frame {optical_frame!r} on the robot"
+            )
+        return np.asarray(frames.sensor_mount(recording.tf, base, optical_frame, what="camera"), dtype=float)
+    except RecordingError as exc:
+        msg = str(exc)
+        if not recording.tf.source and msg.startswith("tf: "):
+            msg = f"{name}: {msg[4:]}"
+        raise RecordingError(msg) from None
 
 
 def poses_in_frame(poses: list[MarkerPose], T_frame_optical: np.ndarray) -> dict[int, np.ndarray]:

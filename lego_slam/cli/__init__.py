@@ -91,8 +91,30 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         p = sub.add_parser(module.COMMAND, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
         p.add_argument("--debug", action="store_true", help=_DEBUG_HELP)
+        _add_conventions(p)
         p.set_defaults(_run=module.run, _module=module)
     return parser
+
+
+def _add_conventions(parser: argparse.ArgumentParser) -> None:
+    """``-q/--quiet`` and ``--version`` on a command and on each of its sub-commands (``ros play``, ...).
+
+    A command that defines ``--quiet`` itself keeps its own meaning and help;
+    elsewhere ``-q`` silences progress and summary lines (never warnings,
+    errors or the report a command exists to print).
+    """
+    children = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    for action in children:
+        for child in dict.fromkeys(action.choices.values()):
+            _add_conventions(child)
+    known = parser._option_string_actions
+    if "--quiet" not in known:
+        flags = ("-q", "--quiet") if "-q" not in known else ("--quiet",)
+        parser.add_argument(
+            *flags, action="store_true", help="no progress or summary lines (warnings still show)"
+        )
+    if "--version" not in known:
+        parser.add_argument("--version", action="version", version=f"lego-slam {__version__}")
 
 
 def _summaries() -> dict[str, str]:

@@ -61,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     )
     path = result.camera.save(args.out)
     print(result.summary())
-    print(f"wrote {path}")
+    if not args.quiet:
+        print(f"wrote {path}")
     if args.coverage:
         import matplotlib  # matplotlib: slow to import
 
@@ -72,5 +73,6 @@ def run(args: argparse.Namespace) -> int:
         fig = plot_coverage(result.views, result.camera.size, outliers=result.outlier_views)
         with atomic_path(args.coverage) as tmp:
             fig.savefig(tmp, dpi=120, format=Path(args.coverage).suffix.lstrip(".") or "png")
-        print(f"wrote {args.coverage}")
+        if not args.quiet:
+            print(f"wrote {args.coverage}")
     return 0

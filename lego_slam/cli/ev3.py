@@ -93,7 +93,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--storage", default="mcap", choices=["mcap", "sqlite3"], help="bag storage (default mcap)"
     )
-    p.add_argument("--quiet", action="store_true", help="no summary line")
+    p.add_argument("-q", "--quiet", action="store_true", help="no summary line")
 
 
 def _check_port(args: argparse.Namespace) -> None:

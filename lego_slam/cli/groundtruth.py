@@ -33,5 +33,6 @@ def run(args: argparse.Namespace) -> int:
         raise RecordingError(f"{args.source}: no /ground_truth poses (topics: {topics})")
     gt, _ = increasing(COMMAND, gt, args.source)
     write_tum(args.out, gt)
-    print(f"wrote {len(gt)} poses ({gt.duration:.1f} s, {gt.path_length:.2f} m) to {args.out}")
+    if not args.quiet:
+        print(f"wrote {len(gt)} poses ({gt.duration:.1f} s, {gt.path_length:.2f} m) to {args.out}")
     return 0

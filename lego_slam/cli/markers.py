@@ -2,8 +2,9 @@
 
 Writes into ``--out DIR``: ``markers.csv`` (id, x, y, z, qx, qy, qz, qw),
 ``markers.yaml`` (the same with dictionary, size, frame and run settings),
-``camera.tum`` (optical frame in the map) and ``base.tum`` (base_link, via
-the recording's static camera mount), and ``bag/`` — a ROS 2 bag with the
+``camera.tum`` (optical frame in the map) and ``base.tum`` (the robot's base
+frame, via the recording's static TF chain to the camera's optical frame; the
+base is found in the TF tree or named with ``--base-frame``), and ``bag/`` — a ROS 2 bag with the
 marker frames on ``/tf_static``, a ``/markers`` MarkerArray (both latched)
 and the camera pose, for RViz2 or Foxglove.  The camera is localised in 6 DOF frame by
 frame, then all poses are smoothed together with a constant-velocity prior
@@ -17,11 +18,19 @@ the camera never sees the two ends of its drive together (``room_loop``);
 the map then uses the camera *and* that odometry.  The map's frame is the
 first marker seen.  The folder is written as a whole (built beside ``DIR``, renamed
 into place); an existing ``DIR`` that is not an earlier output is refused.
+
+The camera is the recording's only one (``--image-topic`` and
+``--camera-info-topic`` choose among several; the camera info beside the
+images is taken by default).  The dictionary and marker side come from
+``--dictionary`` / ``--size``, else from the world file (``--world``, or the
+one the recording's ``truth.yaml`` names); else the dictionary is detected
+on a few frames and the size is refused (see :mod:`._marker_setup`).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
@@ -32,11 +41,21 @@ from ..io import open_recording
 from ..io.frames import robot_scans
 from ..io.robots import profile_for_joints
 from ..odometry import DiffDriveParams, odometry_from_joints
-from ._checks import add_topic_options, at_least, positive, positive_float_up_to, positive_int, warn_recording
+from ._checks import (
+    add_frame_options,
+    add_topic_options,
+    at_least,
+    positive,
+    positive_float_up_to,
+    positive_int,
+    warn_notes,
+    warn_recording,
+)
+from ._marker_setup import recorded_world, world_markers
 
 COMMAND = "markers"
 HELP = "map ArUco markers from a recording's camera and localise the camera/robot against them"
-INPUTS = ("source",)
+INPUTS = ("source", "world")
 FOLDERS = ("out",)
 
 
@@ -45,13 +64,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
     parser.add_argument("--baseline", action="store_true", help="the report's Listing 3 mapper only")
     parser.add_argument(
-        "--dictionary", default="DICT_4X4_100", help="ArUco dictionary (default DICT_4X4_100)"
+        "--dictionary",
+        help="ArUco dictionary, e.g. DICT_4X4_100 (default: the world's, else detected on a few frames)",
     )
     parser.add_argument(
         "--size",
         type=positive_float_up_to(10.0),
-        default=0.12,
-        help="marker side in metres, at most 10 (default 0.12)",
+        help="marker side (the black square) in metres, at most 10 (default: the world's; "
+        "without a world it must be given)",
+    )
+    parser.add_argument(
+        "--world",
+        metavar="FILE",
+        help="world YAML whose markers: section gives the dictionary and size "
+        "(default: the world named by the recording's truth.yaml, if any)",
     )
     parser.add_argument("--step", type=positive_int, default=1, help="use every n-th image (default 1)")
     parser.add_argument(
@@ -68,7 +94,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-smooth", action="store_true",
                         help="6-DOF poses frame by frame only (no constant-velocity smoother over all frames)")  # fmt: skip
     parser.add_argument("--no-bag", action="store_true", help="do not write the bag")
-    add_topic_options(parser, ("image",))
+    add_topic_options(parser, ("image", "camera_info"))
+    add_frame_options(parser)
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar (warnings still show)")
 
 
@@ -88,6 +115,7 @@ def run(args: argparse.Namespace) -> int:
         write_markers_csv,
         write_markers_yaml,
     )
+    from ..marker_slam.observe import recording_camera  # cv2: lego_slam.marker_slam's __init__ imports it
 
     if args.baseline and args.motion:
         raise ConfigError("--motion needs the bundle-adjusted mapper; drop --baseline")
@@ -97,11 +125,13 @@ def run(args: argparse.Namespace) -> int:
     at_least("--keyframe-step", args.keyframe_step, 1)
     rec = open_recording(args.source)
     warnings = warn_recording(COMMAND, rec)
-    obs = observe_recording(
-        rec, args.size, args.dictionary, step=args.step, topic=args.image_topic, progress=not args.quiet
-    )
+    camera = recording_camera(rec, args.image_topic, args.camera_info_topic, args.base_frame)
+    dictionary, size, sources, notes = _marker_setup(args, rec, camera)
+    warnings += warn_notes(COMMAND, [camera.note, *notes])
+    obs = observe_recording(rec, size, dictionary, step=args.step, camera=camera, progress=not args.quiet)
     out = Path(args.out)
     run_info = {"source": str(args.source), "frames": obs.n_frames, "sightings": len(obs), "step": args.step}
+    run_info.update(sources)
     if args.baseline:
         res = baseline_map(obs)
         mm = res.map
@@ -143,6 +173,48 @@ def run(args: argparse.Namespace) -> int:
     for msg in run_info.get("inconsistent", []):
         print(f"warning: {msg}", file=sys.stderr)
     return 0
+
+
+def _marker_setup(args: argparse.Namespace, rec, camera) -> tuple[str, float, dict, list[str]]:
+    """``(dictionary, size, sources, notes)``: the options, else the world's, else (dictionary) detected.
+
+    ``sources`` says where each came from (for ``markers.yaml``), ``notes``
+    tells the user of every value the command line did not give.
+    """
+    from ..aruco.choose import detect_dictionary, sample_pairs  # cv2: slow to import
+
+    world = None
+    if args.world:
+        world = world_markers(args.world)
+    elif args.size is None or args.dictionary is None:
+        found = recorded_world(rec.path)
+        if found is not None:
+            with contextlib.suppress(ConfigError):  # a world without one kind of marker: as if none
+                world = world_markers(found, f"{found} (the world of {rec.path.name}'s truth.yaml)")
+    size = args.size if args.size is not None else (world.size if world else None)
+    if size is None:
+        raise ConfigError(
+            f"{rec.path.name}: the marker size is not known (no --world, no truth.yaml naming a world "
+            "with markers); give --size METRES, the side of the black square"
+        )
+    sources = {"size_from": "--size", "dictionary_from": "--dictionary"}
+    taken = []  # what the world gave
+    if args.size is None:
+        taken.append(f"marker size {size:g} m")
+        sources["size_from"] = world.source
+    dictionary = args.dictionary or (world.dictionary if world else None)
+    if args.dictionary is None and dictionary is not None:
+        taken.append(f"ArUco dictionary {dictionary}")
+        sources["dictionary_from"] = world.source
+    notes = [f"{' and '.join(taken)} from {world.source}"] if taken else []
+    if dictionary is None:
+        images = camera.images
+        sample = [img for _, img in images.frames(sample_pairs(len(images)))]
+        choice = detect_dictionary(sample, source=f"{rec.path.name} ({images.topic})")
+        dictionary = choice.name
+        notes.append(choice.describe())
+        sources["dictionary_from"] = f"detected on {choice.frames} frames"
+    return dictionary, float(size), sources, notes
 
 
 def _motion(rec, obs, source: str):

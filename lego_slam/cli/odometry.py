@@ -112,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
-    else:
+    elif not args.quiet:
         print(
             f"{traj.name}: {len(traj)} poses over {traj.duration:.1f} s, path {traj.path_length:.3f} m, "
             f"final pose x={end[0]:.3f} m y={end[1]:.3f} m yaw={np.degrees(end[2]):.2f} deg -> {args.out}"

@@ -247,7 +247,11 @@ def _hangup(signum, frame) -> None:
 
 
 def main(argv: list[str] | None = None, **overrides) -> int:
-    """Run ``lego_driver`` until Ctrl-C (``argv``: ROS arguments, e.g. ``--ros-args -p host:=ev3dev``)."""
+    """Run ``lego_driver`` until Ctrl-C.
+
+    ``argv``: ROS arguments, e.g. ``["lego_driver", "--ros-args", "-p", "host:=ev3dev"]``; None: none
+    (the process's own ``sys.argv`` is never parsed: ``python -m`` passes it explicitly).
+    """
     try:
         import rclpy  # optional ROS 2 extra
     except ImportError as exc:
@@ -255,7 +259,8 @@ def main(argv: list[str] | None = None, **overrides) -> int:
 
     from rclpy.executors import ExternalShutdownException  # optional ROS 2 extra
 
-    rclpy.init(args=argv)  # rclpy's own handlers: SIGINT, SIGTERM shut the context down
+    # rclpy's own handlers: SIGINT, SIGTERM shut the context down; no argv: no ROS arguments (never sys.argv)
+    rclpy.init(args=[] if argv is None else list(argv))
     previous = signal.signal(signal.SIGHUP, _hangup)
     node = None
     try:

@@ -49,8 +49,8 @@ _OPTIONS = {
     "camera": "--camera-info-topic",
 }
 #: kinds whose several topics in a ROS bag are an error rather than a preference: two lasers are
-#: two sensors (a camera's raw and compressed images are one)
-_STRICT = {"scan"}
+#: two sensors, so are two cameras (a camera's raw and compressed images are one: :meth:`Recording.image`)
+_STRICT = {"scan", "image", "camera"}
 
 _KIND_WORDS = {
     "scan": "laser scan",
@@ -221,11 +221,31 @@ class Recording:
         return self._pick("imu", self.imu, topic)
 
     def image(self, topic: str | None = None) -> ImageStream:
-        """The (lazy) image stream of ``topic`` (default: the only or primary camera)."""
+        """The (lazy) image stream of ``topic``.
+
+        Default: the only camera's images (a camera's raw and ``/compressed``
+        topics are one camera: the compressed one is taken).  Several cameras
+        are an error listing their topics (choose with ``--image-topic``).
+        """
+        if topic is None and len(self.images) > 1:
+            cameras = {_camera_name(t) for t in self.images}
+            if len(cameras) == 1:
+                compressed = sorted(t for t in self.images if t.endswith("/compressed"))
+                if compressed:
+                    return self.images[compressed[0]]
         return self._pick("image", self.images, topic)
 
-    def camera(self, topic: str | None = None) -> CameraInfo:
-        """The camera info of ``topic`` (default: the only or primary camera)."""
+    def camera(self, topic: str | None = None, *, image: str | None = None) -> CameraInfo:
+        """The camera info of ``topic``.
+
+        Default: the only camera info; of several, the one beside the
+        ``image`` topic (``/ns/image_raw`` → ``/ns/camera_info``), else an
+        error listing them (choose with ``--camera-info-topic``).
+        """
+        if topic is None and image is not None and len(self.camera_info) > 1:
+            beside = _camera_name(image).rsplit("/", 1)[0] + "/camera_info"
+            if beside in self.camera_info:
+                return self.camera_info[beside]
         return self._pick("camera", self.camera_info, topic)
 
     def __repr__(self) -> str:
@@ -235,3 +255,8 @@ class Recording:
             if getattr(self, k)
         ]
         return f"Recording({self.path.name!r}, format={self.format!r}, {', '.join(kinds) or 'empty'})"
+
+
+def _camera_name(topic: str) -> str:
+    """The camera an image topic belongs to: the topic without a ``/compressed`` (image_transport) suffix."""
+    return topic[: -len("/compressed")] if topic.endswith("/compressed") else topic

@@ -4,6 +4,8 @@ The bag folder is written atomically: messages go to a temporary sibling
 folder which replaces ``path`` only when the writer closes without error.
 Every ``stamp`` is float seconds; it becomes both the header stamp and the
 bag's log time (unless ``raw(..., log_time=...)`` says otherwise).
+The metadata is rosbag2's version 9, as Jazzy's ``ros2 bag record`` writes it
+(:data:`METADATA_VERSION`), with the kit's version under ``custom_data``.
 ``/tf_static`` is recorded with transient-local QoS, like ``ros2 bag record``;
 so is every topic named in ``latched_topics`` (e.g. a ``/map`` published once,
 latched like ``map_server``'s), so that a player that starts late still gets it.
@@ -28,12 +30,18 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
+from .. import __version__
 from ..core.atomic import atomic_path
 from ..core.errors import RecordingError
 from .rosmsg import MessageFactory, recorded_qos, stamp_to_ns
 from .types import CameraInfo
 
-__all__ = ["BagWriter", "stamp_to_ns"]
+__all__ = ["METADATA_VERSION", "BagWriter", "stamp_to_ns"]
+
+#: ``metadata.yaml`` format of the bags written, Jazzy's: version 9 stores each topic's
+#: ``offered_qos_profiles`` as a YAML list with named policies (``transient_local``) where version 8
+#: held a string of numbered ones; ``ros_distro`` and ``custom_data`` (here the kit's version) are kept
+METADATA_VERSION = 9
 
 
 class BagWriter:
@@ -98,7 +106,8 @@ class BagWriter:
         stack = contextlib.ExitStack()
         tmp = stack.enter_context(atomic_path(self.target, directory=True))
         plugin = StoragePlugin.MCAP if self.storage == "mcap" else StoragePlugin.SQLITE3
-        writer = Writer(tmp, version=8, storage_plugin=plugin)
+        writer = Writer(tmp, version=METADATA_VERSION, storage_plugin=plugin)
+        writer.set_custom_data("lego_slam.version", __version__)
         writer.open()
         self._stack, self._writer = stack, writer
         return self

@@ -17,7 +17,8 @@ import numpy as np
 
 from ..aruco import MarkerDetector, camera_mount, estimate_pose
 from ..camera import CameraModel
-from ..core.errors import MarkerError, RecordingError
+from ..core.errors import MarkerError
+from ..io.frames import base_frame as tf_base_frame
 
 
 @dataclass
@@ -37,7 +38,7 @@ class Observations:
     size : float — marker side, metres
     dictionary : str
     source : str — where they came from (file name), for messages
-    T_base_cam : (4, 4) float — static ``base_link → optical`` mount (identity if unknown)
+    T_base_cam : (4, 4) float — static ``base → optical`` mount (identity if unknown)
     """
 
     stamps: np.ndarray
@@ -146,7 +147,7 @@ def observe_frames(
     size : float, metres — side of every marker
     detector : MarkerDetector, default ``MarkerDetector("DICT_4X4_100")``
     source : str — where the frames came from, for messages
-    T_base_cam : (4, 4) float, optional — static ``base_link → optical`` mount (default identity)
+    T_base_cam : (4, 4) float, optional — static ``base → optical`` mount (default identity)
     """
     detector = detector or MarkerDetector("DICT_4X4_100")
     stamps, fr, mid, cor, T, err, amb = [], [], [], [], [], [], []
@@ -178,30 +179,86 @@ def observe_frames(
     )
 
 
+@dataclass(frozen=True)
+class RecordingCamera:
+    """A recording's camera: its images, their camera model and where it sits on the robot.
+
+    Attributes
+    ----------
+    images : ImageStream
+    camera : CameraModel — from the camera info
+    T_base_cam : (4, 4) float or None — static ``base → optical`` mount; None for a recording without TF
+    base_frame : str or None — the robot's base frame the mount is in
+    note : str or None — a sentence for the user when the mount is taken as identity
+    """
+
+    images: object
+    camera: CameraModel
+    T_base_cam: np.ndarray | None
+    base_frame: str | None = None
+    note: str | None = None
+
+
+def recording_camera(
+    recording,
+    image_topic: str | None = None,
+    info_topic: str | None = None,
+    base_frame: str | None = None,
+) -> RecordingCamera:
+    """The images, camera model and mount of a recording's camera.
+
+    Parameters
+    ----------
+    recording : Recording
+    image_topic : str, optional — ``--image-topic`` (default: the only camera)
+    info_topic : str, optional — ``--camera-info-topic`` (default: the one beside the images, or the only one)
+    base_frame : str, optional — ``--base-frame`` (default: found in the TF tree)
+
+    Raises
+    ------
+    RecordingError
+        No such topic, several cameras (the message lists them), or a TF tree
+        without a static chain from the base frame to the camera's optical
+        frame (the message names both).  A recording without any TF gets the
+        identity mount and a ``note``.
+    """
+    images = recording.image(image_topic)
+    info = recording.camera(info_topic, image=images.topic)
+    camera = CameraModel.from_camera_info(info)
+    optical = info.frame_id or images.frame_id
+    if len(recording.tf) == 0 and base_frame is None:
+        note = (
+            f"{recording.path.name} has no TF: the camera frame {optical or '(unnamed)'!r} is taken as the "
+            "robot's base frame (mount = identity)"
+        )
+        return RecordingCamera(images, camera, None, None, note)
+    mount = camera_mount(recording, base_frame, optical)
+    return RecordingCamera(images, camera, mount, tf_base_frame(recording.tf, base_frame))
+
+
 def observe_recording(
     recording,
     size: float,
     dictionary: str = "DICT_4X4_100",
     *,
     step: int = 1,
-    topic: str | None = None,
+    camera: RecordingCamera | None = None,
     progress: bool = False,
 ) -> Observations:
     """:func:`observe_frames` over a recording's colour images (every ``step``-th frame).
 
-    The camera model comes from the recording's ``camera_info``, the mount
-    ``T_base_cam`` from its static TF (identity when it has none).
+    ``camera`` is :func:`recording_camera`'s choice of images, camera model
+    and mount (default: ``recording_camera(recording)``, the only camera and
+    the base frame of the TF tree; the identity mount for a recording without TF).
     """
-    stream = recording.image(topic)
-    camera = CameraModel.from_camera_info(recording.camera())
-    try:
-        mount = camera_mount(recording)
-    except RecordingError:
-        mount = None
+    camera = camera or recording_camera(recording)
+    stream = camera.images
     frames = stream.frames(range(0, len(stream), max(1, int(step))))
     if progress:
         from tqdm.auto import tqdm  # optional progress bar: slow to import
 
         frames = tqdm(frames, total=len(range(0, len(stream), max(1, int(step)))), desc="markers")
     detector = MarkerDetector(dictionary)
-    return observe_frames(frames, camera, size, detector, source=str(recording.path), T_base_cam=mount)
+    return observe_frames(
+        frames, camera.camera, size, detector, source=str(recording.path), T_base_cam=camera.T_base_cam
+    )

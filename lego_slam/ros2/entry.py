@@ -107,7 +107,7 @@ def run_node(kind: str, params: dict, *, domain_id: int | None = None, localhost
     from rclpy.executors import ExternalShutdownException  # optional ROS 2 extra
     from rclpy.parameter import Parameter  # optional ROS 2 extra
 
-    rclpy.init()
+    rclpy.init(args=[])  # the parameters come as overrides, never from sys.argv
     node = None
     try:
         cls = node_class(kind)

@@ -69,7 +69,7 @@ class LiveSession:
         os.environ.update({k: env[k] for k in keys[:2]})  # read by rclpy.init below
         try:
             self.context = Context()
-            rclpy.init(context=self.context)
+            rclpy.init(args=[], context=self.context)  # never the test runner's sys.argv
             if self.num_threads > 1:
                 self.executor = MultiThreadedExecutor(num_threads=self.num_threads, context=self.context)
             else:
