@@ -37,6 +37,13 @@ require_ros()  # skip without rclpy; under CI=true a failure
 TOKEN = b"driver-test-token-0123456789abcdef"
 
 
+@pytest.fixture(autouse=True)
+def token_file(token_file):
+    """The driver reads the shared token from conftest's temporary token file (never the real ~/.config)."""
+    token_file.write_bytes(TOKEN + b"\n")
+    return token_file
+
+
 @pytest.fixture
 def ros(monkeypatch):
     """An rclpy context on a reserved, loopback-only domain, with an executor spinning in a thread.
