@@ -62,6 +62,8 @@ def test_outputs_and_params(loop_out):
     params = yaml.safe_load((out / "params.yaml").read_text())
     expected = default_config(rec).to_dict()
     assert params["pipeline"] == expected  # exactly the parameters used (auto front end)
+    assert params["trajectory_frame"] == "map"  # the optimised pose graph, not the odom front end
+    assert "frame=map" in (out / "trajectory.tum").read_text().splitlines()[0]
     assert params["summary"]["front_end"] == "wheel+gyro"  # the bag has joint states and an IMU
     assert params["summary"]["scans"] == N_SCANS and params["summary"]["keyframes"] >= 5
     occ, spec, _ = load_map(out / "map.yaml")
@@ -128,7 +130,10 @@ def test_bag_contents_with_plain_rosbags(loop_out):
     np.testing.assert_array_equal(np.asarray(s0.ranges, np.float32), rec.scan().ranges[3].astype(np.float32))
     _, last = bag["msgs"]["/path"][-1]
     assert len(last.poses) == N_SCANS
-    assert last.poses[-1].pose.position.x == pytest.approx(traj.positions[-1, 0])
+    assert {m.header.frame_id for _, m in bag["msgs"]["/path"]} == {"map"}
+    assert {p.header.frame_id for p in last.poses} <= {"map"}
+    xy = np.array([[p.pose.position.x, p.pose.position.y] for p in last.poses])
+    np.testing.assert_allclose(xy, traj.positions[:, :2], atol=1e-6)  # /path is trajectory.tum
 
 
 def test_mcap_file_is_self_contained(loop_out):

@@ -14,6 +14,9 @@ laser frame, any depth and orientation (a laser upside down is mirrored); a bag 
 but no such chain is refused, one without any TF gets the identity with a warning.  Besides ``MAP.yaml`` + ``MAP.pgm`` (exactly as ``map_saver``
 writes them) ``MAP.params.yaml`` records how the map was made: source,
 poses, grid, sensor model, skipped scans, and the score with ``--world``.
+Stamps that go backwards follow the kit's rule (:func:`lego_slam.slam.pipeline.usable_scans`):
+scans in log order, a scan (or odometry pose) whose stamp is not after the previous
+kept one is dropped, with one warning line giving the count.
 The grid is the report's 20 × 20 m at 5 cm centred on the frame's
 origin unless the trajectory leaves it; then a grid covering the whole
 trajectory is chosen (``--size`` forces a centred grid, ``--grow`` grows on
@@ -31,7 +34,7 @@ import yaml
 
 from ..core.atomic import atomic_files, check_target
 from ..core.errors import MapError, RecordingError
-from ..core.trajectory import Trajectory, read_tum
+from ..core.trajectory import Trajectory, dropped_line, increasing_index, read_tum
 from ..grid import (
     GridSpec,
     MappingConfig,
@@ -114,6 +117,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar (warnings still show)")
 
 
+def _increasing_scans(scans):
+    """``scans`` without those stamped at or before an earlier one, and ``(dropped, total)``."""
+    keep = increasing_index(scans.stamps)
+    if len(keep) == len(scans):
+        return scans, (0, len(scans))
+    per_scan = ("stamps", "ranges", "intensities", "poses", "odom_poses")
+    cut = {k: getattr(scans, k)[keep] for k in per_scan if getattr(scans, k, None) is not None}
+    return replace(scans, **cut), (len(scans) - len(keep), len(scans))
+
+
 def _poses(args, rec, scans, mount):
     """Laser poses (start, end-or-None), the grid frame, and a description (``mount``: ``T_base_laser``)."""
     if args.poses is None and scans.poses is not None:
@@ -125,8 +138,11 @@ def _poses(args, rec, scans, mount):
             raise RecordingError(
                 f"{exc}; give the poses with --poses TRAJ.tum (e.g. ICP's trajectory)"
             ) from None
-        traj = Trajectory.from_se2(odom.stamps, odom.poses, frame_id=odom.frame_id)
+        traj, dropped = Trajectory.from_se2(odom.stamps, odom.poses, frame_id=odom.frame_id).increasing()
         what = f"wheel odometry {odom.topic}"
+        if dropped:  # printed here, recorded in params.yaml's "poses"
+            warn_notes(COMMAND, [dropped_line(f"{rec.path.name} {odom.topic}", dropped, len(odom.stamps))])
+            what += f" ({dropped} poses with stamps out of order dropped)"
     elif args.poses in ("ground-truth", "ground_truth", "gt"):
         traj = rec.ground_truth
         if traj is None:
@@ -158,7 +174,9 @@ def run(args: argparse.Namespace) -> int:
     world = read_input(load_world, args.world, "a world file") if args.world else None
     rec = open_recording(args.source)
     warnings = warn_recording(COMMAND, rec)
-    recorded = rec.scan(args.topic)
+    recorded, dropped = _increasing_scans(rec.scan(args.topic))
+    warnings += warn_notes(COMMAND, [dropped_line(f"{rec.path.name} {recorded.topic}", *dropped, "scans")]
+                           if dropped[0] else [])  # fmt: skip
     scans, mount = robot_scans(rec, recorded, args.base_frame)
     warnings += warn_notes(COMMAND, [mount_note(rec, recorded, args.base_frame)])
     start, end, frame, what = _poses(args, rec, scans, mount)
@@ -197,7 +215,12 @@ def run(args: argparse.Namespace) -> int:
         "scan_topic": scans.topic,
         "poses": what,
         "deskewed": end is not None,
-        "scans": {"total": len(scans), "integrated": n_ok, "skipped": dict(result.skipped)},
+        "scans": {
+            "total": dropped[1],
+            "dropped_out_of_order": dropped[0],
+            "integrated": n_ok,
+            "skipped": dict(result.skipped),
+        },  # fmt: skip
         "grid": {
             "width": grid.spec.width,
             "height": grid.spec.height,

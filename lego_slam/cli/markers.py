@@ -36,7 +36,7 @@ from pathlib import Path
 
 from ..core.atomic import atomic_path, check_output_folder
 from ..core.errors import ConfigError
-from ..core.trajectory import write_tum
+from ..core.trajectory import dropped_line, write_tum
 from ..io import open_recording
 from ..io.frames import robot_scans
 from ..io.robots import profile_for_joints
@@ -159,14 +159,21 @@ def run(args: argparse.Namespace) -> int:
     if args.planar:
         loc = localize_planar(obs, mm, loc)
     run_info["located_frames"] = int(loc.located.sum())
+    tracks = {}
+    if loc.located.sum() >= 1:
+        for name, traj in (("camera.tum", loc.camera_trajectory()), ("base.tum", loc.base_trajectory())):
+            tracks[name], dropped = traj.increasing()  # the kit's rule for stamps that go backwards
+            if dropped:
+                line = dropped_line(f"{Path(args.source).name} {name}", dropped, len(traj))
+                print(f"lego-slam {COMMAND}: warning: {line}", file=sys.stderr)
+                warnings.append(line)
     run_info["warnings"] = warnings
     with atomic_path(out, directory=True) as tmp:  # only once there is something to write
         tmp.mkdir()
         write_markers_csv(tmp / "markers.csv", mm)
         write_markers_yaml(tmp / "markers.yaml", mm, run_info)
-        if loc.located.sum() >= 1:
-            write_tum(tmp / "camera.tum", loc.camera_trajectory())
-            write_tum(tmp / "base.tum", loc.base_trajectory())
+        for name, traj in tracks.items():
+            write_tum(tmp / name, traj)
         if not args.no_bag:
             write_marker_map_bag(tmp / "bag", mm, float(obs.stamps[0]) if obs.n_frames else 0.0, loc)
     print(f"{len(mm)} markers ({mm.method}), {int(loc.located.sum())}/{obs.n_frames} frames located → {out}")

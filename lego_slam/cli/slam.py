@@ -2,7 +2,9 @@
 
 Writes into ``DIR``:
 
-* ``trajectory.tum`` — ``base_link`` in ``map`` at every scan;
+* ``trajectory.tum`` — ``base_link`` in ``map`` at every scan: the optimised pose graph's
+  keyframes with the front end's odometry between them (not the ``odom``-frame front end;
+  ``map → odom`` is in the bag's ``/tf``);
 * ``map.yaml`` + ``map.pgm`` — the occupancy grid at those poses, as ``map_saver`` writes it;
 * ``slam/`` — a ROS 2 bag folder (``slam/slam.mcap`` + ``metadata.yaml``): ``/map``
   (latched), ``/tf`` (``map → odom → base_link``), ``/tf_static``, ``/path`` and the
@@ -18,6 +20,10 @@ CARMEN logs (ACES, Intel): the settings come from
 :func:`lego_slam.slam.pipeline.default_config`; the front end (wheels + gyro when
 the recording has joint states and an IMU, lidar odometry otherwise) can be forced
 with ``--front-end``.
+
+Stamps that go backwards (the kit's rule, :func:`lego_slam.slam.pipeline.usable_scans`):
+scans are processed in log order, a scan whose stamp is not after the previous kept one
+is dropped, and one warning line gives the count (``summary.scans_dropped_out_of_order``).
 """
 
 from __future__ import annotations
@@ -46,7 +52,10 @@ from ._checks import (
 )
 
 COMMAND = "slam"
-HELP = "lidar pose-graph SLAM: trajectory (TUM), map (PGM + YAML), a ROS 2 bag and the parameters"
+HELP = (
+    "lidar pose-graph SLAM: trajectory (TUM, base_link in the optimised map frame), map (PGM + YAML), "
+    "a ROS 2 bag and the parameters"
+)
 INPUTS = ("source",)
 FOLDERS = ("out",)
 
@@ -146,6 +155,7 @@ def _write(out: Path, args: argparse.Namespace, rec, slam, made: dict) -> None:
         "source": str(rec.path),
         "format": rec.format,
         "scan_topic": scans.topic,
+        "trajectory_frame": traj.frame_id,  # the optimised pose graph, not the front end's odom
         "outputs": {
             "trajectory": "trajectory.tum",
             "map": "map.yaml",

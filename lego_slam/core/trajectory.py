@@ -177,6 +177,40 @@ class Trajectory:
             )
         return self
 
+    def increasing(self) -> tuple[Trajectory, int]:
+        """The poses of :func:`increasing_index` and how many were left out.
+
+        The kit's rule for stamps that go backwards: poses stay in log order, and a
+        pose whose stamp is not after the previous kept one is dropped (the caller
+        reports the count).
+        """
+        keep = increasing_index(self.stamps)
+        return (self if len(keep) == len(self) else self.subset(keep)), len(self) - len(keep)
+
+
+def increasing_index(stamps: np.ndarray) -> np.ndarray:
+    """Indices of the stamps later than every earlier one (log order kept).
+
+    Parameters
+    ----------
+    stamps : (N,) float — seconds, in log order
+
+    Returns
+    -------
+    (M,) int — strictly increasing stamps ``stamps[index]``; a NaN stamp is never kept.
+    """
+    t = np.asarray(stamps, dtype=float).reshape(-1)
+    prev = np.fmax.accumulate(np.concatenate([[-np.inf], t[:-1]])) if len(t) else t
+    return np.flatnonzero(t > prev)
+
+
+def dropped_line(source: str, dropped: int, total: int, what: str = "poses") -> str:
+    """The one warning line for ``dropped`` of ``total`` ``what`` left out by :func:`increasing_index`."""
+    return (
+        f"{source}: {dropped} of {total} {what} dropped: their stamps go backwards "
+        "(log order kept; a trajectory needs increasing stamps)"
+    )
+
 
 # ------------------------------------------------------------------------- TUM files
 def read_tum(path: str | os.PathLike[str], *, name: str | None = None, validate: bool = True) -> Trajectory:
@@ -191,8 +225,16 @@ def read_tum(path: str | os.PathLike[str], *, name: str | None = None, validate:
     path = Path(path)
     if not path.is_file():
         raise TrajectoryError(f"{path}: no such trajectory file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise TrajectoryError(
+            f"{path}: not a TUM text file (byte {exc.start} is not UTF-8; binary file?)"
+        ) from None
+    except OSError as exc:
+        raise TrajectoryError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     rows = []
-    for lineno, line in enumerate(path.read_text().splitlines(), 1):
+    for lineno, line in enumerate(text.splitlines(), 1):
         s = line.strip()
         if not s or s.startswith("#"):
             continue
@@ -217,7 +259,24 @@ def read_tum(path: str | os.PathLike[str], *, name: str | None = None, validate:
 
 
 def write_tum(path: str | os.PathLike[str], traj: Trajectory) -> Path:
-    """Write ``traj`` as a TUM file, atomically; returns the path."""
+    """Write ``traj`` as a TUM file, atomically; returns the path.
+
+    Raises
+    ------
+    TrajectoryError
+        Its stamps are not finite or not strictly increasing (nothing could read the
+        file back; :meth:`Trajectory.increasing` gives the poses that can be written).
+    """
+    t = traj.stamps
+    if not np.isfinite(t).all():
+        raise TrajectoryError(f"{path}: not written: {int((~np.isfinite(t)).sum())} stamps are NaN or inf")
+    d = np.diff(t)
+    if np.any(d <= 0):
+        k = int(np.argmax(d <= 0))
+        raise TrajectoryError(
+            f"{path}: not written: stamps not strictly increasing (index {k + 1}: "
+            f"{t[k + 1]:.6f} s after {t[k]:.6f} s)"
+        )
     data = np.column_stack([traj.stamps, traj.positions, traj.quaternions])
     header = f"# t x y z qx qy qz qw  frame={traj.frame_id} child={traj.child_frame_id}"
     if traj.name:

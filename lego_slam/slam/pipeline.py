@@ -28,7 +28,8 @@ upright first).  On the kit's bags the gyro-fused odometry is the
 better local estimate, and the pose graph closes its loops with the lidar (the
 figures: ``docs/benchmarks/slam.md``, :mod:`lego_slam.report.comparison`).
 
-The SLAM trajectory is ``base_link`` in frame ``map``; ``map`` coincides with
+The SLAM trajectory (:attr:`SlamRun.trajectory`, what ``lego-slam slam`` writes) is the
+optimised one: ``base_link`` in frame ``map``; ``map`` coincides with
 the lidar odometry's ``odom`` frame at the first scan, and ``map → odom`` at
 every scan is :meth:`SlamRun.map_to_odom`.
 """
@@ -42,7 +43,7 @@ import numpy as np
 
 from ..core.errors import RecordingError
 from ..core.geometry import compose, inverse
-from ..core.trajectory import Trajectory
+from ..core.trajectory import Trajectory, dropped_line, increasing_index
 from ..grid import GridSpec, MappingConfig, SensorModel, build_map, scan_poses
 from ..icp import ICPConfig
 from ..icp.odometry import LidarOdometryConfig, LidarOdometryResult, lidar_odometry, odom_at
@@ -231,8 +232,8 @@ class SlamRun:
     index : (N,) int
         Which scans of the recording's stream were used (see :func:`usable_scans`).
     notes : list of str
-        What the run chose for the user to know (a front end other than asked for, a laser
-        taken at the base origin).
+        What the run chose for the user to know (scans dropped because their stamps go
+        backwards, a front end other than asked for, a laser taken at the base origin).
     """
 
     trajectory: Trajectory
@@ -314,10 +315,15 @@ def run_slam(
     if len(scans) < 2:
         raise RecordingError(f"{rec.path}: {scans.topic} has {len(scans)} scan(s); SLAM needs at least 2")
     index = usable_scans(scans.stamps, n_scans)
+    n_used = min(len(scans), n_scans or len(scans))
+    stamp_notes = [] if len(index) == n_used else [
+        dropped_line(f"{rec.path.name} {scans.topic}", n_used - len(index), n_used, "scans")
+    ]  # fmt: skip
     if len(index) < len(scans):
         rec = _ScanView(rec, scans.topic, index)
         scans = rec.scan(scans.topic)
     front, notes = choose_front_end(rec, cfg)
+    notes = stamp_notes + notes
     note = mount_note(rec, scans, cfg.base_frame)
     notes += [note] if note else []
     upright, mount = robot_scans(rec, scans, cfg.base_frame)
@@ -378,12 +384,12 @@ def odometry_prior(rec, scans, topic: str | None = None) -> np.ndarray | None:
 def usable_scans(stamps: np.ndarray, n_scans: int | None = None) -> np.ndarray:
     """Indices of the scans SLAM uses: the first ``n_scans``, without those stamped at or before an earlier one.
 
-    CARMEN's Intel log has 631 ``FLASER`` lines whose ``ipc_timestamp`` runs backwards
-    (by up to 0.6 s); a trajectory needs strictly increasing stamps.
+    The kit's rule for every command (:func:`lego_slam.core.trajectory.increasing_index`):
+    scans are processed in log order, and a scan whose stamp is not after the previous
+    kept one is dropped; :func:`run_slam` puts the count in :attr:`SlamRun.notes`.
+    CARMEN's Intel log has ``FLASER`` lines whose ``ipc_timestamp`` runs backwards.
     """
-    t = np.asarray(stamps, dtype=float)[:n_scans]
-    prev = np.maximum.accumulate(np.concatenate([[-np.inf], t[:-1]]))
-    return np.flatnonzero(t > prev)
+    return increasing_index(np.asarray(stamps, dtype=float)[:n_scans])
 
 
 def wheel_gyro_odometry(
