@@ -156,6 +156,14 @@ def _errors(errors: list[str]) -> list[str]:
     return [e for e in errors if "favicon" not in e]
 
 
+def _close(page, shots) -> None:
+    """Close the page; keep its screenshots where ``LEGO_SLAM_SCREENSHOTS`` says."""
+    page.close()
+    keep = os.environ.get("LEGO_SLAM_SCREENSHOTS")
+    if keep:
+        shutil.copytree(shots, keep, dirs_exist_ok=True)
+
+
 def test_icp_explorer_reacts_in_the_browser(lab, browser, tmp_path):
     page = browser.new_page(viewport={"width": 1400, "height": 900})
     try:
@@ -181,10 +189,7 @@ def test_icp_explorer_reacts_in_the_browser(lab, browser, tmp_path):
         box.screenshot(path=str(tmp_path / "explorer_60deg.png"))
         assert _errors(errors) == [], errors
     finally:
-        page.close()
-        keep = os.environ.get("LEGO_SLAM_SCREENSHOTS")
-        if keep:
-            shutil.copytree(tmp_path, keep, dirs_exist_ok=True)
+        _close(page, tmp_path)
 
 
 def test_map_slider_reacts_in_the_browser(lab, browser, tmp_path):
@@ -203,7 +208,4 @@ def test_map_slider_reacts_in_the_browser(lab, browser, tmp_path):
         box.screenshot(path=str(tmp_path / "map_first.png"))
         assert _errors(errors) == [], errors
     finally:
-        page.close()
-        keep = os.environ.get("LEGO_SLAM_SCREENSHOTS")
-        if keep:
-            shutil.copytree(tmp_path, keep, dirs_exist_ok=True)
+        _close(page, tmp_path)
