@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 #: topic → message type of a recording of the (simulated or real) robot, as ``ros2 bag record`` stores it
@@ -47,3 +49,18 @@ EV3_WELCOME = dict(
     watchdog_s=0.5,
     max_wheel_speed=900,
 )
+
+
+def wait_until(pred, timeout: float, step: float = 0.01) -> bool:
+    """Poll ``pred()`` every ``step`` seconds for at most ``timeout`` seconds; its last value."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(step)
+    return pred()
+
+
+def logged(caplog, text: str) -> bool:
+    """Whether any captured log record's message contains ``text``."""
+    return any(text in r.getMessage() for r in caplog.records)

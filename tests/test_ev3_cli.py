@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import wait_until
 
 from lego_slam.cli import main as cli_main
 from lego_slam.ev3.client import EV3Client
@@ -33,7 +34,7 @@ def test_sim_brick_serves_a_client_for_its_duration(capsys, token_file):
     )
     th.start()
     try:
-        assert wait_for(token_file.exists, 3.0)  # created by sim-brick, read by the client
+        assert wait_until(token_file.exists, 3.0)  # created by sim-brick, read by the client
         with EV3Client("127.0.0.1", port, reconnect_delay=0.1, command_timeout=5.0) as client:
             assert client.wait_connected(3.0)
             client.set_twist(0.1, 0.0)
@@ -44,13 +45,6 @@ def test_sim_brick_serves_a_client_for_its_duration(capsys, token_file):
     assert rc == [0] and client.geometry["name"] == "sim-ev3"
     assert len(states) > 15 and states[-1].ticks[0] > states[0].ticks[0]
     assert f"listening on 127.0.0.1:{port}" in capsys.readouterr().out
-
-
-def wait_for(pred, timeout):
-    end = time.monotonic() + timeout
-    while not pred() and time.monotonic() < end:
-        time.sleep(0.01)
-    return pred()
 
 
 def test_cli_reports_a_bad_script_in_one_line(tmp_path, capsys):

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import EV3_WELCOME
+from helpers import EV3_WELCOME, logged, wait_until
 
 from lego_slam.ev3 import auth
 from lego_slam.ev3 import protocol as P
@@ -19,20 +19,6 @@ from lego_slam.ev3.linkproxy import LinkProxy
 from lego_slam.ev3.sim_brick import SimBrick
 from lego_slam.sim.params import RobotParams
 from lego_slam.sim.robot import driver_odometry
-
-
-def wait_until(pred, timeout, step=0.01):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(step)
-    return pred()
-
-
-def logged(caplog, text):
-    return any(text in r.getMessage() for r in caplog.records)
-
 
 #: the token of the hand-made bricks below (they never check it)
 FAKE_TOKEN = b"f" * 32

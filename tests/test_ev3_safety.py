@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 import pytest
+from helpers import logged, wait_until
 
 from lego_slam.cli import main as cli_main
 from lego_slam.core.errors import ConfigError
@@ -33,19 +34,6 @@ from lego_slam.ev3.sim_brick import SimBrick, SimulatedEV3
 BAD = [-0.3, 0.0, math.nan, math.inf, -math.inf]
 GEOMETRY = {"wheel_radius": 0.028, "track_width": 0.125, "ticks_per_rev": 360}
 TOKEN = b"0123456789abcdef0123456789abcdef"
-
-
-def logged(caplog, text):
-    return any(text in r.getMessage() for r in caplog.records)
-
-
-def wait_until(pred, timeout, step=0.01):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(step)
-    return pred()
 
 
 def stopped(b):
