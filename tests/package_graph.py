@@ -17,7 +17,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "lego_slam"
 #: libraries slow to import (over 0.1 s here) or optional: the only ones a function may import late
 HEAVY = {
     "open3d",  # optional, over 1 s
-    "numba",  # 0.4-0.8 s, the plain ICP loop only
+    "numba",  # 0.4-0.8 s, the plain ICP loop and the ArUco edge fits only
     "matplotlib",  # over 1 s, needs a backend
     "scipy",  # 0.4-0.6 s
     "cv2",  # 0.2 s

@@ -38,7 +38,8 @@ How well a single marker's tilt can be known at all is worked out in
 
 Modules: :mod:`.dictionary` (OpenCV's dictionaries by name), :mod:`.choose`
 (which dictionary a camera's images show), :mod:`.detect`
-(detector), :mod:`.refine` (edge-line corner refinement), :mod:`.edges`
+(detector), :mod:`.refine` (edge-line corner refinement; :mod:`.compiled`, its
+pass compiled with numba), :mod:`.edges`
 (corners from every black/white edge of a decoded marker,
 ``refinement="edges"``), :mod:`.pose` (IPPE poses, covariance, the camera mount
 from the recording's TF),

@@ -7,7 +7,9 @@ gamma-encoded camera images); the marker then looks smaller and so farther
 away, by centimetres at a few metres (``docs/benchmarks/aruco.md``).
 Fitting lines to the four edges and intersecting them does not have that bias.
 
-All markers and sides are processed at once (one ``cv2.remap`` per pass), and
+All markers and sides are processed at once (one ``cv2.remap`` per pass; where
+numba is installed the arithmetic around it runs compiled, :mod:`.compiled`,
+with the same corners to rounding), and
 only the pixels the profiles can read, a box around each marker, are
 linearised (:func:`_linear_image`).  Inside the module points and directions
 are complex numbers ``x + iy`` (pixels), and the arrays of a pass are laid out
@@ -33,6 +35,8 @@ _DU = _U[1] - _U[0]
 _UCOL = _UMID[:, None]
 _MOMENTS = np.stack([np.ones_like(_UMID), _UMID])  # (2, K - 1): zeroth and first moments over the taps
 _MARGIN = 2.0  # pixels a box of _linear_image() adds: bilinear reads floor(x) and floor(x) + 1
+# compiled pass (.compiled.edge_lines): minimum edge gradient per pixel of reach, centroid half-window, iterations
+_EDGE_CONFIG = np.array([4.0 * _DU, 1.0, 3.0])
 
 
 def refine_corners_lines(
@@ -79,6 +83,7 @@ def refine_corners_lines(
     active = (np.minimum.reduce(sides, 1) >= 8) & np.isfinite(z).all(axis=1)
     current = z.copy()
     idx = active.nonzero()[0]
+    corner_pass = _pass_function()
     if idx.size:
         # profiles reach 1.5 reach across a side; the second pass's sides lie within `limit` of these
         pad = 1.5 * np.maximum.reduce(reach[idx], 1) + limit[idx]
@@ -86,7 +91,7 @@ def refine_corners_lines(
     for _ in range(2):
         if idx.size == 0:
             break
-        new, ok = _intersect(*_fit_lines(img, current[idx], reach[idx]))
+        new, ok = corner_pass(img, current[idx], reach[idx])
         ok &= np.maximum.reduce(np.abs(new - z[idx]), 1) <= limit[idx]
         moved = np.maximum.reduce(np.abs(new - current[idx]), 1)
         current[idx[ok]] = new[ok]
@@ -139,8 +144,33 @@ def _linear_image(gray: np.ndarray, gamma: float, quads: np.ndarray, pad: np.nda
     return img
 
 
+def _pass_function():
+    """One pass of the fit: :func:`_corners_compiled` where numba is installed, else :func:`_corners`."""
+    from . import compiled  # numba: slow to import, only the line refinement needs it
+
+    return _corners if compiled.numba is None else _corners_compiled
+
+
+def _corners(img: np.ndarray, quads: np.ndarray, reach: np.ndarray):
+    """One pass, numpy: the (M, 4) complex corners where the edge lines of :func:`_fit_lines` meet, (M,) success."""
+    return _intersect(*_fit_lines(img, quads, reach))
+
+
+def _corners_compiled(img: np.ndarray, quads: np.ndarray, reach: np.ndarray):
+    """:func:`_corners` with its arithmetic compiled (:mod:`.compiled`): the same corners, to rounding."""
+    from . import compiled  # numba: slow to import, only the line refinement needs it
+
+    xy = np.ascontiguousarray(quads).view(np.float64).reshape(-1, 4, 2)
+    r = np.ascontiguousarray(reach, dtype=np.float64)
+    maps = compiled.profile_maps(xy, r, _T, _U)
+    prof = cv2.remap(img, maps, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    lines, valid = compiled.edge_lines(prof.reshape(TAPS, SAMPLES, -1), xy, r, _T, _UMID, _EDGE_CONFIG)
+    corners, ok = compiled.intersect(lines, valid)
+    return corners.view(np.complex128)[..., 0], ok
+
+
 def _fit_lines(img: np.ndarray, quads: np.ndarray, reach: np.ndarray):
-    """One pass: the edge line of every side of ``quads``.
+    """One pass: the edge line of every side of ``quads`` (numpy; :func:`_corners_compiled` compiles it).
 
     Parameters
     ----------
