@@ -14,6 +14,7 @@ from lego_slam.core.errors import MarkerError
 from lego_slam.core.geometry import invert_transform, make_transform
 from lego_slam.core.trajectory import Trajectory
 from lego_slam.marker_slam import (
+    MARKER_MAP_FRAME,
     BundleConfig,
     MapperConfig,
     MarkerMap,
@@ -21,6 +22,8 @@ from lego_slam.marker_slam import (
     build_marker_map,
     localize,
     map_error,
+    marker_map_frame,
+    root_to_marker_map,
     true_map,
     update_map,
 )
@@ -105,7 +108,7 @@ def test_bundle_adjustment_beats_baseline(circle, truth):
 def test_priors_keep_markers_level(circle, truth):
     _, obs = circle
     res = build_marker_map(obs, MapperConfig(bundle=BundleConfig(common_height=True, vertical=True)))
-    up = np.array([0.0, 1.0, 0.0])  # the root marker's y axis
+    up = np.array([0.0, 0.0, 1.0])  # the map's z: the root marker's y axis (the BA's `up`)
     h = res.map.centres @ up
     assert np.ptp(h) < 0.005
     assert np.abs(res.map.T[:, :3, 2] @ up).max() < 0.01  # normals horizontal
@@ -196,7 +199,7 @@ def test_files_round_trip(tmp_path, circle, truth):
     write_marker_map_bag(tmp_path / "bag", mm, 10.0, localize(obs, mm))
     rec = open_recording(tmp_path / "bag")
     i = int(mm.ids[5])
-    np.testing.assert_allclose(rec.tf.lookup("first_marker", f"marker_{i}", 10.0), mm.pose(i), atol=1e-6)
+    np.testing.assert_allclose(rec.tf.lookup(MARKER_MAP_FRAME, f"marker_{i}", 10.0), mm.pose(i), atol=1e-6)
     import yaml
 
     meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
@@ -297,3 +300,77 @@ def test_start_poses_missing_where_the_first_marker_is_seen(circle, truth):
     assert map_error(res.map, truth).position_rmse < 0.02
     with pytest.raises(MarkerError, match="known initial camera pose"):
         build_marker_map(obs, init=np.full_like(P, np.nan))
+
+
+# ------------------------------------------------------------------------ the map's frame: marker_map, z up
+def test_root_to_marker_map_is_a_rotation_onto_z_up():
+    T = root_to_marker_map()  # a wall marker: its y axis is the vertical
+    np.testing.assert_allclose(T, [[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], atol=1e-15)
+    up = np.array([0.1, 0.95, -0.2])  # a tilted vertical (e.g. from a floor fit)
+    T = root_to_marker_map(up)
+    R = T[:3, :3]
+    np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+    assert np.isclose(np.linalg.det(R), 1.0) and np.allclose(T[:3, 3], 0.0)
+    np.testing.assert_allclose(R @ up / np.linalg.norm(up), [0, 0, 1], atol=1e-12)  # up → the map's z
+    assert abs((R @ [1.0, 0, 0])[1]) < 1e-12 and (R @ [1.0, 0, 0])[0] > 0  # the marker's x: along the map's x
+    np.testing.assert_allclose(root_to_marker_map([1.0, 0, 0])[:3, :3] @ [1.0, 0, 0], [0, 0, 1], atol=1e-12)
+    with pytest.raises(MarkerError, match="vertical"):
+        root_to_marker_map([0.0, 0.0, 0.0])
+
+
+def _yaw_fit(a: np.ndarray, b: np.ndarray):
+    """The rotation about z and the horizontal shift that best move points ``a`` (N, 3) onto ``b``."""
+    ca, cb = a[:, :2].mean(0), b[:, :2].mean(0)
+    u, v = a[:, :2] - ca, b[:, :2] - cb
+    th = np.arctan2(np.sum(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]), np.sum(u * v))
+    R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    return lambda p: np.column_stack([(p[:, :2] - ca) @ R.T + cb, p[:, 2]])
+
+
+def _assert_upright(mm, tol_deg):
+    """Every (wall) marker of ``mm``: normal (z) horizontal, y axis along the map's +z."""
+    R = mm.T[:, :3, :3]
+    assert np.degrees(np.arcsin(np.abs(R[:, 2, 2]).max())) < tol_deg, mm.method  # normals horizontal
+    assert np.degrees(np.arccos(R[:, 2, 1].min())) < tol_deg, mm.method  # y axes up
+
+
+@pytest.mark.slow
+def test_every_map_and_pose_is_in_the_z_up_marker_map(circle, truth):
+    P, obs = circle
+    res = build_marker_map(obs)
+    room = build_marker_map(obs, MapperConfig(bundle=BundleConfig(common_height=True, vertical=True)))
+    base = baseline_map(obs)
+    loc = localize(obs, room.map)
+    frames = {res.map.frame_id, res.initial.frame_id, base.map.frame_id, truth.frame_id,
+              loc.camera_trajectory().frame_id, loc.base_trajectory().frame_id}  # fmt: skip
+    assert frames == {MARKER_MAP_FRAME} == {"marker_map"}
+    root = res.map.root
+    assert root == obs.ids[0] and base.map.root == room.map.root == root
+    # the root marker: at the origin, its x along the map's x, its y (the wall's vertical) along z
+    for mm in (res.map, res.initial, base.map, room.map):
+        np.testing.assert_allclose(mm.pose(root), root_to_marker_map(), atol=1e-12, err_msg=mm.method)
+    # every wall marker upright: the maps bend by a few degrees (the report's by more), the room's
+    # priors (markers upright w.r.t. the map's vertical) leave none
+    for mm, tol in ((room.map, 0.1), (res.map, 5.0), (res.initial, 6.0), (base.map, 15.0)):
+        _assert_upright(mm, tol)
+    # the true layout in the frame built on the true root marker (a yaw and a translation of the world,
+    # which is z up): the heights agree without any alignment; the rest after a yaw and a horizontal shift
+    # only (the root's yaw is its weakest angle: face-on, it hardly changes its image, so the map turns)
+    T_world_mm = marker_map_frame(truth.pose(root))
+    np.testing.assert_allclose(T_world_mm[:3, 2], [0, 0, 1], atol=1e-9)
+    t = truth.transformed(invert_transform(T_world_mm))
+    est, true = room.map.centres, np.array([t.pose(i)[:3, 3] for i in room.map.ids])
+    assert np.abs(est[:, 2] - true[:, 2]).max() < 0.005
+    yaw = _yaw_fit(est, true)
+    assert np.sqrt(np.mean(np.sum((yaw(est) - true) ** 2, axis=1))) < 0.01
+    # the cameras of the bundle adjustment and of the localisation: in the same frame
+    cams = ((room.bundle.T_map_cam, P[room.bundle.frames]), (loc.T_map_cam[loc.located], P[loc.located]))
+    for T_cam, P_true in cams:
+        cam_true = (invert_transform(T_world_mm) @ P_true)[:, :3, 3]
+        assert np.median(np.abs(T_cam[:, 2, 3] - cam_true[:, 2])) < 0.01  # the camera height
+        assert np.median(np.linalg.norm(yaw(T_cam[:, :3, 3]) - cam_true, axis=1)) < 0.02
+        tilt = np.degrees(
+            np.arccos(np.clip(-T_cam[:, 2, 1], -1, 1))
+        )  # optical y: down (the cameras are level)
+        assert np.median(tilt) < 0.5 and tilt.max() < 3.0
+    np.testing.assert_allclose(room.bundle.T_map_m, room.map.T, atol=1e-12)

@@ -7,10 +7,12 @@ import pytest
 
 from lego_slam.cli import main
 from lego_slam.core import data
+from lego_slam.core.geometry import invert_transform
 from lego_slam.core.trajectory import Trajectory, read_tum
 from lego_slam.evaluation import ate
 from lego_slam.io import open_recording
 from lego_slam.marker_slam import (
+    MARKER_MAP_FRAME,
     BundleConfig,
     MapperConfig,
     baseline_map,
@@ -18,6 +20,7 @@ from lego_slam.marker_slam import (
     localize,
     localize_planar,
     map_error,
+    marker_map_frame,
     observe_recording,
     smooth_localization,
     true_map,
@@ -63,6 +66,26 @@ def test_spin_wall_constrained_map_within_1cm_1deg(spin, spin_walls):
     assert spin_walls.map.info["walls"] == 4  # the outer walls (the partition holds 2 + 2: too few)
     assert eo.position_rmse < 0.01 and eo.rotation_rmse < 1.0, eo.to_dict()
     assert eb.position_rmse > 5 * eo.position_rmse and eb.rotation_rmse > 5 * eo.rotation_rmse
+
+
+def test_spin_map_is_z_up_on_its_first_marker(spin, spin_walls):
+    """The map's frame (marker_map): z up, so it meets the world's vertical without any alignment."""
+    rec, obs, truth, base = spin
+    mm = spin_walls.map
+    assert mm.frame_id == spin_walls.initial.frame_id == base.map.frame_id == MARKER_MAP_FRAME == "marker_map"
+    R = mm.T[:, :3, :3]
+    assert np.degrees(np.arcsin(np.abs(R[:, 2, 2]).max())) < 0.5  # every normal horizontal
+    assert np.degrees(np.arccos(R[:, 2, 1].min())) < 0.5  # every marker's y axis up
+    # heights above the first marker's centre, as in the world: no alignment at all
+    T_world_mm = marker_map_frame(truth.pose(mm.root))
+    h_true = np.array([(invert_transform(T_world_mm) @ truth.pose(i))[2, 3] for i in mm.ids])
+    assert np.abs(mm.centres[:, 2] - h_true).max() < 0.01
+    loc = localize(obs, mm)
+    assert loc.camera_trajectory().frame_id == loc.base_trajectory().frame_id == MARKER_MAP_FRAME
+    # the robot's base_link stays at the floor's height: the true one, in the map's frame
+    base_z = (loc.T_map_cam[loc.located] @ invert_transform(obs.T_base_cam))[:, 2, 3]
+    gt_z = (invert_transform(T_world_mm) @ rec.ground_truth.interpolate(obs.stamps).matrices)[:, 2, 3]
+    assert abs(np.median(base_z) - np.median(gt_z)) < 0.02
 
 
 def _camera_errors(rec, obs, mm, truth):

@@ -58,7 +58,7 @@ def test_live_marker_map_equals_offline():
     assert live_obs.n_frames == obs.n_frames == n and len(live_obs) == len(obs) > 1000
     for field in ("stamps", "frame", "ids", "corners", "T_cam_m", "error", "ambiguous", "T_base_cam"):
         np.testing.assert_array_equal(getattr(live_obs, field), getattr(obs, field), err_msg=field)
-    # ... hence the offline (lego-slam markers) map, published as a MarkerArray in the first marker's frame
+    # ... hence the offline (lego-slam markers) map, published as a MarkerArray in its z-up frame marker_map
     ref = build_marker_map(obs).map
     live = _markers(arrays[-1])
     assert sorted(live) == sorted(int(i) for i in ref.ids) and len(live) == 48
@@ -66,7 +66,8 @@ def test_live_marker_map_equals_offline():
         np.testing.assert_allclose(live[i], T, atol=1e-9)
     err = map_error(ref, true_map(load_world(data.path("worlds/room.yaml"))))
     assert err.position_rmse < 0.02
-    # one name for the map's frame, offline and live: the marker map's own (the first marker seen)
+    # one name for the map's frame, offline and live: the marker map's own (z up on the first marker seen)
+    assert ref.frame_id == "marker_map"
     assert {a.markers[-1].header.frame_id for a in arrays} == {ref.frame_id}
     # the base frame came from the TF tree (base_link: nothing moves it in these topics, and it is there)
     assert node.base == "base_link"

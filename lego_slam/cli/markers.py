@@ -16,9 +16,12 @@ the bundle adjustment (and starts the map from it): ``gyro`` (wheel odometry
 with the gyro's heading), ``wheels``, ``lidar`` (ICP odometry) or ``slam`` (the
 lidar pose-graph SLAM of ``lego-slam slam``: loop-closed, the wheels' scale estimated) — needed when
 the camera never sees the two ends of its drive together (``room_loop``);
-the map then uses the camera *and* that odometry.  The map's frame is the
-first marker seen.  The folder is written as a whole (built beside ``DIR``, renamed
-into place); an existing ``DIR`` that is not an earlier output is refused.
+the map then uses the camera *and* that odometry.  The map, ``camera.tum``,
+``base.tum`` and the bag are all in one frame, ``marker_map``
+(:data:`lego_slam.marker_slam.MARKER_MAP_FRAME`), z up: origin the centre of the
+first marker seen, z the vertical (that marker's y axis, a wall marker), x that
+marker's x axis made horizontal.  The folder is written as a whole (built beside
+``DIR``, renamed into place); an existing ``DIR`` that is not an earlier output is refused.
 
 The camera is the recording's only one (``--image-topic`` and
 ``--camera-info-topic`` choose among several; the camera info beside the

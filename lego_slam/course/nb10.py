@@ -92,8 +92,9 @@ PLACEMENT_CHOICES = {"A": "the first third", "B": "the middle third", "C": "the 
 def placement_errors(result, truth) -> np.ndarray:
     """Position error (metres) of each marker of a Listing 3 map, in the order the markers entered it.
 
-    Measured in the first marker's frame (the frame of the report's map): the
-    true layout is expressed relative to the true pose of that marker, with no
+    Measured in the map's own frame, built on the first marker (``marker_map``: origin
+    its centre, z up): the true layout is expressed in the same frame built on the
+    true pose of that marker (:func:`lego_slam.marker_slam.marker_map_frame`), with no
     other alignment, so the first marker's error is 0.
 
     Parameters
@@ -101,12 +102,11 @@ def placement_errors(result, truth) -> np.ndarray:
     result : BaselineResult — from :func:`lego_slam.marker_slam.baseline_map`
     truth : MarkerMap — the true layout
     """
-    T_root_true = invert_transform(truth.pose(result.order[0]))
+    from ..marker_slam import marker_map_frame  # cv2, scipy: slow to import
+
+    T_mm_true = invert_transform(marker_map_frame(truth.pose(result.order[0])))
     return np.array(
-        [
-            np.linalg.norm((T_root_true @ truth.pose(i))[:3, 3] - result.map.pose(i)[:3, 3])
-            for i in result.order
-        ]
+        [np.linalg.norm((T_mm_true @ truth.pose(i))[:3, 3] - result.map.pose(i)[:3, 3]) for i in result.order]
     )
 
 
@@ -140,10 +140,11 @@ def listing3_with_camera(obs, locate_camera):
     """Listing 3 with its camera step replaced by ``locate_camera(marker_map, detected)``.
 
     As :func:`lego_slam.marker_slam.baseline_map`: the first marker seen is
-    the map frame, a marker is placed once, through the frame's camera pose,
-    and never revised — but the camera pose ``T_map_cam`` of each frame comes
-    from ``locate_camera`` (``None``: the frame is skipped).  The report's
-    camera step is :func:`report_camera`.
+    the map frame (turned z-up at the end, as every map of the kit), a marker
+    is placed once, through the frame's camera pose, and never revised — but
+    the camera pose ``T_map_cam`` of each frame comes from ``locate_camera``
+    (``None``: the frame is skipped).  The report's camera step is
+    :func:`report_camera`.
 
     Parameters
     ----------
@@ -152,9 +153,9 @@ def listing3_with_camera(obs, locate_camera):
 
     Returns
     -------
-    MarkerMap — in the first marker's frame
+    MarkerMap — in ``marker_map``: z up, origin the first marker's centre
     """
-    from ..marker_slam import MarkerMap  # cv2, scipy: slow to import
+    from ..marker_slam import MarkerMap, root_to_marker_map  # cv2, scipy: slow to import
 
     marker_map: dict[int, np.ndarray] = {}
     starts = np.searchsorted(obs.frame, np.arange(obs.n_frames + 1))
@@ -173,8 +174,11 @@ def listing3_with_camera(obs, locate_camera):
         for i, T_cam_m in detected.items():
             if i not in marker_map:
                 marker_map[i] = T_map_cam @ T_cam_m
-    ids = sorted(marker_map)
-    return MarkerMap(ids, np.array([marker_map[i] for i in ids]), obs.size, obs.dictionary)
+    ids, root = sorted(marker_map), next(iter(marker_map), -1)
+    T = root_to_marker_map()  # the first marker's frame → z-up marker_map
+    return MarkerMap(
+        ids, T @ np.array([marker_map[i] for i in ids]).reshape(-1, 4, 4), obs.size, obs.dictionary, root
+    )
 
 
 def report_camera(marker_map, detected):

@@ -252,10 +252,8 @@ def solution_base_errors(T_map_cam, T_base_cam, T_world_base, T_world_map):
 
 
 def _errors_case(rng: np.random.Generator):
-    """Located cameras in a map whose frame is a marker's on a wall, the truth in the world, a few cm off."""
-    T_world_map = geo.make_transform(
-        geo.rpy_to_matrix(np.pi / 2, 0.0, rng.uniform(-np.pi, np.pi)), [4.2, 0.0, 0.2]
-    )
+    """Located cameras in a marker map (z up, origin a wall marker), the truth in the world, a few cm off."""
+    T_world_map = geo.make_transform(geo.rpy_to_matrix(0.0, 0.0, rng.uniform(-np.pi, np.pi)), [4.2, 0.0, 0.2])
     T_map_cam = np.array([_random_pose(rng, 3.0) for _ in range(30)])
     mount = _robot_mount()
     T_world_base = T_world_map @ _kit_base(T_map_cam, mount)
@@ -277,8 +275,8 @@ def check_base_errors(fn):
             continue
         if np.allclose(got, base_errors_with_a_bug(T_map_cam, mount, T_world_base), atol=1e-9):
             return False, (
-                "these are still the buggy errors: the located poses are in the map's frame (its first "
-                "marker's), the truth in the world's — bring them into one frame before subtracting."
+                "these are still the buggy errors: the located poses are in the map's frame (centred on "
+                "its first marker), the truth in the world's — bring them into one frame before subtracting."
             )
         T_map_base = _kit_base(T_map_cam, mount)
         wrong_side = T_map_base @ T_world_map

@@ -14,8 +14,11 @@
 * :mod:`.markermap` — the map, the true layout, errors after rigid alignment;
 * :mod:`.export` — ``markers.csv`` / YAML, TUM trajectories, a ROS 2 bag for RViz/Foxglove.
 
-Frames: a map's frame is that of its root marker (the first one seen),
-``T_map_m`` maps marker-frame points into it; cameras are optical frames.
+Frames: every map, and every camera or robot pose located in it, is in the
+frame :data:`MARKER_MAP_FRAME` (``"marker_map"``), z up (REP 103): origin the
+centre of the map's root marker (the first one seen), z the vertical, x the
+root marker's x axis made horizontal (:mod:`.markermap`).  ``T_map_m`` maps
+marker-frame points into it; cameras are optical frames.
 """
 
 from .baseline import BaselineResult, baseline_map, update_map
@@ -23,12 +26,23 @@ from .bundle import BundleConfig, BundleResult, bundle_adjust
 from .graph import CovisibilityGraph, covisibility_graph, spanning_tree_map
 from .localize import Localization, localize
 from .mapper import MapperConfig, MapperResult, build_marker_map
-from .markermap import MapAccuracy, MarkerMap, map_error, true_map
+from .markermap import (
+    MARKER_MAP_FRAME,
+    WALL_UP,
+    MapAccuracy,
+    MarkerMap,
+    map_error,
+    marker_map_frame,
+    root_to_marker_map,
+    true_map,
+)
 from .observe import Observations, observe_frames, observe_recording
 from .planar import PlanarConfig, floor_frame, localize_planar
 from .smoother import SmootherConfig, smooth_localization
 
 __all__ = [
+    "MARKER_MAP_FRAME",
+    "WALL_UP",
     "BaselineResult",
     "BundleConfig",
     "BundleResult",
@@ -49,8 +63,10 @@ __all__ = [
     "localize",
     "localize_planar",
     "map_error",
+    "marker_map_frame",
     "observe_frames",
     "observe_recording",
+    "root_to_marker_map",
     "smooth_localization",
     "spanning_tree_map",
     "true_map",

@@ -3,7 +3,10 @@
 Listing 2 turns every detected marker into a pose ``T_cam_m``; Listing 3,
 ``updateMap``, keeps a dictionary ``map[id] = T_map_m``:
 
-* the first marker ever seen *is* the map frame (``map[first] = I``);
+* the first marker ever seen *is* the map frame (``map[first] = I``) — the kit
+  then turns the finished map and cameras once into the z-up
+  :data:`~.markermap.MARKER_MAP_FRAME` built on that marker
+  (:func:`~.markermap.root_to_marker_map`, a wall marker assumed);
 * in a later frame, a marker not yet in the map is placed through a marker
   already in it (the reference) seen in the same frame:
   ``map[id] = map[ref] · inv(T_cam_ref) · T_cam_m``;
@@ -23,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.geometry import invert_transform
-from .markermap import MarkerMap
+from .markermap import MARKER_MAP_FRAME, WALL_UP, MarkerMap, root_to_marker_map
 from .observe import Observations
 
 
@@ -69,8 +72,8 @@ class BaselineResult:
 
     Attributes
     ----------
-    map : MarkerMap — frame: the first marker seen
-    T_map_cam : (F, 4, 4) float — NaN for frames with no known marker
+    map : MarkerMap — frame: :data:`~.markermap.MARKER_MAP_FRAME` on the first marker seen (z up)
+    T_map_cam : (F, 4, 4) float — same frame; NaN for frames with no known marker
     reference : (F,) int — reference marker of each frame (-1: none)
     order : list of int — ids in the order they entered the map
     """
@@ -100,8 +103,9 @@ def baseline_map(obs: Observations) -> BaselineResult:
             reference[f] = ref
             T_map_cam[f] = marker_map[ref] @ invert_transform(detected[ref])
     ids = np.array(order, dtype=int)
+    T = root_to_marker_map(WALL_UP)  # Listing 3's frame (the first marker's) → z-up marker_map
     mm = MarkerMap(
-        ids, np.array([marker_map[i] for i in order]).reshape(-1, 4, 4), obs.size, obs.dictionary,
-        root=order[0], frame_id="first_marker", method="baseline (report Listing 3)",
+        ids, T @ np.array([marker_map[i] for i in order]).reshape(-1, 4, 4), obs.size, obs.dictionary,
+        root=order[0], frame_id=MARKER_MAP_FRAME, method="baseline (report Listing 3)",
     )  # fmt: skip
-    return BaselineResult(mm.sorted(), T_map_cam, reference, order)
+    return BaselineResult(mm.sorted(), T @ T_map_cam, reference, order)

@@ -64,13 +64,15 @@ class BundleConfig:
     jacobian : str — "analytic" or "2-point" (finite differences with ``jac_sparsity``)
     common_height : bool — prior: all markers at the root marker's height
     vertical : bool — prior: markers upright on vertical walls
-    up : (3,) float — the vertical in the map (root marker) frame; default its y axis
+    up : (3,) float — the vertical in the frame optimised in (the root marker's); default its y axis
+        (:data:`~.markermap.WALL_UP`: a marker upright on a wall).  :func:`.mapper.build_marker_map`
+        turns its result so that this axis becomes the z of :data:`~.markermap.MARKER_MAP_FRAME`
     sigma_height : float, metres — strength of the height prior
     sigma_vertical : float, radians — strength of the vertical prior
     ftol, xtol : float — ``least_squares`` tolerances
     lsmr_maxiter : int — LSMR iterations per trust-region step (the cost per step)
     planes : tuple of (normal (3,), offset, ids) — walls: the markers ``ids`` lie in the
-        plane ``normal · p = offset`` (map frame, metres) facing ``normal``
+        plane ``normal · p = offset`` (the root marker's frame, metres) facing ``normal``
         (see :func:`.walls.fit_walls`)
     sigma_plane : float — strength of the wall prior (metres; radians for the normal)
     distances : tuple of (frame_a, frame_b, metres, sigma) — prior on the distance between
@@ -104,12 +106,16 @@ class BundleConfig:
 class BundleResult:
     """Optimised poses.
 
+    :func:`bundle_adjust` returns them in the frame of its start (the root marker's, for
+    :func:`.mapper.build_marker_map`); :attr:`.mapper.MapperResult.bundle` holds them turned
+    into the z-up :data:`~.markermap.MARKER_MAP_FRAME`, as its map.
+
     Attributes
     ----------
     marker_ids : (K,) int
-    T_map_m : (K, 4, 4) float
+    T_map_m : (K, 4, 4) float — marker frame → map
     frames : (C,) int — frame index of each optimised camera
-    T_map_cam : (C, 4, 4) float
+    T_map_cam : (C, 4, 4) float — optical frame → map
     residuals : (M, 4, 2) float, pixels — final corner residual of every sighting used
     rms_initial, rms_final : float, pixels — corner RMS before and after
     nfev : int

@@ -3,10 +3,12 @@
 ``markers.csv`` has a header and one line per marker: ``id, x, y, z, qx, qy,
 qz, qw`` (metres, quaternion xyzw of ``T_map_m``).  ``markers.yaml`` holds
 the same poses with the dictionary, the size, the frame and how the map was
-made.  The bag has the marker poses on ``/tf`` (``map → marker_<id>``), a ``visualization_msgs/MarkerArray`` on ``/markers`` (a thin
-cube per marker and its id as text), and, given a localisation, the camera
-pose on ``/camera_pose`` and its path on ``/camera_path``.  Every file is
-written atomically.
+made.  The bag has the marker poses on ``/tf_static`` (``marker_map →
+marker_<id>``: the map's frame, :data:`~.markermap.MARKER_MAP_FRAME`), a
+``visualization_msgs/MarkerArray`` on ``/markers`` (a thin cube per marker and
+its id as text), and, given a localisation, the camera pose on
+``/camera_pose`` and its path on ``/camera_path``.  Every file is written
+atomically.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from ..core.atomic import write_text
 from ..core.errors import MarkerError
 from ..core.geometry import pos_quat_from_transform, transform_from_pos_quat
 from ..io.writer import BagWriter
-from .markermap import MarkerMap
+from .markermap import MARKER_MAP_FRAME, MarkerMap
 
 CSV_HEADER = "id,x,y,z,qx,qy,qz,qw"
 
@@ -97,13 +99,14 @@ def read_markers_yaml(path: str | os.PathLike[str]) -> MarkerMap:
         ms = d["markers"]
         ids = [int(m["id"]) for m in ms]
         T = [transform_from_pos_quat(m["position"], m["orientation"]) for m in ms]
+        frame = d.get("frame_id", MARKER_MAP_FRAME)
         return MarkerMap(ids, np.array(T).reshape(-1, 4, 4), float(d["size"]), d.get("dictionary", ""),
-                         int(d.get("root", -1)), d.get("frame_id", "map"), d.get("method", ""))  # fmt: skip
+                         int(d.get("root", -1)), frame, d.get("method", ""))  # fmt: skip
     except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
         raise MarkerError(f"{path}: not a marker map YAML ({exc})") from None
 
 
-def marker_visuals(mm: MarkerMap, frame_id: str = "map") -> list[dict]:
+def marker_visuals(mm: MarkerMap, frame_id: str = MARKER_MAP_FRAME) -> list[dict]:
     """``BagWriter.marker_array`` dicts: a 2 mm thick square per marker and its id as text."""
     out = []
     for k, (i, T) in enumerate(zip(mm.ids, mm.T)):

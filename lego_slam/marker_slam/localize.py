@@ -20,7 +20,7 @@ import numpy as np
 
 from ..core.geometry import invert_transform
 from ..core.trajectory import Trajectory
-from .markermap import MarkerMap
+from .markermap import MARKER_MAP_FRAME, MarkerMap
 from .observe import Observations
 
 
@@ -31,7 +31,8 @@ class Localization:
     Attributes
     ----------
     stamps : (F,) float, seconds
-    T_map_cam : (F, 4, 4) float — optical frame → map; NaN where not located
+    T_map_cam : (F, 4, 4) float — optical frame → the marker map's frame
+        (:data:`~.markermap.MARKER_MAP_FRAME`); NaN where not located
     n_markers : (F,) int — inlier markers used
     rms : (F,) float, pixels — corner reprojection RMS of the inliers (NaN: not located)
     outlier : (M,) bool — sightings rejected (or of ids not in the map)
@@ -53,7 +54,7 @@ class Localization:
     def camera_trajectory(self, name: str = "marker localisation (camera)") -> Trajectory:
         ok = self.located
         return Trajectory.from_matrices(
-            self.stamps[ok], self.T_map_cam[ok], frame_id="map",
+            self.stamps[ok], self.T_map_cam[ok], frame_id=MARKER_MAP_FRAME,
             child_frame_id="camera_color_optical_frame", name=name,
         )  # fmt: skip
 
@@ -62,7 +63,7 @@ class Localization:
         ok = self.located
         T = self.T_map_cam[ok] @ invert_transform(self.T_base_cam)
         return Trajectory.from_matrices(
-            self.stamps[ok], T, frame_id="map", child_frame_id="base_link", name=name
+            self.stamps[ok], T, frame_id=MARKER_MAP_FRAME, child_frame_id="base_link", name=name
         )
 
 

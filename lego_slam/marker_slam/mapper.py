@@ -17,7 +17,15 @@ Steps of :func:`build_marker_map`:
    also closes the loop when the camera comes back to the first markers —
    and, given the robot's odometry (``motion=``, :mod:`.motion`), keeps its
    relative motion between keyframes as a prior where the co-visible
-   markers never close the loop.
+   markers never close the loop;
+6. one fixed rotation into the z-up :data:`~.markermap.MARKER_MAP_FRAME`
+   (:func:`~.markermap.root_to_marker_map` of ``config.bundle.up``): steps 2–5 work
+   in the root marker's own frame (x along it, y up its face, z out of the
+   wall); the map, the initial map and the bundle adjustment's marker and camera
+   poses are all turned by the same ``T_mm_root`` before they are returned, so
+   the origin is the root marker's centre, z the vertical, x the root marker's
+   x made horizontal.  Localising against the returned map gives poses in that
+   frame too.
 """
 
 from __future__ import annotations
@@ -33,7 +41,7 @@ from .bundle import BundleConfig, BundleResult, bundle_adjust
 from .graph import covisibility_graph, spanning_tree_map
 from .incremental import map_from_cameras, tracking_map
 from .localize import Localization, localize
-from .markermap import MarkerMap
+from .markermap import MARKER_MAP_FRAME, MarkerMap, root_to_marker_map
 from .motion import WHEELS, MotionNoise, motion_priors
 from .observe import Observations
 from .walls import fit_walls
@@ -113,9 +121,11 @@ class MapperResult:
 
     Attributes
     ----------
-    map : MarkerMap — optimised, frame of the root marker
-    initial : MarkerMap — the spanning-tree map before optimisation
-    bundle : BundleResult
+    map : MarkerMap — optimised, in :data:`~.markermap.MARKER_MAP_FRAME` (z up, origin the root
+        marker's centre; see the module docstring)
+    initial : MarkerMap — the initial map (tracking, spanning tree or from camera poses)
+        before optimisation, same frame
+    bundle : BundleResult — its ``T_map_m`` and ``T_map_cam`` in the same frame
     keyframes : (C,) int — frames given to the bundle adjustment
     dropped : list of int — ids left out (unconnected, or inconsistent with ``on_inconsistent="drop"``)
     inconsistent : dict id → description
@@ -261,11 +271,11 @@ def build_marker_map(
         start = {i: T0 @ T for i, T in start.items()}
         cam0 = {int(f): T0 @ Tc0[f] for f in np.unique(work.frame) if np.isfinite(Tc0[f, 0, 0])}
         init_map = MarkerMap(list(start), np.array(list(start.values())), obs.size, obs.dictionary, root,
-                             "first_marker", "from camera poses")  # fmt: skip
+                             MARKER_MAP_FRAME, "from camera poses")  # fmt: skip
     elif init == "tree":
         start = spanning_tree_map(graph, root)
         init_map = MarkerMap(list(start), np.array(list(start.values())), obs.size, obs.dictionary, root,
-                             "first_marker", "spanning tree")  # fmt: skip
+                             MARKER_MAP_FRAME, "spanning tree")  # fmt: skip
         loc = localize(work, init_map, threshold=max(config.threshold, 10.0))
         cam0 = {int(f): loc.T_map_cam[f] for f in np.flatnonzero(loc.located)}
     elif init == "tracking":
@@ -273,7 +283,7 @@ def build_marker_map(
             work.without([int(i) for i in graph.ids if int(i) not in main]), root, refresh=5
         )
         init_map = MarkerMap(list(start), np.array(list(start.values())), obs.size, obs.dictionary, root,
-                             "first_marker", "tracking")  # fmt: skip
+                             MARKER_MAP_FRAME, "tracking")  # fmt: skip
     else:
         raise MarkerError(f"unknown initialisation {init!r}; use 'tracking' or 'tree'")
     dropped = sorted({int(i) for i in graph.ids if int(i) not in start} | set(tiny))
@@ -303,7 +313,7 @@ def build_marker_map(
     ba = bundle_adjust(work, dict(zip(ba.marker_ids.tolist(), ba.T_map_m)),
                        dict(zip(ba.frames.tolist(), ba.T_map_cam)), root, opts)  # fmt: skip
     # check: markers the optimised map cannot explain in many frames; a second pass without them
-    mm = MarkerMap(ba.marker_ids, ba.T_map_m, obs.size, obs.dictionary, root, "first_marker")
+    mm = MarkerMap(ba.marker_ids, ba.T_map_m, obs.size, obs.dictionary, root)  # root marker's frame
     loc = localize(work, mm, threshold=config.inconsistent_px)
     bad = inconsistent_markers(work, loc)
     if bad:
@@ -316,10 +326,13 @@ def build_marker_map(
         sub.dropped[:0] = sorted(set(dropped) | set(bad))
         sub.inconsistent.update(inconsistent)
         return sub
-    mm = MarkerMap(ba.marker_ids, ba.T_map_m, obs.size, obs.dictionary, root, "first_marker",
+    mm = MarkerMap(ba.marker_ids, ba.T_map_m, obs.size, obs.dictionary, root, MARKER_MAP_FRAME,
                    "bundle adjustment", {"rms_px": ba.rms_final, "keyframes": len(keys),
                                          "walls": len(opts.planes)})  # fmt: skip
-    return MapperResult(mm, init_map.sorted(), ba, keys, dropped, inconsistent)
+    # the one conversion: root marker's frame → z-up marker_map (module docstring, step 6)
+    T = root_to_marker_map(opts.up)
+    ba = replace(ba, T_map_m=T @ ba.T_map_m, T_map_cam=T @ ba.T_map_cam)
+    return MapperResult(mm.transformed(T), init_map.transformed(T).sorted(), ba, keys, dropped, inconsistent)
 
 
 def _drop_sightings(obs: Observations, mask: np.ndarray) -> Observations:

@@ -218,7 +218,9 @@ def compare_methods(
             # per-frame PnP over all visible markers, then every frame smoothed together
             located = smooth_localization(obs, surveyed, localize(obs, surveyed)).base_trajectory(METHODS[4])
             # a planar robot: keep x, y, yaw (the camera's height and tilt errors are not the robot's)
-            return obs, Trajectory.from_se2(located.stamps, located.se2, frame_id="map", name=METHODS[4])
+            return obs, Trajectory.from_se2(
+                located.stamps, located.se2, frame_id=surveyed.frame_id, name=METHODS[4]
+            )  # the surveyed map's frame: the world's, named marker_map
 
         (obs, vis), t = _timed(visual)
         runs[METHODS[4]] = MethodRun(METHODS[4], vis, t, obs.n_frames)

@@ -206,7 +206,7 @@ def _aligned(mm, truth):
     from ..marker_slam import map_error  # cv2 + scipy: slow to import
 
     e = map_error(mm, truth)
-    return mm.transformed(e.T_true_est, "map"), e
+    return mm.transformed(e.T_true_est, truth.frame_id), e
 
 
 def _marker_positions(ctx):

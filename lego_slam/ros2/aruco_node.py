@@ -12,8 +12,9 @@ a ``visualization_msgs/MarkerArray`` on ``/aruco/markers``.  Each image is
 then localised against the current map: ``geometry_msgs/PoseStamped`` of the
 optical frame on ``/aruco/camera_pose`` and of the robot's base (through
 the static camera mount) on ``/aruco/pose``, in the marker map's own frame
-(``MarkerMap.frame_id``: the first marker seen, the frame ``lego-slam
-markers`` writes; ``map_frame`` renames it).
+(``MarkerMap.frame_id``: ``marker_map``, z up on the first marker seen —
+:data:`lego_slam.marker_slam.MARKER_MAP_FRAME`, the frame ``lego-slam markers``
+writes; ``map_frame`` renames it).
 
 The base frame is found in the TF tree as the offline commands find it
 (:func:`lego_slam.io.frames.base_frame`: the frame ``odom`` moves, else
@@ -57,7 +58,7 @@ ARUCO_DEFAULTS = {
     "drop_inconsistent": False,
     "keyframe_step": 0,  # 0: the mapper's default
     "map_period": 5.0,
-    "map_frame": "",  # "": the marker map's own frame (MarkerMap.frame_id, as lego-slam markers)
+    "map_frame": "",  # "": the marker map's own frame (MarkerMap.frame_id "marker_map", as lego-slam markers)
     "base_frame": "",  # "": from the TF tree, as the offline commands (lego_slam.io.frames.base_frame)
     "markers_topic": "/aruco/markers",
     "pose_topic": "/aruco/pose",

@@ -91,7 +91,10 @@ class ObservationLog:
         return concat_observations(parts, self._empty)
 
     def locate_last(self, marker_map: MarkerMap) -> np.ndarray | None:
-        """``T_map_cam`` (4, 4) of the newest frame against ``marker_map``, or None (not enough markers)."""
+        """``T_map_cam`` (4, 4) of the newest frame against ``marker_map``, or None (not enough markers).
+
+        In the map's frame, ``marker_map.frame_id`` (``marker_map``, z up).
+        """
         if not self.parts or len(self.parts[-1]) == 0:
             return None
         loc = localize(self.parts[-1], marker_map, track=False)

@@ -1,7 +1,10 @@
 """Pictures for the marker-SLAM chapters: marker maps seen from above, their errors, camera paths.
 
-Every function returns a matplotlib ``Figure`` (never shows it).  Maps are
-drawn in the true ``map`` frame: pass estimated maps already aligned
+Every function returns a matplotlib ``Figure`` (never shows it).  Maps and
+paths are drawn from above: x and y of their z-up frame, ``marker_map``
+(:data:`lego_slam.marker_slam.MARKER_MAP_FRAME`).  An estimated map in its own
+``marker_map`` (origin its first marker) is already a top view; to overlay it
+on the true layout or the world's walls, pass it aligned
 (``mm.transformed(map_error(mm, truth).T_true_est)``).
 """
 
@@ -44,7 +47,7 @@ def plot_marker_maps(
 
     Parameters
     ----------
-    maps : mapping name → MarkerMap (in the true map frame)
+    maps : mapping name → MarkerMap (z up; in one frame, e.g. all aligned onto the truth)
     world : World, optional — walls and obstacles drawn in grey
     normals : float, metres — length of the normal ticks (0: none)
     labels : bool — write the ids of the first map
@@ -111,7 +114,7 @@ def plot_marker_map_errors(errors: Mapping, *, ax=None, rotation: bool = False, 
 
 
 def plot_camera_paths(trajectories: Mapping, *, world=None, ax=None, every: int = 1):
-    """Top view of trajectories (name → Trajectory, in the true map frame), with heading ticks."""
+    """Top view of trajectories (name → Trajectory, z up, all in one frame), with heading ticks."""
     fig, ax = _axes(ax)
     if world is not None:
         for wall in world.walls:
