@@ -79,6 +79,24 @@ def test_wheel_prior_is_used_and_bad_registrations_fall_back():
         lidar_odometry(scans, config=LidarOdometryConfig(prior="odom"))
 
 
+def test_a_wheel_jump_is_overruled_by_the_constant_velocity_start():
+    """The wheels jump 0.7 m in one step (a late odometry sample, as in CSAIL's log): the second
+    start registers the scan, and the correction is measured from that start — not from the
+    wheels' guess, which would reject the good registration and fall back to the jump."""
+    k = np.arange(12)
+    truth = np.column_stack([-1.0 + 0.06 * k, -0.4 + 0.01 * k, 0.015 * k])
+    scans = _synthetic_stream(truth)
+    wheels = truth.copy()
+    wheels[6:, 0] += 0.7  # every pose after the jump is off, so only step 6 disagrees
+    base = LidarOdometryConfig(mode="scan2map", max_range=np.inf, voxel=0.0, max_correction=0.5)
+    single = lidar_odometry(scans, odom_poses=wheels, config=base)
+    multi = lidar_odometry(scans, odom_poses=wheels, config=replace(base, multi_start=True))
+    assert single.fallback[6] and "exceeds" in single.reasons[6]  # one start: the jump is kept
+    assert not multi.fallback.any()
+    est = geo.compose(truth[0], geo.relative(multi.poses[0], multi.poses))
+    np.testing.assert_allclose(est, truth, atol=5e-3)
+
+
 def test_corridor_needs_the_wheel_prior():
     """In a featureless corridor every registration is degenerate: without remapping or a prior each
     scan falls back to the wheels; with either the scan fixes y and yaw and the wheels only x."""

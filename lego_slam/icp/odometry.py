@@ -441,17 +441,17 @@ class LidarOdometry:
                     e = r.pose
                 # more inliers wins; the RMSE breaks ties
                 if best is None or (r.n_inliers, -r.rmse) > (best[0].n_inliers, -best[0].rmse):
-                    best = (r, e)
-            res, est = best
+                    best = (r, e, geo.compose(prev, d0))
+            res, est, start = best
             # a degenerate registration is used when the prediction fills its open directions:
             # a Gaussian prior (prior_sigma) or solution remapping (the ICP's degeneracy_remap)
             filled = info is not None or res.remapped
             if (res.degenerate and not filled) or (not res.converged and res.reason and not res.degenerate):
                 raise RegistrationError(res.reason or "did not converge")
-            if np.hypot(*(est[:2] - guess[:2])) > cfg.max_correction:
-                raise RegistrationError(
-                    f"correction {np.hypot(*(est[:2] - guess[:2])):.2f} m exceeds {cfg.max_correction} m"
-                )
+            # the correction is how far the registration moved from the start it came from
+            moved = float(np.hypot(*(est[:2] - start[:2])))
+            if moved > cfg.max_correction:
+                raise RegistrationError(f"correction {moved:.2f} m exceeds {cfg.max_correction} m")
             pose = est
             rmse, iters = float(res.rmse), int(res.iterations)
             constrained = not res.degenerate
