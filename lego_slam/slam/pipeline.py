@@ -94,7 +94,9 @@ CARMEN_ODOMETRY = LidarOdometryConfig(
         correspondence="unique",
         max_distance=0.3,
         trim_fraction=1.0,
-        robust="none",
+        # a Cauchy loss at 10 cm: moving people and clutter in a wide gate no longer pull the match
+        robust="cauchy",
+        robust_scale=0.10,
         max_iterations=30,
         normal_k=15,
         eps_translation=1e-4,
