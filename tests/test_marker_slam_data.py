@@ -53,7 +53,8 @@ def test_spin_unconstrained_map_beats_the_report(spin):
     rec, obs, truth, base = spin
     res = build_marker_map(obs)
     eb, eo = map_error(base.map, truth), map_error(res.map, truth)
-    assert len(eo.ids) == 48  # of the 60 markers, the 380° turn sees 48
+    # of the 60 markers, the 380° turn sees 48; 27 is never larger than 24 px (4 px a cell: left out)
+    assert len(eo.ids) == 47 and 27 in res.dropped
     assert eb.position_rmse > 0.3  # the report's spiral: tens of centimetres
     assert eo.position_rmse < 0.02, eo.to_dict()
     assert eb.position_rmse > 5 * eo.position_rmse
@@ -162,7 +163,7 @@ def test_cli_markers(tmp_path):
         main(["markers", str(data.path("bags/room_spin")), "--out", str(out), "--constrain", "--planar"]) == 0
     )
     lines = (out / "markers.csv").read_text().splitlines()
-    assert lines[0] == "id,x,y,z,qx,qy,qz,qw" and len(lines) == 49
+    assert lines[0] == "id,x,y,z,qx,qy,qz,qw" and len(lines) == 48  # 47 markers (27 is too small)
     assert (out / "base.tum").exists() and (out / "bag" / "metadata.yaml").exists()
     gt = open_recording(data.path("bags/room_spin")).ground_truth
     assert ate(read_tum(out / "base.tum"), gt).rmse <= 0.02
@@ -196,11 +197,11 @@ def test_cli_markers_loop_with_slam_motion_beats_the_gyro(tmp_path, loop):
         ]
         assert main(args + ["--drop-inconsistent", "-q"]) == 0
         errors[motion] = map_error(read_markers_csv(out / "markers.csv", 0.12), loop[2])
-    assert len(errors["slam"].ids) == 52
-    # the loop-closed, scale-calibrated lidar trajectory is a better prior than wheels + gyro
-    assert errors["slam"].position_rmse < 0.8 * errors["gyro"].position_rmse, {
-        k: v.to_dict() for k, v in errors.items()
-    }
+    assert len(errors["slam"].ids) == len(errors["gyro"].ids) == 52
+    # the loop-closed lidar trajectory and the wheels + gyro both hold the map within a centimetre:
+    # the markers' size calibrates the motion's scale (BundleConfig.motion_scale_sigma), so the
+    # wheels' scale error no longer stretches the map
+    assert max(e.position_rmse for e in errors.values()) < 0.01, {k: v.to_dict() for k, v in errors.items()}
 
 
 def test_cli_wrong_dictionary_exits_2(tmp_path, capsys):

@@ -14,8 +14,13 @@ corner, so residuals are in pixels.  The Jacobian is analytic and sparse (one
 8 × 12 block per sighting; ``∂(exp(φ)R0 y)/∂φ = −[R y]× J_l(φ)`` with
 ``J_l`` the left Jacobian of SO(3)), and :func:`scipy.optimize.least_squares`
 solves with its trust-region reflective method and LSMR, under a robust
-loss (soft-L1, 2 px by default) so that a bad corner or a wrong detection
-cannot pull the whole map.  ``jacobian="2-point"`` uses finite differences
+loss (soft-L1, bending at 0.5 px by default) so that a bad corner or a wrong
+detection cannot pull the whole map.  The corners of a good sighting fit to a
+few tenths of a pixel; a loss that bends only at 2 px lets a sighting 1 px off
+(a far marker's biased corners, repeated by a robot standing still) pull with
+full weight, and a whole wall turns with it.  A start many pixels off (a drifted
+loop) needs a wide loss first: :func:`.mapper.build_marker_map` runs a first
+pass at 30 px.  ``jacobian="2-point"`` uses finite differences
 with the same ``jac_sparsity`` pattern instead (slower; for checking).
 
 Optional priors for worlds known to look like that, as extra residuals
@@ -59,7 +64,7 @@ class BundleConfig:
     ----------
     loss : str — ``least_squares`` loss ("soft_l1", "huber", "cauchy", "linear")
     f_scale : float, pixels — where the robust loss starts to bend (scipy's Huber stalls
-        from a start a few pixels off; soft-L1 does not)
+        from a start a few pixels off; soft-L1 does not); a few times the corner noise
     max_nfev : int — function evaluations allowed
     jacobian : str — "analytic" or "2-point" (finite differences with ``jac_sparsity``)
     common_height : bool — prior: all markers at the root marker's height
@@ -82,10 +87,14 @@ class BundleConfig:
         motion of the camera from frame a to frame b (optical frame b in optical frame a) with
         standard deviations (rotation vector, radians; translation, metres) or a square-root
         information matrix ``W`` (not a covariance), see :mod:`.relpose` for the frames
+    motion_scale_sigma : float — the translations of ``relative_poses`` are measured up to one
+        common scale ``s`` (a wheel radius a little off, a lidar trajectory a little stretched),
+        optimised with the prior ``(s − 1) / motion_scale_sigma``: the markers' known size sets
+        the metric scale.  0 holds ``s = 1``
     """
 
     loss: str = "soft_l1"
-    f_scale: float = 2.0
+    f_scale: float = 0.5
     max_nfev: int = 100
     jacobian: str = "analytic"
     common_height: bool = False
@@ -100,6 +109,7 @@ class BundleConfig:
     sigma_plane: float = 0.002
     distances: tuple = ()
     relative_poses: tuple = ()
+    motion_scale_sigma: float = 0.005
 
 
 @dataclass
@@ -121,6 +131,9 @@ class BundleResult:
     nfev : int
     seconds : float
     n_params, n_residuals : int
+    status : str — the solver's message
+    info : dict — ``sightings`` (ids) and ``frames_of_sightings`` of the residuals' rows;
+        ``motion_scale``: the scale ``s`` of the measured motions (1 without them, or when held)
     """
 
     marker_ids: np.ndarray
@@ -200,6 +213,10 @@ class _Problem(PriorTerms):
         self.x0 = np.concatenate(
             [self.x0, np.column_stack([np.zeros(len(self.n0)), [pl[1] for pl in opts.planes]]).ravel()]
         )
+        # one scale of the measured motions (relpose), the last unknown, when it is free
+        self.scol = len(self.x0) if opts.relative_poses and opts.motion_scale_sigma > 0 else -1
+        if self.scol >= 0:
+            self.x0 = np.append(self.x0, 1.0)
         self._pattern()
 
     # ---- parameters -> poses
@@ -326,5 +343,6 @@ def bundle_adjust(
         ids, T_map_m, frames, invert_transform(T_cam_map), res.reshape(-1, 4, 2),
         float(np.sqrt(np.mean(r0**2) * 2)), float(np.sqrt(np.mean(res**2) * 2)),
         int(sol.nfev), secs, prob.n_par, prob.n_res, str(sol.message),
-        {"sightings": obs.ids[prob.use], "frames_of_sightings": obs.frame[prob.use]},
+        {"sightings": obs.ids[prob.use], "frames_of_sightings": obs.frame[prob.use],
+         "motion_scale": float(sol.x[prob.scol]) if prob.scol >= 0 else 1.0},
     )  # fmt: skip

@@ -79,9 +79,14 @@ class MapperConfig:
         Standard deviations of the ``motion`` relative-pose prior (:mod:`.motion`).
     min_cell_px : float
         A marker whose image is never larger than this many pixels per cell of its grid
-        (the bits and the black border: 6 cells a side for a 4×4 dictionary) is left out
-        (:attr:`MapperResult.dropped`): decoded, but with corners a sizeable share of
-        its side off, its pose is a guess (a 12 cm marker 8 m away).  0 keeps every marker.
+        (the bits and the black border: 6 cells a side for a 4×4 dictionary, so 24 px a
+        side at 4 px a cell) is left out (:attr:`MapperResult.dropped`).  Decoded, its
+        position is still poor: the distance comes from the apparent size, so a tenth of
+        a pixel of corner bias on a side of a few cells of a few pixels is centimetres at a
+        few metres, and it is the same in every sighting (a neighbour's edge grazing its
+        border, the corner refinement on a border of a pixel or two): many sightings do not
+        average it away, and views from one direction do not triangulate it.  A marker seen
+        once larger, from nearer, is kept with all its sightings.  0 keeps every marker.
     """
 
     bundle: BundleConfig = field(default_factory=BundleConfig)
@@ -93,7 +98,7 @@ class MapperConfig:
     walls: bool = False
     odometry_sigma: tuple[float, float] = (0.02, 0.005)
     motion_noise: MotionNoise = WHEELS
-    min_cell_px: float = 2.0
+    min_cell_px: float = 4.0
 
 
 def too_small(obs: Observations, min_cell_px: float) -> list[int]:

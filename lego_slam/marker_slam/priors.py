@@ -67,7 +67,7 @@ class PriorTerms(RelativePoseTerms):
         return row
 
     def _planes(self, x):
-        q = x[self.pcol0 :].reshape(-1, 2)
+        q = x[self.pcol0 : self.pcol0 + 2 * len(self.n0)].reshape(-1, 2)
         u = self.up
         c, sn = np.cos(q[:, :1]), np.sin(q[:, :1])
         n = c * self.n0 + sn * np.cross(u, self.n0) + (1 - c) * (self.n0 @ u)[:, None] * u

@@ -11,7 +11,12 @@ frames differ by a few degrees, so noise given in one camera frame serves both).
 With the unknowns ``T_cam_map = (R, t)`` of the two cameras::
 
     R_ab = R_a R_bᵀ,   t_ab = t_a − R_a R_bᵀ t_b          (pose of b in a)
-    r = W · [log(R_measᵀ R_ab), t_ab − t_meas]
+    r = W · [log(R_measᵀ R_ab), t_ab − s t_meas]
+
+with ``s`` one scale common to every measured motion (an unknown with the
+prior ``(s − 1) / σ_s``, ``BundleConfig.motion_scale_sigma``; held at 1 when
+that is 0): odometry whose scale is a little off would otherwise stretch the
+map as much as the markers' sizes let it.  ``∂r/∂s = −W [0, t_meas]``.
 
 Analytic Jacobian (``R = exp(φ) R0``, a change ``δφ`` turns ``R`` by ``J_l(φ) δφ``)::
 
@@ -46,11 +51,19 @@ class RelativePoseTerms:
             w = sig if sig.shape == (6, 6) else np.diag(1.0 / np.broadcast_to(sig, (6,)))
             self.rel.append((int(ca), int(cb), T_ab[:3, :3], T_ab[:3, 3], w))
             cols = list(6 * ca + np.arange(6)) + list(6 * cb + np.arange(6))
+            cols += [self.scol] if self.scol >= 0 else []
             for _ in range(6):
-                pr += [row] * 12
+                pr += [row] * len(cols)
                 pcol += cols
                 row += 1
+        if self.rel and self.scol >= 0:  # the scale's prior
+            pr.append(row)
+            pcol.append(self.scol)
+            row += 1
         return row
+
+    def _scale(self, x) -> float:
+        return float(x[self.scol]) if self.scol >= 0 else 1.0
 
     def _rel_parts(self, x):
         a = np.array([e[0] for e in self.rel], int)
@@ -70,20 +83,26 @@ class RelativePoseTerms:
             return np.zeros(0)
         *_, w, _, _, _, _, tab, _, rrot = self._rel_parts(x)
         tm = np.array([e[3] for e in self.rel])
-        return np.einsum("nij,nj->ni", w, np.column_stack([rrot, tab - tm])).ravel()
+        r = np.einsum("nij,nj->ni", w, np.column_stack([rrot, tab - self._scale(x) * tm])).ravel()
+        if self.scol >= 0:
+            r = np.append(r, (self._scale(x) - 1.0) / self.opts.motion_scale_sigma)
+        return r
 
     def _rel_jac(self, x) -> list[np.ndarray]:
         if not self.rel:
             return []
-        a, b, Rm, _, w, phic, _, tc, Rab, _, E, rrot = self._rel_parts(x)
+        a, b, Rm, tm, w, phic, _, tc, Rab, _, E, rrot = self._rel_parts(x)
         Jla, Jlb = left_jacobian(phic[a]), left_jacobian(phic[b])
         Ji = left_jacobian_inverse(rrot)
         n = len(a)
-        J = np.zeros((n, 6, 12))
+        J = np.zeros((n, 6, 13 if self.scol >= 0 else 12))
         J[:, :3, 0:3] = Ji @ np.swapaxes(Rm, 1, 2) @ Jla
         J[:, :3, 6:9] = -Ji @ E @ Jlb
         J[:, 3:, 0:3] = _skew(np.einsum("nij,nj->ni", Rab, tc[b])) @ Jla
         J[:, 3:, 3:6] = np.eye(3)
         J[:, 3:, 6:9] = -Rab @ _skew(tc[b]) @ Jlb
         J[:, 3:, 9:12] = -Rab
-        return [(w @ J).ravel()]
+        if self.scol < 0:
+            return [(w @ J).ravel()]
+        J[:, 3:, 12] = -tm
+        return [(w @ J).ravel(), np.array([1.0 / self.opts.motion_scale_sigma])]
