@@ -214,3 +214,36 @@ def test_closed_form_symmetric_3x3_eigenvalues_and_inverse():
             continue
         a, b, c, e, f, i = inv
         np.testing.assert_allclose(np.array([[a, b, c], [b, e, f], [c, f, i]]) @ H, np.eye(3), atol=1e-8)
+
+
+@pytest.mark.parametrize("correspondence", ["nn", "unique"])
+def test_compiled_pairs_are_the_kd_tree_pairs(correspondence):
+    """ICPTarget.compiled_pairs (the general loop's point-to-line pairs) equal the cKDTree search's,
+    one-to-one pairs keeping each target point's closest source point as a stable sort does."""
+    rng = np.random.default_rng(4)
+    target = ICPTarget(np.vstack([room_scan([0.0, 0.0, 0.0], noise=0.01, rng=rng) for _ in range(3)]))
+    src = room_scan([0.1, 0.05, 0.03], noise=0.01, rng=rng)
+    src = np.vstack([src, src[:40]])  # duplicated points: ties, the first in source order wins
+    assert not target.normals_for(ICPConfig())[1].all()  # some pairs are dropped for their normal
+    for gate in (0.05, 0.5, np.inf):
+        cfg = ICPConfig(correspondence=correspondence, max_distance=gate)
+        for pose in ([0.1, 0.05, 0.03], [0.4, -0.3, 0.2]):
+            moved = geo.transform_points(pose, src)
+            n, si, di = target.compiled_pairs(moved, cfg)
+            want_si, want_di, _, want_n = core._match_kdtree(moved, target, cfg)
+            ok = target.normals_for(cfg)[1][want_di]  # point-to-line: pairs with a usable normal
+            want_si, want_di = want_si[ok], want_di[ok]
+            assert n == want_n
+            np.testing.assert_array_equal(si, want_si)
+            np.testing.assert_array_equal(di, want_di)
+
+
+def test_compiled_unique_runs_the_plain_loop_with_the_general_loops_results(room_pairs):
+    """ICPConfig.compiled_unique: one-to-one pairs through the compiled plain loop, results equal to rounding."""
+    for method in ("p2p", "p2l"):
+        cfg = PLAIN[method].with_(correspondence="unique", compiled_unique=True)
+        assert core._plain(cfg) == (compiled.numba is not None)
+        assert not core._plain(cfg.with_(compiled_unique=False))
+        for src, dst, guess in room_pairs[:4]:
+            target = ICPTarget(dst)
+            _same(icp(src, target, guess, cfg), icp(src, target, guess, cfg, history=True))

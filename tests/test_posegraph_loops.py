@@ -9,6 +9,7 @@ import pytest
 
 from lego_slam.core.errors import RegistrationError
 from lego_slam.core.geometry import compose, relative, se2_to_matrix
+from lego_slam.icp import ICPConfig
 from lego_slam.posegraph import PoseGraph, PoseGraphError, optimize
 from lego_slam.posegraph.loop_closure import (
     LoopMatchConfig,
@@ -209,3 +210,39 @@ def test_submap_points_places_neighbours_in_the_centre_frame():
         np.testing.assert_allclose(sub[30 * k : 30 * (k + 1)], expect, atol=1e-12)
     assert submap_points(local, poses, 0, 0).shape == (30, 2)
     assert submap_points(local, poses, 3, 5).shape == (120, 2)  # clipped at both ends
+
+
+def test_kit_matcher_reuses_prepared_targets_with_the_same_results():
+    """icp_matcher with the kit ICP prepares each target once; a target whose points moved is prepared again."""
+    from lego_slam.icp import icp
+    from lego_slam.icp.synthetic import room_scan
+    from lego_slam.posegraph.loop_closure import submap_points
+
+    rng = np.random.default_rng(8)
+    truth = np.c_[np.linspace(0.0, 1.2, 9), 0.1 * np.sin(np.arange(9)), 0.05 * np.arange(9)]
+    scans = [room_scan(p, n_beams=240, noise=0.005, rng=rng) for p in truth]
+    poses = truth.copy()
+
+    def target(i):
+        return submap_points(scans, poses, i, 1)
+
+    calls = []
+
+    def array_icp(src, dst, init=None, config=None):  # a fresh target every call: the reference
+        calls.append(type(dst))
+        return icp(src, np.asarray(dst), init=init, config=config)
+
+    cfg = LoopMatchConfig(max_rmse=0.05, wide_icp=ICPConfig(max_distance=3.0))
+    cached, fresh = (
+        icp_matcher(scans, cfg, target=target),
+        icp_matcher(scans, cfg, target=target, icp=array_icp),
+    )
+    for step in range(3):
+        for i, j in ((1, 6), (1, 7), (2, 7), (1, 8)):
+            guess = relative(poses[i], poses[j]) + [0.05, -0.04, 0.02 * step]
+            a, b = cached(i, j, guess), fresh(i, j, guess)
+            np.testing.assert_array_equal(a[0], b[0])
+            np.testing.assert_array_equal(a[1], b[1])
+            assert a[2] == b[2]
+        poses[:, :2] += rng.normal(0.0, 0.01, (len(poses), 2))  # an optimisation moved the submaps
+    assert calls and all(t is np.ndarray for t in calls)

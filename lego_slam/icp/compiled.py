@@ -3,7 +3,8 @@
 :func:`lego_slam.icp.core.icp` takes its plain loop (nearest-neighbour pairs, no
 trimming, no robust kernel) through one call per iteration that moves the
 source, pairs every point with its nearest target point inside the gate (a KD-tree
-of the target built here, ``LEAF`` points a leaf) and sums the pairs into the
+of the target built here, ``LEAF`` points a leaf), keeps one pair per target point
+for ``correspondence="unique"`` and sums the pairs into the
 7×7 Gram matrix the step is solved from.  Without numba the same functions run as
 plain Python (slow: tests only), and :mod:`lego_slam.icp.core` uses its numpy pair
 finder instead.  Importing this module imports numba (about half a second), so
@@ -25,7 +26,7 @@ try:  # optional: compiled kernels, same results as the numpy pair finder
 except ImportError:
     numba = None
 
-__all__ = ["CompiledPairs", "kd_build", "kd_final", "kd_lines", "kd_nearest", "kd_pairs", "numba"]
+__all__ = ["CompiledPairs", "kd_build", "kd_final", "kd_lines", "kd_match", "kd_nearest", "kd_pairs", "numba"]
 
 
 def _compiled(fn):
@@ -125,21 +126,26 @@ def kd_pairs(src, pose, tree, lines, state, G):
 
     ``lines = (rows (M, 3) or (0, 3), usable (M,), order (M,))`` in tree
     order: ``[nₓ, n_y, nᵀq]`` for point-to-line, empty for point-to-point.
-    ``state = (prev (N,), si (N,), di (N,))``: each point's last partner (tree
-    row, −1 none; it seeds the search), and the pairs found (source rows,
-    target rows).  ``G (7, 7)`` receives the upper triangle of the Gram
-    matrix of the rows ``[1, pₓ, p_y, qₓ, q_y]`` or ``[1, pₓ, p_y, nₓ, n_y, n × p, r]``.
+    ``state = (prev (N,), si (N,), di (N,), d2 (N,), owner (M,) or (0,))``: each
+    point's last partner (tree row, −1 none; it seeds the search), the pairs
+    found (source rows, target rows), and for one-to-one pairs (``owner`` of
+    length M, all −1 between calls) each point's squared distance and each
+    target row's closest source point: a target row keeps only that one (the
+    first in source order on a tie, as a stable sort by distance does).  ``G
+    (7, 7)`` receives the upper triangle of the Gram matrix of the rows
+    ``[1, pₓ, p_y, qₓ, q_y]`` or ``[1, pₓ, p_y, nₓ, n_y, n × p, r]``.
     """
     c, s, x, y, gate2 = pose
     rows, usable, order = lines
-    prev, si, di = state
+    prev, si, di, dist2, owner = state
     tp = tree[0]
     p2l = rows.shape[0] > 0
+    unique = owner.shape[0] > 0
     stack, lower, w = np.zeros(64, np.int64), np.zeros(64), np.zeros(7)
     G[:, :] = 0.0
     w[0] = 1.0
-    k = 0
-    for i in range(src.shape[0]):
+    n = src.shape[0]
+    for i in range(n):
         px = src[i, 0] * c - src[i, 1] * s + x
         py = src[i, 0] * s + src[i, 1] * c + y
         best2, row = gate2, -1
@@ -150,10 +156,21 @@ def kd_pairs(src, pose, tree, lines, state, G):
                 best2, row = dx * dx + dy * dy, j
         best2, row = kd_nearest(px, py, (best2, row), tree, stack, lower)
         prev[i] = row
+        if unique:
+            dist2[i] = best2
+            if row >= 0 and (owner[row] < 0 or best2 < dist2[owner[row]]):
+                owner[row] = i
+    k = 0
+    for i in range(n):
+        row = prev[i]
         if row < 0 or not usable[row]:
+            continue
+        if unique and owner[row] != i:
             continue
         si[k], di[k] = i, order[row]
         k += 1
+        px = src[i, 0] * c - src[i, 1] * s + x
+        py = src[i, 0] * s + src[i, 1] * c + y
         w[1], w[2] = px, py
         if p2l:
             nx, ny = rows[row, 0], rows[row, 1]
@@ -163,7 +180,56 @@ def kd_pairs(src, pose, tree, lines, state, G):
         for a in range(7):
             for b in range(a, 7):
                 G[a, b] += w[a] * w[b]
+    if unique:
+        for i in range(n):
+            if prev[i] >= 0:
+                owner[prev[i]] = -1
     return k
+
+
+@_compiled
+def kd_match(moved, tree, lines, gate2, owner):
+    """Each moved point's nearest target point inside the gate, one-to-one when ``owner`` is given,
+    with a usable normal: ``(candidates, si (K,), di (K,))``.
+
+    ``moved (N, 2)`` are source points in the target frame, ``tree`` the target's
+    (:func:`kd_build`), ``lines = (usable (M,), order (M,))`` in tree order: whether
+    a row's normal is usable and its target index; ``gate2`` the squared gate
+    (pairs strictly inside it).  ``owner`` is ``(M,)`` of −1 for one-to-one pairs
+    (each target point keeps its closest source point, the first in source order on
+    a tie: what a stable sort by distance keeps; left all −1 again) or ``(0,)`` for
+    nearest-neighbour pairs.  ``candidates`` counts the pairs inside the gate before
+    the one-to-one filter; ``si`` ascending source rows, ``di`` their target indices
+    (rows with an unusable normal dropped after the one-to-one filter).
+    """
+    usable, order = lines
+    n = moved.shape[0]
+    unique = owner.shape[0] > 0
+    stack, lower = np.zeros(64, np.int64), np.zeros(64)
+    rows = np.empty(n, np.int64)
+    d2 = np.empty(n)
+    candidates = 0
+    for i in range(n):
+        best2, row = kd_nearest(moved[i, 0], moved[i, 1], (gate2, -1), tree, stack, lower)
+        rows[i], d2[i] = row, best2
+        if row >= 0:
+            candidates += 1
+            if unique and (owner[row] < 0 or best2 < d2[owner[row]]):
+                owner[row] = i
+    si = np.empty(candidates, np.int64)
+    di = np.empty(candidates, np.int64)
+    k = 0
+    for i in range(n):
+        row = rows[i]
+        if row < 0 or (unique and owner[row] != i) or not usable[row]:
+            continue
+        si[k], di[k] = i, order[row]
+        k += 1
+    if unique:
+        for i in range(n):
+            if rows[i] >= 0:
+                owner[rows[i]] = -1
+    return candidates, si[:k], di[:k]
 
 
 @_compiled
@@ -211,8 +277,14 @@ class CompiledPairs:
             self.lines = (rows, usable, order)
         else:
             self.lines = (np.zeros((0, 3)), np.ones(len(order), np.bool_), order)
-        n = len(self.src)
-        self.state = (np.full(n, -1, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64))
+        n, m = len(self.src), len(order) if cfg.correspondence == "unique" else 0
+        self.state = (
+            np.full(n, -1, np.int64),
+            np.zeros(n, np.int64),
+            np.zeros(n, np.int64),
+            np.zeros(n),
+            np.full(m, -1, np.int64),
+        )
         self.gate2 = cfg.max_distance * cfg.max_distance
         self.G = np.zeros((7, 7))
 

@@ -76,6 +76,14 @@ class ICPConfig:
         With coarse-to-fine, at most this many iterations on all points (0: until
         ``eps_translation``/``eps_rotation``); a capped fine stage counts as
         converged when its last update is below ``coarse_eps``.
+    compiled_unique : bool
+        ``correspondence="unique"`` through the compiled plain loop where numba is
+        installed (:mod:`lego_slam.icp.compiled`): the same pairs, the step solved
+        from their sums in another order, so one registration agrees with the
+        default loop up to rounding.  Off by default: along a whole run such
+        differences do not stay small (a scan-to-map odometry voxel-filters its map
+        at the estimated poses, so a point can change voxel; a one-to-one pair can
+        change hands), and the run becomes a different one.
     """
 
     method: str = "p2l"
@@ -97,6 +105,7 @@ class ICPConfig:
     coarse_stride: int = 1
     coarse_eps: float = 1e-3
     fine_iterations: int = 0
+    compiled_unique: bool = False
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:

@@ -9,17 +9,20 @@ is built once, in :class:`ICPTarget`, and may be reused across calls.
 Each iteration of :func:`_iterate`
 
 1. moves the source by the current estimate,
-2. finds each moved point's nearest target point (:func:`_match`: ``cKDTree``,
-   rejecting pairs longer than ``max_distance``), optionally keeps pairs
-   one-to-one (``unique`` or ``mutual``) and only the best ``trim_fraction``,
+2. finds each moved point's nearest target point (:func:`_match`: ``cKDTree``, or
+   for point-to-line the compiled KD-tree of :mod:`lego_slam.icp.compiled` where numba
+   is installed, which gives the same pairs; rejecting pairs longer than
+   ``max_distance``), optionally keeps pairs one-to-one (``unique`` or ``mutual``)
+   and only the best ``trim_fraction``,
 3. weighs residuals with a robust kernel (:func:`_weights`: Huber, Cauchy),
 4. solves for the update (:mod:`lego_slam.icp.steps`): closed-form weighted
    Procrustes for point-to-point, the linearised 3×3 normal equations of the
    point-to-line distance ``nᵀ(R p + t − q)`` for PL-ICP (Censi 2008),
 5. stops when the update is smaller than ``eps_translation``/``eps_rotation``.
 
-Plain configurations (``correspondence="nn"``, no trimming, no robust
-kernel, no ``eps_error``) without ``history`` run the same iterations in
+Plain configurations (``correspondence="nn"``, or ``"unique"`` with ``compiled_unique`` where
+numba is installed; no trimming, no robust kernel, no ``eps_error``) without ``history`` run the same
+iterations in
 :func:`_iterate_plain`: one call per iteration pairs the moved source with
 the target and sums the pairs up (:class:`_ArrayPairs`: an incremental
 ``cKDTree`` search and a Gram matrix with numpy; :class:`lego_slam.icp.compiled.CompiledPairs`: a
@@ -50,6 +53,7 @@ Examples
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -118,6 +122,7 @@ class ICPTarget:
         self._line_ok: np.ndarray | None = None
         self._kd: tuple | None = None  # the compiled loop's tree (compiled_tree())
         self._kd_lines: tuple | None = None  # its lines (compiled_lines())
+        self._kd_args: tuple | None = None  # compiled_pairs()' arguments (its one-to-one scratch all −1)
         if normals is not None:
             self._normals = np.asarray(normals, dtype=float).reshape(-1, 2)
             if len(self._normals) != len(self.points):
@@ -164,6 +169,21 @@ class ICPTarget:
             order, nodes, split = kd_build(np.ascontiguousarray(self.points))
             self._kd = (np.ascontiguousarray(self.points[order]), nodes, split, order)
         return self._kd
+
+    def compiled_pairs(self, moved: np.ndarray, cfg: ICPConfig) -> tuple[int, np.ndarray, np.ndarray]:
+        """``(candidates, si, di)`` of ``cfg.correspondence`` ``"nn"`` or ``"unique"`` pairs of ``moved (N, 2)``
+        inside ``cfg.max_distance`` whose target normal is usable (point-to-line), from the compiled tree
+        (:func:`lego_slam.icp.compiled.kd_match`)."""
+        from .compiled import kd_match  # numba: slow to import, only the compiled pairs need it
+
+        if self._kd_args is None:
+            tp, nodes, split, order = self.compiled_tree()
+            owner = np.full(len(self.points), -1, np.int64)
+            self._kd_args = ((tp, nodes, split), (self.compiled_lines(cfg)[1], order), owner, owner[:0])
+        tree, lines, owner, none = self._kd_args
+        gate2 = cfg.max_distance * cfg.max_distance
+        owner = owner if cfg.correspondence == "unique" else none
+        return kd_match(np.ascontiguousarray(moved), tree, lines, gate2, owner)
 
     def compiled_lines(self, cfg: ICPConfig) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`lines` in the compiled tree's order, without the "no match" row (cached)."""
@@ -264,23 +284,21 @@ class _Matches:
 
 
 def _match(moved: np.ndarray, target: ICPTarget, cfg: ICPConfig, normals, normal_ok) -> _Matches:
-    """Correspondences of moved source points (``normals`` None for point-to-point)."""
-    d, j = target.tree.query(moved, k=1, distance_upper_bound=cfg.max_distance)
-    si = np.flatnonzero(d < np.inf)
-    di = j[si]
-    dd = d[si]
-    n_candidates = len(si)
-    if cfg.correspondence == "unique" and len(si):
-        order = np.argsort(dd, kind="stable")
-        _, first = np.unique(di[order], return_index=True)
-        keep = np.sort(order[first])
-        si, di, dd = si[keep], di[keep], dd[keep]
-    elif cfg.correspondence == "mutual" and len(si):
-        _, back = cKDTree(moved).query(target.points[di])
-        keep = back == si
-        si, di, dd = si[keep], di[keep], dd[keep]
+    """Correspondences of moved source points (``normals`` None for point-to-point).
+
+    Point-to-line nearest-neighbour and one-to-one pairs come from the compiled
+    KD-tree where numba is installed (:meth:`ICPTarget.compiled_pairs`: the same
+    pairs as the ``cKDTree`` search and its stable sort by distance); the residuals
+    and the step are computed from them as for any other pairs.
+    """
+    compiled = normals is not None and cfg.correspondence in ("nn", "unique") and _compiled_available()
+    if compiled:  # the pairs with an unusable normal are dropped already
+        n_candidates, si, di = target.compiled_pairs(moved, cfg)
+        dd = None
+    else:
+        si, di, dd, n_candidates = _match_kdtree(moved, target, cfg)
     if normals is not None:
-        if not target.all_normals_ok:
+        if not compiled and not target.all_normals_ok:
             ok = normal_ok[di]
             si, di = si[ok], di[ok]
         p = moved[si]
@@ -296,6 +314,33 @@ def _match(moved: np.ndarray, target: ICPTarget, cfg: ICPConfig, normals, normal
             keep = np.sort(np.argpartition(np.abs(r), k - 1)[:k])
             si, di, r, p, n = si[keep], di[keep], r[keep], p[keep], n[keep]
     return _Matches(si, di, r, n_candidates, p, n)
+
+
+@functools.cache
+def _compiled_available() -> bool:
+    """numba is installed (:mod:`lego_slam.icp.compiled` is imported on the first ask, the answer kept)."""
+    from . import compiled  # numba: slow to import, only the compiled pairs need it
+
+    return compiled.numba is not None
+
+
+def _match_kdtree(moved: np.ndarray, target: ICPTarget, cfg: ICPConfig):
+    """``(si, di, distances, candidates)``: the pairs of :func:`_match` from the target's ``cKDTree``."""
+    d, j = target.tree.query(moved, k=1, distance_upper_bound=cfg.max_distance)
+    si = np.flatnonzero(d < np.inf)
+    di = j[si]
+    dd = d[si]
+    n_candidates = len(si)
+    if cfg.correspondence == "unique" and len(si):
+        order = np.argsort(dd, kind="stable")
+        _, first = np.unique(di[order], return_index=True)
+        keep = np.sort(order[first])
+        si, di, dd = si[keep], di[keep], dd[keep]
+    elif cfg.correspondence == "mutual" and len(si):
+        _, back = cKDTree(moved).query(target.points[di])
+        keep = back == si
+        si, di, dd = si[keep], di[keep], dd[keep]
+    return si, di, dd, n_candidates
 
 
 def _weights(r: np.ndarray, cfg: ICPConfig) -> np.ndarray:
@@ -524,13 +569,13 @@ def _iterate(stage: _Stage, target: ICPTarget, cfg: ICPConfig, est: _Estimate, h
 
 
 def _plain(cfg: ICPConfig) -> bool:
-    """Nearest-neighbour matches, no trimming, no robust kernel, no error test: :func:`_iterate_plain` applies."""
-    return (
-        cfg.correspondence == "nn"
-        and cfg.trim_fraction >= 1.0
-        and cfg.robust == "none"
-        and cfg.eps_error <= 0
-    )
+    """Nearest-neighbour matches (one-to-one ``"unique"`` ones too with ``compiled_unique`` where numba is
+    installed), no trimming, no robust kernel, no error test: :func:`_iterate_plain` applies."""
+    if cfg.trim_fraction < 1.0 or cfg.robust != "none" or cfg.eps_error > 0:
+        return False
+    if cfg.correspondence == "unique" and cfg.compiled_unique:
+        return _compiled_available()
+    return cfg.correspondence == "nn"
 
 
 def _iterate_plain(stage: _Stage, target: ICPTarget, cfg: ICPConfig, est: _Estimate) -> None:

@@ -275,11 +275,21 @@ def p2l_step(
     shift : float
         How far the update moves the matched points' centroid, metres.
     """
-    centre = p.mean(0)
-    H, g = p2l_system(p, n, r, w, centre)
+    # the same operations as p.mean(0), p2l_system and spread_scale, with p − centre formed once
+    m = len(p)
+    centre = np.add.reduce(p, axis=0) / m
+    d = p - centre
+    J = np.empty((m, 3))
+    J[:, :2] = n
+    J[:, 2] = n[:, 1] * d[:, 0] - n[:, 0] * d[:, 1]
+    Jw = J if w is None else J * w[:, None]
+    H, g = Jw.T @ J, Jw.T @ r
     step = None
     if degeneracy > 0:
-        H, g, step = remap_degenerate(H, g, spread_scale(p, centre), degeneracy)
+        rho = math.sqrt(float(np.add.reduce(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) / m)) if m else 0.0
+        (a, b, c), (_, e, f), (_, _, i) = H.tolist()
+        if not _constrained((a, b, c, e, f, i), rho or 1.0, degeneracy):
+            H, g, step = remap_degenerate(H, g, np.diag([1.0, 1.0, 1.0 / (rho or 1.0)]), degeneracy)
     if prior is not None:
         H, g = add_prior(H, g, prior[:2], prior[2], centre)
         step = None

@@ -18,6 +18,7 @@ the optimiser's kernel.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -350,8 +351,16 @@ def icp_matcher(
     Matcher
         Registers scan ``j`` (source) onto scan ``i`` (target), so the transform
         is the pose of ``j`` in the frame of ``i``.
+
+    Notes
+    -----
+    With the kit's ICP (``icp`` not given) each target is prepared once
+    (:class:`lego_slam.icp.ICPTarget`: KD-tree and normals) and reused by the
+    first registration, the wide one and its refinement, and by later candidates
+    of the same keyframe while its target points stay the same.
     """
-    if icp is None:
+    kit = icp is None
+    if kit:
         from lego_slam.icp import icp  # the ICP stage loads scipy; only needed when no icp is given
     cfg = config or LoopMatchConfig()
     floor = (
@@ -359,6 +368,10 @@ def icp_matcher(
     )
     if floor.shape != (3, 3):
         raise PoseGraphError(f"covariance_floor must be 3x3, got shape {floor.shape}")
+    icp_cfg, wide_cfg = cfg.icp, cfg.wide_icp
+    prepared = None
+    if kit:
+        prepared = _TargetCache(points, target)
 
     def verdict(res) -> tuple[FloatArray, bool]:
         T = getattr(res, "T", None)
@@ -373,13 +386,16 @@ def icp_matcher(
         return T, bool(ok)
 
     def match(i: int, j: int, guess: FloatArray):
-        dst = points[i] if target is None else target(i)
-        res = icp(points[j], dst, init=guess, config=cfg.icp)
+        if prepared is None:
+            dst = dst_wide = points[i] if target is None else target(i)
+        else:
+            dst, dst_wide = prepared(i, (icp_cfg, wide_cfg))
+        res = icp(points[j], dst, init=guess, config=icp_cfg)
         T, ok = verdict(res)
-        if not ok and cfg.wide_icp is not None:  # drifted further than the ICP's basin: widen, then refine
-            wide = icp(points[j], dst, init=guess, config=cfg.wide_icp)
+        if not ok and wide_cfg is not None:  # drifted further than the ICP's basin: widen, then refine
+            wide = icp(points[j], dst_wide, init=guess, config=wide_cfg)
             if np.all(np.isfinite(wide.covariance)):
-                res = icp(points[j], dst, init=matrix_to_se2(verdict(wide)[0]), config=cfg.icp)
+                res = icp(points[j], dst, init=matrix_to_se2(verdict(wide)[0]), config=icp_cfg)
                 T, ok = verdict(res)
         if not np.all(np.isfinite(res.covariance)):
             return matrix_to_se2(T), np.eye(3), False
@@ -389,3 +405,42 @@ def icp_matcher(
         return matrix_to_se2(T), info, ok
 
     return match
+
+
+class _TargetCache:
+    """Prepared ICP targets of the keyframes (:class:`lego_slam.icp.ICPTarget`), the most recent few kept.
+
+    A keyframe's target is built again when its points changed (a submap after the
+    graph was optimised) or when an ICP setting asks for other normals, so every
+    registration sees the target a fresh :class:`~lego_slam.icp.ICPTarget` would be.
+
+    Parameters
+    ----------
+    points : sequence of (M_k, 2) float — each keyframe's points in its frame, metres
+    target : callable or None — ``target(i) -> (M, 2)`` points of keyframe ``i`` (default ``points[i]``)
+    size : int — targets kept
+    """
+
+    def __init__(self, points: Sequence[ArrayLike], target: Callable | None, size: int = 32) -> None:
+        self.points, self.target, self.size = points, target, size
+        self.kept: OrderedDict = OrderedDict()
+
+    def __call__(self, i: int, configs: Sequence[ICPConfig | None]) -> list:
+        """The prepared targets of keyframe ``i`` for each ICP setting in ``configs`` (points taken now)."""
+        from lego_slam.icp import ICPConfig, ICPTarget  # loads scipy: the kit matcher only
+
+        pts = self.points[i] if self.target is None else self.target(i)
+        pts = np.ascontiguousarray(np.asarray(pts, dtype=float).reshape(-1, 2))
+        out = []
+        for cfg in configs:
+            c = cfg or ICPConfig()
+            key = (i, c.normal_k, c.normal_radius, c.normal_flatness)
+            hit = self.kept.get(key)
+            if hit is None or not np.array_equal(hit.points, pts):
+                hit = ICPTarget(pts)
+                self.kept[key] = hit
+            self.kept.move_to_end(key)
+            out.append(hit)
+        while len(self.kept) > self.size:
+            self.kept.popitem(last=False)
+        return out
