@@ -247,3 +247,26 @@ def test_compiled_unique_runs_the_plain_loop_with_the_general_loops_results(room
         for src, dst, guess in room_pairs[:4]:
             target = ICPTarget(dst)
             _same(icp(src, target, guess, cfg), icp(src, target, guess, cfg, history=True))
+
+
+def _fields(r):
+    return (r.T.tolist(), r.iterations, r.converged, r.n_inliers, r.rmse, r.reason, r.degenerate, r.remapped)
+
+
+def test_the_whole_loop_in_one_compiled_call_takes_the_same_steps(room_pairs, monkeypatch):
+    """``kd_iterate`` against one compiled call per iteration: the same floats, also where a
+    point-to-line step is handed back to Python (a corridor) and where the pairs run out."""
+    if compiled.numba is None:
+        pytest.skip("numba is not installed: the plain loop runs one call per iteration anyway")
+    few = ICPConfig(method="p2p", correspondence="nn", max_distance=0.05, max_iterations=30, min_points=500)
+    cases = [(src, dst, guess, PLAIN[m]) for src, dst, guess in room_pairs for m in ("p2p", "p2l")]
+    cases.append(
+        (corridor_scan([0.4, 0.05, 0.02]), corridor_scan([0.0, 0.0, 0.0]), [0.37, 0.0, 0.0], PLAIN["p2l"])
+    )
+    cases.append((room_pairs[0][0], room_pairs[0][1], room_pairs[0][2] + [0.05, 0.0, 0.05], few))
+    whole = [_fields(icp(src, dst, guess, cfg)) for src, dst, guess, cfg in cases]
+    monkeypatch.delattr(compiled.CompiledPairs, "iterate")
+    stepwise = [_fields(icp(src, dst, guess, cfg)) for src, dst, guess, cfg in cases]
+    assert whole == stepwise
+    assert any("correspondences" in w[5] for w in whole)  # the pairs ran out in one case
+    assert whole[-2][7]  # the corridor was remapped: its steps went back to Python

@@ -26,7 +26,17 @@ try:  # optional: compiled kernels, same results as the numpy pair finder
 except ImportError:
     numba = None
 
-__all__ = ["CompiledPairs", "kd_build", "kd_final", "kd_lines", "kd_match", "kd_nearest", "kd_pairs", "numba"]
+__all__ = [
+    "CompiledPairs",
+    "kd_build",
+    "kd_final",
+    "kd_iterate",
+    "kd_lines",
+    "kd_match",
+    "kd_nearest",
+    "kd_pairs",
+    "numba",
+]
 
 
 def _compiled(fn):
@@ -263,6 +273,110 @@ def kd_final(src, pose, pairs, tree, lines, G):
     return rr
 
 
+#: how :func:`kd_iterate` stopped: the cap, too few pairs, a step it leaves to Python, converged
+RAN_OUT, TOO_FEW, HAND_OVER, CONVERGED = 0, 1, 2, 3
+
+
+@_compiled
+def kd_iterate(src, pose, tree, lines, bufs, params):
+    """The whole plain loop without a prior in one call: pairs (:func:`kd_pairs`), step, update, test.
+
+    Every operation is the one :func:`lego_slam.icp.core._iterate_plain` does in
+    Python, in the same order (:func:`~lego_slam.icp.steps.p2p_step_sums`,
+    :func:`~lego_slam.icp.steps.p2l_system_gram`, ``_constrained``,
+    :func:`~lego_slam.icp.steps.solve3_sym`), so the iterates are the same floats.  A
+    point-to-line step the quick test cannot call well constrained, or a singular
+    system, is handed back before it is taken (``HAND_OVER``): Python goes on from there.
+
+    Parameters
+    ----------
+    pose : (3,) float — ``[x, y, yaw]``, updated in place
+    bufs : ``(state, G, kept)`` — :func:`kd_pairs`'s state and Gram matrix, and
+        ``kept = ((N,) int, (N,) int)`` that receive the pairs of the last step taken
+        (source, target rows)
+    params : (7,) float — ``[gate², max_iterations, min_points, eps_translation,
+        eps_rotation, point_to_line (0/1), degeneracy threshold (0: no remapping)]``
+
+    Returns
+    -------
+    (status, iterations, pairs of the last step taken, its shift, its |theta|)
+    """
+    gate2, cap, min_points, eps_t, eps_r, p2l, remap = params
+    state, G, kept = bufs
+    x, y, yaw = pose[0], pose[1], pose[2]
+    status, done, kept_k, shift, turn = RAN_OUT, 0, 0, 0.0, 0.0
+    for _ in range(int(cap)):
+        c, s = np.cos(yaw), np.sin(yaw)
+        k = kd_pairs(src, (c, s, x, y, gate2), tree, lines, state, G)
+        if k < min_points:
+            status = TOO_FEW
+            break
+        if p2l > 0:
+            n = G[0, 0]
+            c0, c1 = G[0, 1] / n, G[0, 2] / n
+            rho2 = (G[1, 1] + G[2, 2]) / n - (c0 * c0 + c1 * c1)
+            rho = np.sqrt(rho2) if rho2 > 0 else 0.0
+            if rho == 0.0:
+                rho = 1.0
+            n00, n01, n11 = G[3, 3], G[3, 4], G[4, 4]
+            n0u, n1u, uu = G[3, 5], G[4, 5], G[5, 5]
+            n0r, n1r, ur = G[3, 6], G[4, 6], G[5, 6]
+            a, b = n00, n01
+            cc = n0u - c0 * n01 + c1 * n00
+            e = n11
+            f = n1u - c0 * n11 + c1 * n01
+            i = uu - 2.0 * (c0 * n1u - c1 * n0u) + (c0 * c0 * n11 - 2.0 * c0 * c1 * n01 + c1 * c1 * n00)
+            g0, g1, g2 = n0r, n1r, ur - c0 * n1r + c1 * n0r
+            if remap > 0:
+                ir = 1.0 / rho
+                sc, sf, si_ = cc * ir, f * ir, (i * ir) * ir
+                trace = a + e + si_
+                det = a * (e * si_ - sf * sf) - b * (b * si_ - sc * sf) + sc * (b * sf - sc * e)
+                if not (trace > 0 and det > remap * trace**3.0):
+                    status = HAND_OVER
+                    break
+            A = e * i - f * f
+            B = cc * f - b * i
+            C = b * f - cc * e
+            det3 = a * A + b * B + cc * C
+            scale = max(abs(a), abs(e), abs(i), 1e-300)
+            if abs(det3) <= 1e-9 * scale**3.0:
+                status = HAND_OVER
+                break
+            E = a * i - cc * cc
+            F = b * cc - a * f
+            I_ = a * e - b * b
+            dx = -(A * g0 + B * g1 + C * g2) / det3
+            dy = -(B * g0 + E * g1 + F * g2) / det3
+            theta = -(C * g0 + F * g1 + I_ * g2) / det3
+            cs, sn = np.cos(theta), np.sin(theta)
+            tx, ty = c0 + dx - (cs * c0 - sn * c1), c1 + dy - (sn * c0 + cs * c1)
+            shift = np.hypot(dx, dy)
+        else:
+            mp0, mp1 = G[0, 1] / k, G[0, 2] / k
+            mq0, mq1 = G[0, 3] / k, G[0, 4] / k
+            xx, xy, yx, yy = G[1, 3], G[1, 4], G[2, 3], G[2, 4]
+            dot = (xx - k * mp0 * mq0) + (yy - k * mp1 * mq1)
+            cross = (xy - k * mp0 * mq1) - (yx - k * mp1 * mq0)
+            theta = np.arctan2(cross, dot)
+            cs, sn = np.cos(theta), np.sin(theta)
+            tx, ty = mq0 - (cs * mp0 - sn * mp1), mq1 - (sn * mp0 + cs * mp1)
+            shift = np.hypot(mq0 - mp0, mq1 - mp1)
+        done += 1
+        kept_k = k
+        kept[0][:k] = state[1][:k]
+        kept[1][:k] = state[2][:k]
+        cs, sn = np.cos(theta), np.sin(theta)
+        x, y = cs * x - sn * y + tx, sn * x + cs * y + ty
+        yaw += theta
+        turn = abs(theta)
+        if shift < eps_t and turn < eps_r:
+            status = CONVERGED
+            break
+    pose[0], pose[1], pose[2] = x, y, yaw
+    return status, done, kept_k, shift, turn
+
+
 class CompiledPairs:
     """:class:`lego_slam.icp.core._ArrayPairs` with numba: one compiled call per iteration, its own KD-tree of the target."""
 
@@ -292,6 +406,18 @@ class CompiledPairs:
         """As :meth:`_ArrayPairs.pairs` (source rows always given)."""
         k = kd_pairs(self.src, (c, s, x, y, self.gate2), self.tree, self.lines, self.state, self.G)
         return self.state[1][:k].copy(), self.state[2][:k].copy(), self.G.tolist()
+
+    def iterate(self, pose: np.ndarray, params: np.ndarray) -> tuple[tuple, tuple | None]:
+        """:func:`kd_iterate` on this source and target (``pose (3,)`` updated in place).
+
+        Returns its ``(status, iterations, pairs, shift, |theta|)`` and the pairs of the
+        last step taken (source rows, target rows; None when no step was taken).
+        """
+        n = len(self.src)
+        kept = (np.empty(n, np.int64), np.empty(n, np.int64))
+        out = kd_iterate(self.src, pose, self.tree, self.lines, (self.state, self.G, kept), params)
+        k = int(out[2])
+        return out, ((kept[0][:k], kept[1][:k]) if out[1] > 0 else None)
 
     def final(self, pose: tuple[float, float, float, float], matches) -> tuple[int, list, float]:
         """As :meth:`_ArrayPairs.final`; ``matches`` must be the last :meth:`pairs` (their tree rows are kept)."""
