@@ -61,7 +61,8 @@ def test_live_marker_map_equals_offline():
     # ... hence the offline (lego-slam markers) map, published as a MarkerArray in its z-up frame marker_map
     ref = build_marker_map(obs).map
     live = _markers(arrays[-1])
-    assert sorted(live) == sorted(int(i) for i in ref.ids) and len(live) == 47  # marker 27, never over 24 px, is left out
+    # 47: marker 27, never larger than 4 px per grid cell, is left out
+    assert sorted(live) == sorted(int(i) for i in ref.ids) and len(live) == 47
     for i, T in ref.as_dict().items():
         np.testing.assert_allclose(live[i], T, atol=1e-9)
     err = map_error(ref, true_map(load_world(data.path("worlds/room.yaml"))))
