@@ -64,3 +64,36 @@ def wait_until(pred, timeout: float, step: float = 0.01) -> bool:
 def logged(caplog, text: str) -> bool:
     """Whether any captured log record's message contains ``text``."""
     return any(text in r.getMessage() for r in caplog.records)
+
+
+def aruco_scene(
+    rng: np.random.Generator, gamma: float, *, inverted: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """A blurred, noisy, gamma-encoded 320x240 image with markers inside and touching its border.
+
+    With ``inverted``, one more marker white on black (its sides' gradients have the other sign).
+    Returns the image and the (N, 4, 2) corners OpenCV's polygon would roughly give (true corners
+    moved by up to a pixel), TL, TR, BR, BL.
+    """
+    import cv2  # OpenCV: slow to import, only the ArUco tests need it
+
+    from lego_slam.aruco.dictionary import get_dictionary
+
+    d = get_dictionary("DICT_4X4_50")
+    img = np.full((240, 320), 220.0)
+    quads = []
+    layout = [(40, 40, 60), (150, 100, 48), (1, 150, 70), (259, 1, 60)] + (
+        [(200, 170, 44)] if inverted else []
+    )
+    for k, (x0, y0, side) in enumerate(layout):
+        marker = cv2.aruco.generateImageMarker(d, k, side).astype(float)
+        if k == 4:
+            marker = 255.0 - marker
+            img[y0 - 8 : y0 + side + 8, x0 - 8 : x0 + side + 8] = 20.0
+        xs, ys = slice(max(x0, 0), min(x0 + side, 320)), slice(max(y0, 0), min(y0 + side, 240))
+        img[ys, xs] = marker[ys.start - y0 : ys.stop - y0, xs.start - x0 : xs.stop - x0]
+        true = np.array([[x0, y0], [x0 + side, y0], [x0 + side, y0 + side], [x0, y0 + side]], float) - 0.5
+        quads.append(true + rng.uniform(-1.0, 1.0, (4, 2)))
+    img = cv2.GaussianBlur(img, (0, 0), 0.9) + rng.normal(0.0, 2.0, img.shape)
+    img = 255.0 * (np.clip(img, 0, 255) / 255.0) ** (1 / gamma)
+    return np.clip(img, 0, 255).astype(np.uint8), np.array(quads, np.float32)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from helpers import aruco_scene
 
 from lego_slam.aruco import MarkerDetector, get_dictionary, refine_corners_lines
 from lego_slam.aruco import refine as refine_module
@@ -13,23 +14,8 @@ GAMMA = 2.2
 
 
 def _scene(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """A blurred, noisy, gamma-encoded 320x240 image with markers inside and touching its border.
-
-    Returns the image and the (N, 4, 2) corners OpenCV's polygon would roughly give (true corners
-    moved by up to a pixel), TL, TR, BR, BL.
-    """
-    d = get_dictionary("DICT_4X4_50")
-    img = np.full((240, 320), 220.0)
-    quads = []
-    for k, (x0, y0, side) in enumerate([(40, 40, 60), (150, 100, 48), (1, 150, 70), (259, 1, 60)]):
-        marker = cv2.aruco.generateImageMarker(d, k, side).astype(float)
-        xs, ys = slice(max(x0, 0), min(x0 + side, 320)), slice(max(y0, 0), min(y0 + side, 240))
-        img[ys, xs] = marker[ys.start - y0 : ys.stop - y0, xs.start - x0 : xs.stop - x0]
-        true = np.array([[x0, y0], [x0 + side, y0], [x0 + side, y0 + side], [x0, y0 + side]], float) - 0.5
-        quads.append(true + rng.uniform(-1.0, 1.0, (4, 2)))
-    img = cv2.GaussianBlur(img, (0, 0), 0.9) + rng.normal(0.0, 2.0, img.shape)
-    img = 255.0 * (np.clip(img, 0, 255) / 255.0) ** (1 / GAMMA)
-    return np.clip(img, 0, 255).astype(np.uint8), np.array(quads, np.float32)
+    """:func:`helpers.aruco_scene` at this file's gamma."""
+    return aruco_scene(rng, GAMMA)
 
 
 def _full_linear_image(gray, gamma, quads, pad):

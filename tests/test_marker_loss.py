@@ -29,6 +29,18 @@ class _Sightings:
         return len(self.ids)
 
 
+def _circle(seed: int, noise_px: float):
+    """The room's true layout, 60 optical frames on a 0.6 m circle looking outwards, and their sightings."""
+    truth = true_map(load_world(data.path("worlds/room.yaml")))
+    cams = []
+    for t in np.linspace(0.0, 2 * np.pi, 60, endpoint=False):
+        pos = np.array([2.5 + 0.6 * np.cos(t), 2.0 + 0.6 * np.sin(t), 0.25])
+        cams.append(look_at(pos, pos + np.array([np.cos(t), np.sin(t), 0.0])))
+    cams = np.array(cams)
+    cfg = SyntheticConfig(noise_px=noise_px)
+    return truth, cams, synthetic_observations(truth, cams, CAM, rng=np.random.default_rng(seed), config=cfg)
+
+
 def test_by_default_a_marker_must_once_be_seen_at_four_pixels_a_cell():
     # 4x4 markers: 6 cells a side, 24 px; id 3 was seen once large enough, with its small sightings
     obs = _Sightings([1, 1, 2, 3, 3], [18.0, 22.0, 23.9, 12.0, 24.5])
@@ -36,15 +48,7 @@ def test_by_default_a_marker_must_once_be_seen_at_four_pixels_a_cell():
 
 
 def test_a_few_biased_sightings_pull_the_default_loss_less():
-    truth = true_map(load_world(data.path("worlds/room.yaml")))
-    cams = []
-    for t in np.linspace(0.0, 2 * np.pi, 60, endpoint=False):
-        pos = np.array([2.5 + 0.6 * np.cos(t), 2.0 + 0.6 * np.sin(t), 0.25])
-        cams.append(look_at(pos, pos + np.array([np.cos(t), np.sin(t), 0.0])))
-    cams = np.array(cams)
-    obs = synthetic_observations(
-        truth, cams, CAM, rng=np.random.default_rng(4), config=SyntheticConfig(noise_px=0.1)
-    )
+    truth, cams, obs = _circle(seed=4, noise_px=0.1)
     ids, counts = np.unique(obs.ids, return_counts=True)
     target = int(ids[np.argmax(counts)])
     s = np.flatnonzero(obs.ids == target)[::3]  # a third of its sightings: the marker looks 1 px smaller
@@ -67,15 +71,7 @@ def test_a_few_biased_sightings_pull_the_default_loss_less():
 
 
 def test_the_markers_calibrate_the_scale_of_the_motion_prior():
-    truth = true_map(load_world(data.path("worlds/room.yaml")))
-    cams = []
-    for t in np.linspace(0.0, 2 * np.pi, 60, endpoint=False):
-        pos = np.array([2.5 + 0.6 * np.cos(t), 2.0 + 0.6 * np.sin(t), 0.25])
-        cams.append(look_at(pos, pos + np.array([np.cos(t), np.sin(t), 0.0])))
-    cams = np.array(cams)
-    obs = synthetic_observations(
-        truth, cams, CAM, rng=np.random.default_rng(6), config=SyntheticConfig(noise_px=0.2)
-    )
+    truth, cams, obs = _circle(seed=6, noise_px=0.2)
     odom = cams.copy()
     odom[:, :3, 3] *= 1.03  # odometry 3 % long (a wheel radius off)
     ids = np.unique(obs.ids)

@@ -593,6 +593,8 @@ def _iterate_plain(stage: _Stage, target: ICPTarget, cfg: ICPConfig, est: _Estim
     p2l = cfg.method == "p2l"
     left = stage.max_iterations
     if stage.prior is None and hasattr(pairs, "iterate"):  # the whole loop in one compiled call
+        from .compiled import CONVERGED, HAND_OVER, RAN_OUT  # loaded already by _pairs_finder
+
         pose = np.array([est.x, est.y, est.yaw])
         params = np.array([pairs.gate2, left, cfg.min_points, stage.eps_translation, stage.eps_rotation,
                            float(p2l), remap])  # fmt: skip
@@ -603,11 +605,11 @@ def _iterate_plain(stage: _Stage, target: ICPTarget, cfg: ICPConfig, est: _Estim
         if kept is not None:
             est.matches = kept
             est.step = (float(shift), float(turn))
-        if status == compiled_status("CONVERGED"):
+        if status == CONVERGED:
             est.converged = True
             left = 0
-        elif status != compiled_status("HAND_OVER"):  # the cap, or too few pairs: Python finds the same
-            left = 0 if status == compiled_status("RAN_OUT") else 1
+        elif status != HAND_OVER:  # the cap, or too few pairs: Python finds the same
+            left = 0 if status == RAN_OUT else 1
     for _ in range(left):
         si, di, G = pairs.pairs(math.cos(est.yaw), math.sin(est.yaw), est.x, est.y)
         k = len(di)
@@ -629,13 +631,6 @@ def _iterate_plain(stage: _Stage, target: ICPTarget, cfg: ICPConfig, est: _Estim
             break
     if est.matches is not None and est.matches[0] is None:
         est.matches = (np.arange(len(stage.points)), est.matches[1])
-
-
-def compiled_status(name: str) -> int:
-    """One of :mod:`lego_slam.icp.compiled`'s loop outcomes (``RAN_OUT``, ``TOO_FEW``, ``HAND_OVER``, ``CONVERGED``)."""
-    from . import compiled  # numba: slow to import, only the plain loop needs it
-
-    return getattr(compiled, name)
 
 
 def _pairs_finder(target: ICPTarget, points: np.ndarray, cfg: ICPConfig):
